@@ -1,0 +1,196 @@
+"""Collision-free initial guesses: shortest paths on a tangent graph of the inflated discs.
+
+A local NLP converges to the optimum of the homotopy class its initial guess lies in, and an
+initial guess through a disc may not converge at all. The guess here is a polyline through the
+free plane: the start, vertices of polygons that circumscribe each inflated disc (their edges
+lie outside the disc, so they approximate the
+tangent graph), and the goal; the headings enter when the polyline is smoothed
+(:func:`smooth_path`). Dijkstra on the visibility
+graph gives the shortest such path; penalising the edges of a found path gives alternatives in
+other homotopy classes.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.problem import Problem
+
+FloatArray = NDArray[np.float64]
+
+
+def _segments_clear(
+    a: FloatArray, b: FloatArray, centres: FloatArray, radii: FloatArray
+) -> NDArray[np.bool_]:
+    """Whether each segment a[i] -> b[i] keeps out of every disc; shapes (S, 2) -> (S,)."""
+    if centres.shape[0] == 0:
+        return np.ones(a.shape[0], dtype=bool)
+    d = b - a  # (S, 2)
+    length2 = np.maximum(np.sum(d * d, axis=1), 1e-300)
+    rel = centres[None, :, :] - a[:, None, :]  # (S, M, 2)
+    u = np.clip(np.einsum("smk,sk->sm", rel, d) / length2[:, None], 0.0, 1.0)
+    closest = a[:, None, :] + u[..., None] * d[:, None, :]
+    dist = np.linalg.norm(closest - centres[None], axis=2)
+    return np.all(dist > radii[None, :], axis=1)
+
+
+def _dijkstra(weights: FloatArray, source: int, target: int) -> list[int] | None:
+    n = weights.shape[0]
+    dist = np.full(n, np.inf)
+    prev = np.full(n, -1)
+    dist[source] = 0.0
+    heap = [(0.0, source)]
+    done = np.zeros(n, dtype=bool)
+    while heap:
+        d, i = heapq.heappop(heap)
+        if done[i]:
+            continue
+        done[i] = True
+        if i == target:
+            break
+        row = weights[i]
+        for j in np.flatnonzero(np.isfinite(row) & ~done):
+            nd = d + row[j]
+            if nd < dist[j]:
+                dist[j] = nd
+                prev[j] = i
+                heapq.heappush(heap, (nd, int(j)))
+    if not np.isfinite(dist[target]):
+        return None
+    path = [target]
+    while path[-1] != source:
+        path.append(int(prev[path[-1]]))
+    return path[::-1]
+
+
+def polyline_guesses(problem: Problem, count: int = 3) -> list[FloatArray]:
+    """Up to ``count`` collision-free polylines from start to goal, shortest first.
+
+    Parameters
+    ----------
+    problem : Problem
+    count : int
+        How many distinct routes to return.
+
+    Returns
+    -------
+    list of ndarray, shape (K, 2)
+        Each begins at the start and ends at the goal (m). The list is empty only when the
+        discs wall the goal off from the start.
+    """
+    start = np.array([problem.start.x, problem.start.y])
+    goal = np.array([problem.goal.x, problem.goal.y])
+    centres = np.array([[d.x, d.y] for d in problem.obstacles]).reshape(-1, 2)
+    radii = np.array(problem.inflated_radii, dtype=float)
+    distance = float(np.linalg.norm(goal - start))
+    head, tail = [start], [goal]
+    sides = 12 if len(radii) <= 16 else 8
+    angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
+    ring = np.column_stack([np.cos(angles), np.sin(angles)])
+    vertices = [head[-1], tail[0]]
+    for c, r in zip(centres, radii, strict=False):
+        # A polygon circumscribing a circle of radius r' has its vertices at r' / cos(pi / K).
+        grown = (r + max(0.1 * r, 0.02 * max(distance, 1e-3))) / math.cos(math.pi / sides)
+        vertices.extend(c + grown * ring)
+    nodes = np.array(vertices)
+    if centres.shape[0]:
+        inside = np.any(
+            np.linalg.norm(nodes[:, None, :] - centres[None], axis=2) <= radii[None], axis=1
+        )
+        inside[:2] = False
+        nodes = nodes[~inside]
+    n = nodes.shape[0]
+    i, j = np.triu_indices(n, 1)
+    clear = _segments_clear(nodes[i], nodes[j], centres, radii)
+    weights = np.full((n, n), np.inf)
+    lengths = np.linalg.norm(nodes[i] - nodes[j], axis=1)
+    weights[i[clear], j[clear]] = lengths[clear]
+    weights[j[clear], i[clear]] = lengths[clear]
+
+    routes: list[FloatArray] = []
+    seen: set[tuple[int, ...]] = set()
+    penalised = weights.copy()
+    for _ in range(3 * count):
+        path = _dijkstra(penalised, 0, 1)
+        if path is None:
+            break
+        key = tuple(path)
+        if key not in seen:
+            seen.add(key)
+            routes.append(np.array(head[:-1] + [nodes[k] for k in path] + tail[1:]))
+            if len(routes) == count:
+                break
+        for a, b in itertools.pairwise(path):
+            penalised[a, b] *= 4.0
+            penalised[b, a] *= 4.0
+    return routes
+
+
+def resample(polyline: FloatArray, fractions: FloatArray) -> FloatArray:
+    """Points at the given fractions (in [0, 1]) of a polyline's arc length, shape (N, 2)."""
+    seg = np.linalg.norm(np.diff(polyline, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    target = np.clip(fractions, 0.0, 1.0) * s[-1]
+    return np.column_stack(
+        [np.interp(target, s, polyline[:, 0]), np.interp(target, s, polyline[:, 1])]
+    )
+
+
+def path_length(polyline: FloatArray) -> float:
+    """Arc length of a polyline, m."""
+    return float(np.sum(np.linalg.norm(np.diff(polyline, axis=0), axis=1)))
+
+
+def smooth_path(
+    polyline: FloatArray, e_start: FloatArray, e_goal: FloatArray, fractions: FloatArray
+) -> FloatArray:
+    """Points of a C1 path through a polyline's vertices, at arc-length-like fractions.
+
+    A piecewise cubic Hermite curve: chord-length parameter, Catmull-Rom tangents inside, and
+    tangents along the start and goal headings at the ends (magnitude: the adjacent chord), so
+    the path leaves and arrives along the required headings.
+
+    Parameters
+    ----------
+    polyline : ndarray, shape (K, 2)
+    e_start, e_goal : ndarray, shape (2,)
+        Unit heading vectors.
+    fractions : ndarray, shape (N,)
+        Path parameter in [0, 1].
+
+    Returns
+    -------
+    ndarray, shape (N, 2)
+    """
+    chords = np.linalg.norm(np.diff(polyline, axis=0), axis=1)
+    chords = np.maximum(chords, 1e-12)
+    knots = np.concatenate([[0.0], np.cumsum(chords)]) / chords.sum()
+    k = polyline.shape[0]
+    tangents = np.zeros_like(polyline)
+    for i in range(1, k - 1):
+        # Catmull-Rom on a non-uniform parameter: secant over the two neighbouring knots.
+        tangents[i] = (polyline[i + 1] - polyline[i - 1]) / (knots[i + 1] - knots[i - 1])
+    span0 = knots[1] - knots[0]
+    span1 = knots[-1] - knots[-2]
+    tangents[0] = e_start * chords[0] / span0
+    tangents[-1] = e_goal * chords[-1] / span1
+    u = np.clip(fractions, 0.0, 1.0)
+    seg = np.clip(np.searchsorted(knots, u, side="right") - 1, 0, k - 2)
+    h = knots[seg + 1] - knots[seg]
+    s = ((u - knots[seg]) / h)[:, None]
+    h = h[:, None]
+    h00 = 2 * s**3 - 3 * s**2 + 1
+    h10 = s**3 - 2 * s**2 + s
+    h01 = -2 * s**3 + 3 * s**2
+    h11 = s**3 - s**2
+    return (
+        h00 * polyline[seg]
+        + h10 * h * tangents[seg]
+        + h01 * polyline[seg + 1]
+        + h11 * h * tangents[seg + 1]
+    )

@@ -1,0 +1,395 @@
+"""``plan(problem)``: the one entry point, and the optimal planner's solve loop.
+
+The optimal planner (NLP in :mod:`planner.optimal`) runs this loop:
+
+1. Initial guesses: the tangent-graph shortest path, then alternatives in other homotopy
+   classes (:mod:`planner.guess`), each fitted by least squares with a Bezier curve that
+   already meets the end conditions.
+2. Solve. Assess the final curve independently (:func:`planner.result.assess`).
+3. If a disc's certified clearance is negative although the samples keep out, raise that
+   disc's margin by 1.5 times the deficit and re-solve from the last solution (warm start);
+   likewise tighten a limit that the dense grid finds exceeded between samples.
+4. Stop at the first plan that is proven (``optimal``); otherwise return the best attempt,
+   ranked by status and then cost, with its violations stated.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner import bezier, guess
+from planner.cubic import plan_cubic
+from planner.curve import BezierCurve
+from planner.optimal import (
+    DEFAULT_CACHE,
+    SolverCache,
+    SolverShape,
+    control_points,
+    decision_size,
+    slots_for,
+)
+from planner.problem import Problem
+from planner.result import Plan, SolverStats, assess, make_plan, solver_status
+from planner.seed import plan_seed
+
+FloatArray = NDArray[np.float64]
+
+#: Speed floor of the NLP: |Z'(tau)| >= SPEED_FLOOR * D * tau (1 - tau), D = |goal - start|.
+#: The straight rest-to-rest optimum has |Z'| = 6 D tau (1 - tau), twelve times the floor.
+SPEED_FLOOR = 0.5
+_RANK = {"optimal": 0, "feasible": 1, "timeout": 2, "infeasible": 3, "failed": 4}
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """Solver state a later, similar problem can start from."""
+
+    shape: SolverShape
+    x: FloatArray
+    lam_x: FloatArray
+    lam_g: FloatArray
+    margins: tuple[float, ...] = ()
+
+
+def plan(
+    problem: Problem, *, warm_start: Plan | None = None, cache: SolverCache | None = None
+) -> Plan:
+    """Plan a trajectory for a problem by its ``method``.
+
+    Parameters
+    ----------
+    problem : Problem
+        Validated on construction (:meth:`Problem.from_dict` for JSON).
+    warm_start : Plan, optional
+        A previous optimal plan of the same shape (degree, disc slots, rest ends, limits);
+        Ipopt then starts from its solution and multipliers. Ignored if shapes differ.
+    cache : SolverCache, optional
+        Where compiled solvers live; the process-wide cache by default.
+
+    Returns
+    -------
+    Plan
+        Its ``status`` says whether every constraint was proven; see :mod:`planner.result`.
+    """
+    if problem.method == "cubic":
+        return plan_cubic(problem)
+    if problem.method == "seed":
+        return plan_seed(problem)
+    return plan_optimal(problem, warm_start=warm_start, cache=cache)
+
+
+def shape_of(problem: Problem, warm: bool = False, speed_floor: bool = False) -> SolverShape:
+    """The solver shape a problem needs."""
+    o = problem.options
+    return SolverShape(
+        degree=o.degree,
+        slots=slots_for(len(problem.obstacles)),
+        constraint_samples=o.constraint_samples,
+        quadrature_intervals=o.quadrature_intervals,
+        rest_start=problem.start.v == 0.0,
+        rest_end=problem.goal.v == 0.0,
+        limits=problem.limits.active(),
+        max_wall_time=o.max_wall_time,
+        warm=warm,
+        speed_floor=speed_floor,
+    )
+
+
+def _ends(problem: Problem) -> tuple[FloatArray, ...]:
+    s, g = problem.start, problem.goal
+    return (
+        np.array([s.x, s.y]),
+        np.array([g.x, g.y]),
+        np.array([math.cos(s.theta), math.sin(s.theta)]),
+        np.array([math.cos(g.theta), math.sin(g.theta)]),
+    )
+
+
+def _parameters(
+    problem: Problem, shape: SolverShape, margins: FloatArray, limit_scale: dict[str, float]
+) -> FloatArray:
+    start, goal, e_start, e_goal = _ends(problem)
+    lim = problem.limits
+    distance = float(np.linalg.norm(goal - start))
+
+    def limit(name: str, value: float | None) -> float:
+        return 1.0 if value is None else value * limit_scale.get(name, 1.0)
+
+    params = [
+        *start,
+        *goal,
+        *e_start,
+        *e_goal,
+        problem.start.v,
+        problem.goal.v,
+        problem.weights.omega,
+        problem.weights.time,
+        SPEED_FLOOR * distance,
+        limit("v_max", lim.v_max),
+        limit("omega_max", lim.omega_max),
+        limit("a_max", lim.a_max),
+        limit("wheel_speed_max", lim.wheel_speed_max),
+        0.5 * (lim.track_width if lim.track_width is not None else 0.0),
+    ]
+    for i in range(shape.slots):
+        if i < len(problem.obstacles):
+            d = problem.obstacles[i]
+            params += [d.x, d.y, d.radius + problem.robot_radius + margins[i], 1.0]
+        else:
+            params += [0.0, 0.0, 0.0, 0.0]
+    return np.array(params, dtype=float)
+
+
+def _time_bounds(problem: Problem) -> tuple[float, float]:
+    if problem.final_time is not None:
+        return problem.final_time, problem.final_time
+    return problem.final_time_bounds
+
+
+def _guess_time(problem: Problem, length: float) -> float:
+    """T_f minimising E / T + w_T T for a straight rest-to-rest profile, E = 1.2 L^2."""
+    lo, hi = _time_bounds(problem)
+    if problem.weights.time <= 0:
+        return hi
+    return float(min(max(math.sqrt(1.2 * length**2 / problem.weights.time), lo), hi))
+
+
+def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArray:
+    """Decision vector whose curve follows a polyline, by least squares on the free points.
+
+    The arc-length fraction follows the end speeds: u = 3 tau^2 - 2 tau^3 from rest to rest,
+    u = tau^2 or 1 - (1 - tau)^2 with one rest end, u = tau with none.
+    """
+    start, goal, e_start, e_goal = _ends(problem)
+    n = shape.degree
+    length = guess.path_length(polyline)
+    final_time = _guess_time(problem, length)
+    tau = np.linspace(0.0, 1.0, 4 * n + 1)
+    if shape.rest_start and shape.rest_end:
+        u = 3 * tau**2 - 2 * tau**3
+    elif shape.rest_start:
+        u = tau**2
+    elif shape.rest_end:
+        u = 1 - (1 - tau) ** 2
+    else:
+        u = tau
+    target = guess.smooth_path(polyline, e_start, e_goal, u)
+    size = decision_size(shape)
+
+    def points(x: FloatArray) -> FloatArray:
+        pts = control_points(
+            shape, x, start, goal, e_start, e_goal, problem.start.v, problem.goal.v
+        )
+        return np.array([np.asarray(q, dtype=float).ravel() for q in pts])
+
+    base = np.zeros(size)
+    base[0] = final_time
+    basis = bezier.basis_matrix(n, tau)
+    offset = basis @ points(base)
+    columns = []
+    for k in range(1, size):
+        unit = base.copy()
+        unit[k] = 1.0
+        columns.append((basis @ (points(unit) - points(base))).ravel())
+    x = base.copy()
+    if columns:
+        a = np.column_stack(columns)
+        sol, *_ = np.linalg.lstsq(a, (target - offset).ravel(), rcond=None)
+        x[1:] = sol
+    mu_min = _mu_min(problem, shape)
+    k = 1
+    for rest in (shape.rest_start, shape.rest_end):
+        if rest:
+            x[k] = max(x[k], 2.0 * mu_min, 6.0 * length / (n * (n - 1)) * 0.25)
+            k += 1
+    return x
+
+
+def _mu_min(problem: Problem, shape: SolverShape) -> float:
+    """Lower bound of mu at a rest end: |W(0)| = n (n - 1) mu >= speed floor."""
+    distance = math.hypot(problem.goal.x - problem.start.x, problem.goal.y - problem.start.y)
+    n = shape.degree
+    return SPEED_FLOOR * distance / (n * (n - 1))
+
+
+def _bounds(problem: Problem, shape: SolverShape) -> tuple[FloatArray, FloatArray]:
+    size = decision_size(shape)
+    lbx = np.full(size, -np.inf)
+    ubx = np.full(size, np.inf)
+    lbx[0], ubx[0] = _time_bounds(problem)
+    mu_min = _mu_min(problem, shape)
+    for k in range(1, 1 + shape.rest_start + shape.rest_end):
+        lbx[k] = mu_min
+    return lbx, ubx
+
+
+#: The solver's objective must match the accurate cost of its curve to this relative gap;
+#: beyond it the quadrature was fooled (a near-stop), and the speed floor is switched on.
+OBJECTIVE_GAP = 1e-4
+
+
+def initial_margins(problem: Problem, shape: SolverShape, length: float) -> FloatArray:
+    """Disc margins (m) that absorb the dip of a curve between constraint samples.
+
+    A curve hugging a disc of radius R touches it at two samples a chord ``l`` apart and dips
+    by about :math:`l^2 / (8 R)` between them; ``l`` is estimated from the guess length L as
+    :math:`1.2 L / (N + 1)`. Certification afterwards decides; this only saves re-solves.
+    """
+    chord = 1.2 * length / (shape.constraint_samples + 1)
+    radii = np.asarray(problem.inflated_radii, dtype=float)
+    return chord**2 / (8.0 * radii) if radii.size else np.zeros(0)
+
+
+def plan_optimal(
+    problem: Problem, *, warm_start: Plan | None = None, cache: SolverCache | None = None
+) -> Plan:
+    """The optimal planner's solve loop (see the module docstring)."""
+    began = time.perf_counter()
+    cache = DEFAULT_CACHE if cache is None else cache
+    o = problem.options
+    base = shape_of(problem)
+    lbx, ubx = _bounds(problem, base)
+
+    # Starting points, fitted lazily: a compatible warm start, then the graph's routes.
+    starts: list[tuple[str, Any]] = []
+    previous = warm_start.warm if warm_start is not None else None
+    if isinstance(previous, WarmStart) and replace(
+        previous.shape, warm=False, speed_floor=True
+    ) == replace(base, speed_floor=True):
+        starts.append(("warm", previous))
+    polylines = guess.polyline_guesses(problem, count=3)
+    if not polylines:  # walled off: a straight line still gives the solver somewhere to start
+        start, goal, *_ = _ends(problem)
+        polylines = [np.array([start, goal])]
+    starts.extend(("route", line) for line in polylines)
+
+    best: Plan | None = None
+    solves = iterations = 0
+    build_ms = 0.0
+    for guess_index, (kind, seed) in enumerate(starts):
+        if solves >= o.max_attempts:
+            break
+        lam: tuple[FloatArray, FloatArray] | None = None
+        if kind == "warm":
+            x0 = np.clip(seed.x, lbx, ubx)
+            lam = (seed.lam_x, seed.lam_g)
+            floor = seed.shape.speed_floor
+            margins = np.array(seed.margins, dtype=float)
+        else:
+            x0 = _fit(problem, base, seed)
+            floor = False
+            margins = initial_margins(problem, base, guess.path_length(seed))
+        limit_scale: dict[str, float] = {}
+        while solves < o.max_attempts:
+            shape = replace(base, warm=lam is not None, speed_floor=floor)
+            params = _parameters(problem, shape, margins, limit_scale)
+            builds_before = cache.builds
+            with cache.lease(shape) as compiled:
+                if cache.builds != builds_before:
+                    build_ms += 1e3 * compiled.build_time
+                kwargs: dict[str, Any] = {
+                    "x0": x0,
+                    "p": params,
+                    "lbx": lbx,
+                    "ubx": ubx,
+                    "lbg": 0.0,
+                    "ubg": np.inf,
+                }
+                if lam is not None and lam[1].size == compiled.constraint_count:
+                    kwargs["lam_x0"], kwargs["lam_g0"] = lam
+                result = compiled.solver(**kwargs)
+                stats = compiled.solver.stats()
+                x = np.asarray(result["x"], dtype=float).ravel()
+                pts = np.asarray(compiled.points(x, params), dtype=float)
+            solves += 1
+            iterations += int(stats.get("iter_count", 0))
+            return_status = str(stats["return_status"])
+            curve = BezierCurve(pts, float(x[0]))
+            assessment = assess(problem, curve)
+            status = solver_status(return_status, bool(stats["success"]), assessment)
+            objective = float(result["f"])
+            accurate = assessment.effort + problem.weights.time * curve.final_time
+            fooled = abs(objective - accurate) > OBJECTIVE_GAP * max(abs(accurate), 1e-9)
+            if fooled and status == "optimal":
+                status = "feasible"  # constraints hold, but the optimum was of a wrong cost
+            state = WarmStart(
+                shape,
+                x,
+                np.asarray(result["lam_x"], dtype=float).ravel(),
+                np.asarray(result["lam_g"], dtype=float).ravel(),
+                tuple(float(m) for m in margins),
+            )
+            options = {
+                **asdict(o),
+                "slots": base.slots,
+                "guess": guess_index,
+                "speed_floor": floor,
+                "margins": [float(m) for m in margins],
+                "limit_scale": dict(limit_scale),
+            }
+            solver = SolverStats(
+                iterations=iterations,
+                wall_time_ms=0.0,
+                return_status=return_status,
+                solves=solves,
+                objective=objective,
+                build_time_ms=build_ms,
+            )
+            candidate = make_plan(
+                problem, "optimal", curve, status, solver, options, assessment, state
+            )
+            if best is None or (_RANK[candidate.status], candidate.cost) < (
+                _RANK[best.status],
+                best.cost,
+            ):
+                best = candidate
+            if status in ("optimal", "timeout"):
+                break
+            converged = return_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+            if fooled and not floor:
+                floor, lam = True, None  # re-solve with the speed floor, from this point
+                x0 = x
+                continue
+            if not converged:
+                break  # the solver did not converge from this guess: try the next one
+            if not _tighten(problem, assessment, margins, limit_scale):
+                break
+            x0, lam = x, (state.lam_x, state.lam_g)
+        if best is not None and best.status == "optimal":
+            break
+    assert best is not None and best.solver is not None
+    # Report the work of the whole call, whichever attempt won.
+    best.solver = replace(
+        best.solver,
+        iterations=iterations,
+        solves=solves,
+        wall_time_ms=1e3 * (time.perf_counter() - began),
+        build_time_ms=build_ms,
+    )
+    return best
+
+
+def _tighten(
+    problem: Problem, assessment: Any, margins: FloatArray, limit_scale: dict[str, float]
+) -> bool:
+    """Raise disc margins and tighten limits that failed between samples; False if none can."""
+    changed = False
+    for i, value in enumerate(assessment.per_disc_certified):
+        if value < 0.0:
+            margins[i] += 1.5 * (-value) + 1e-6
+            changed = True
+    lim = problem.limits
+    for v in assessment.violations:
+        if v.constraint.startswith("limits."):
+            name = v.constraint.split(".", 1)[1]
+            bound = getattr(lim, name)
+            if bound:
+                limit_scale[name] = limit_scale.get(name, 1.0) * (1 - 1.5 * v.amount / bound) - 1e-6
+                changed = True
+    return changed

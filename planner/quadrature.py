@@ -1,0 +1,53 @@
+"""Composite Gauss-Legendre rules on [0, 1], optionally graded towards both ends.
+
+Near an end at rest the heading can swing fast in a thin layer, and a rule with no nodes in it
+misses the turn's omega^2 (see the planning notes). Grading packs intervals towards the ends.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@lru_cache(maxsize=64)
+def _rule(intervals: int, order: int, grading: float) -> tuple[FloatArray, FloatArray]:
+    # Interval edges u_i = g(i / m) with g(s) = smoothstep-like map of strength `grading`:
+    # g(s) = s - grading * sin(2 pi s) / (2 pi), so g'(0) = g'(1) = 1 - grading.
+    s = np.linspace(0.0, 1.0, intervals + 1)
+    edges = s - grading * np.sin(2.0 * np.pi * s) / (2.0 * np.pi)
+    x, w = np.polynomial.legendre.leggauss(order)
+    lo, hi = edges[:-1, None], edges[1:, None]
+    nodes = 0.5 * (hi - lo) * x + 0.5 * (hi + lo)
+    weights = 0.5 * (hi - lo) * w
+    nodes, weights = nodes.ravel(), weights.ravel()
+    nodes.setflags(write=False)
+    weights.setflags(write=False)
+    return nodes, weights
+
+
+def gauss_rule(
+    intervals: int, order: int = 4, grading: float = 0.0
+) -> tuple[FloatArray, FloatArray]:
+    """Nodes and weights of a composite Gauss-Legendre rule on [0, 1].
+
+    Parameters
+    ----------
+    intervals : int
+        Number of sub-intervals.
+    order : int
+        Gauss points per sub-interval (exact for polynomials of degree 2 order - 1 on each).
+    grading : float in [0, 1)
+        0 gives equal intervals; towards 1 the end intervals shrink to (1 - grading) times
+        the mean width.
+
+    Returns
+    -------
+    nodes, weights : ndarray, shape (intervals * order,)
+        Read-only arrays; ``sum(weights * f(nodes))`` approximates the integral of f on [0, 1].
+    """
+    return _rule(int(intervals), int(order), float(grading))

@@ -1,0 +1,343 @@
+"""The plan a planner returns, and the checks that decide its status.
+
+Whatever the method, a plan is judged on its final curve alone: the cost by an accurate
+quadrature, clearance by dense samples and by a proof over all t
+(:mod:`planner.clearance`), limits on a dense grid, and the end conditions at both ends with
+the heading taken as its limit at rest. Nothing is copied from a solver's own view.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner import clearance, quadrature
+from planner.curve import BezierCurve, FlatCurve, MonomialCurve, sample, sample_normalised
+from planner.flat import wrap_angle
+from planner.problem import Problem
+
+FloatArray = NDArray[np.float64]
+Status = Literal["optimal", "feasible", "infeasible", "timeout", "failed"]
+
+#: End conditions must hold to this (m, rad, m/s).
+BOUNDARY_TOLERANCE = 1e-6
+#: Limits must hold on the dense grid to this relative tolerance.
+LIMIT_TOLERANCE = 1e-6
+#: Points of the dense grid for clearance and limit checks.
+DENSE_POINTS = 2001
+#: Accurate quadrature: graded Gauss intervals and points per interval.
+ACCURATE_INTERVALS = 200
+ACCURATE_ORDER = 8
+ACCURATE_GRADING = 0.95
+
+
+@dataclass(frozen=True)
+class Violation:
+    """A constraint the plan does not meet: the contract path it concerns and by how much.
+
+    Attributes
+    ----------
+    constraint : str
+        ``obstacles.3``, ``limits.v_max``, ``goal.theta``, ...
+    amount : float
+        Size of the violation in the constraint's units (m, rad, m/s, ...).
+    """
+
+    constraint: str
+    amount: float
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """What the final curve achieves, measured independently of any solver."""
+
+    effort: float
+    min_sampled: float | None
+    certified_lower_bound: float | None
+    per_disc_certified: FloatArray
+    boundary_position: float
+    boundary_heading: float
+    boundary_speed: float
+    limit_ratios: dict[str, float]
+    violations: tuple[Violation, ...]
+
+
+@lru_cache(maxsize=8)
+def _dense_grid(points: int) -> FloatArray:
+    grid = np.linspace(0.0, 1.0, points)
+    grid.setflags(write=False)
+    return grid
+
+
+def accurate_effort(curve: FlatCurve, omega_weight: float) -> float:
+    """:math:`\\int_0^T (v^2 + w_\\omega \\omega^2) dt` on a Gauss rule graded towards the ends.
+
+    1600 nodes, end intervals about 1e-4 T wide, so the fast heading swing near a rest end
+    (see the planning notes) is resolved.
+    """
+    nodes, weights = quadrature.gauss_rule(ACCURATE_INTERVALS, ACCURATE_ORDER, ACCURATE_GRADING)
+    traj = sample_normalised(curve, nodes)
+    integrand = traj.v**2 + omega_weight * traj.omega**2
+    return float(curve.final_time * np.dot(weights, integrand))
+
+
+def assess(problem: Problem, curve: FlatCurve) -> Assessment:
+    """Measure cost, clearance, limits and end conditions of a curve for a problem."""
+    effort = accurate_effort(curve, problem.weights.omega)
+    traj = sample_normalised(curve, _dense_grid(max(DENSE_POINTS, problem.samples)))
+    violations: list[Violation] = []
+
+    min_sampled = certified = None
+    per_disc = np.zeros(0)
+    if problem.obstacles:
+        centres = [(d.x, d.y) for d in problem.obstacles]
+        radii = problem.inflated_radii
+        min_sampled = float(clearance.sampled_clearance(traj.x, traj.y, centres, radii).min())
+        per_disc = clearance.certified_clearance(curve.bezier_points(), centres, radii)
+        certified = float(per_disc.min())
+        for i, value in enumerate(per_disc):
+            if value < 0.0:
+                violations.append(Violation(f"obstacles.{i}", float(-value)))
+
+    p, s, g = problem, problem.start, problem.goal
+    position = max(
+        math.hypot(traj.x[0] - s.x, traj.y[0] - s.y), math.hypot(traj.x[-1] - g.x, traj.y[-1] - g.y)
+    )
+    heading_start = abs(float(wrap_angle(traj.theta[0] - s.theta)))
+    heading_goal = abs(float(wrap_angle(traj.theta[-1] - g.theta)))
+    speed_start = abs(traj.v[0] - s.v)
+    speed_goal = abs(traj.v[-1] - g.v)
+    for name, value, tol in (
+        ("start", math.hypot(traj.x[0] - s.x, traj.y[0] - s.y), BOUNDARY_TOLERANCE),
+        ("goal", math.hypot(traj.x[-1] - g.x, traj.y[-1] - g.y), BOUNDARY_TOLERANCE),
+        ("start.theta", heading_start, BOUNDARY_TOLERANCE),
+        ("goal.theta", heading_goal, BOUNDARY_TOLERANCE),
+        ("start.v", speed_start, BOUNDARY_TOLERANCE),
+        ("goal.v", speed_goal, BOUNDARY_TOLERANCE),
+    ):
+        if value > tol:
+            violations.append(Violation(name, float(value)))
+    if np.any(traj.v[1:-1] <= 0.0):
+        violations.append(Violation("forward_motion", float(-traj.v[1:-1].min())))
+
+    ratios: dict[str, float] = {}
+    lim = p.limits
+    checks: list[tuple[str, float | None, FloatArray]] = [
+        ("v_max", lim.v_max, traj.v),
+        ("omega_max", lim.omega_max, np.abs(traj.omega)),
+        ("a_max", lim.a_max, np.abs(traj.accel)),
+    ]
+    if lim.wheel_speed_max is not None and lim.track_width is not None:
+        rim = np.maximum(
+            np.abs(traj.v + traj.omega * lim.track_width / 2),
+            np.abs(traj.v - traj.omega * lim.track_width / 2),
+        )
+        checks.append(("wheel_speed_max", lim.wheel_speed_max, rim))
+    for name, bound, values in checks:
+        if bound is None:
+            continue
+        peak = float(values.max())
+        ratios[name] = peak / bound
+        if peak > bound * (1 + LIMIT_TOLERANCE):
+            violations.append(Violation(f"limits.{name}", peak - bound))
+    return Assessment(
+        effort=effort,
+        min_sampled=min_sampled,
+        certified_lower_bound=certified,
+        per_disc_certified=per_disc,
+        boundary_position=float(position),
+        boundary_heading=max(heading_start, heading_goal),
+        boundary_speed=float(max(speed_start, speed_goal)),
+        limit_ratios=ratios,
+        violations=tuple(violations),
+    )
+
+
+@dataclass(frozen=True)
+class SolverStats:
+    """What the numerical solver did.
+
+    Attributes
+    ----------
+    iterations : int
+        Ipopt iterations, summed over every solve the plan took.
+    wall_time_ms : float
+        Wall time of the whole planning call, ms.
+    return_status : str
+        Ipopt's status of the solve that produced the plan.
+    solves : int
+        NLP solves made (margin refinements and alternative guesses included).
+    objective : float
+        The solver's own objective value, for comparison with the accurate ``cost.total``.
+    """
+
+    iterations: int
+    wall_time_ms: float
+    return_status: str
+    solves: int = 1
+    objective: float | None = None
+    build_time_ms: float = 0.0
+
+
+@dataclass
+class Plan:
+    """A planned trajectory, shaped like the contract's Plan JSON (:meth:`to_dict`).
+
+    Attributes
+    ----------
+    method : str
+    status : {"optimal", "feasible", "infeasible", "timeout", "failed"}
+    curve : BezierCurve or MonomialCurve
+        The exact flat outputs; ``curve.final_time`` is T_f in s.
+    cost_effort : float
+        :math:`\\int (v^2 + w_\\omega \\omega^2) dt`, m^2/s (with omega in rad/s).
+    cost_time : float
+        :math:`w_T T_f`.
+    times : ndarray, shape (samples,)
+        Instants of the sampled trajectory, s.
+    assessment : Assessment
+    solver : SolverStats or None
+    options : dict
+        Options that shaped the plan, for reproduction.
+    """
+
+    method: str
+    status: Status
+    curve: BezierCurve | MonomialCurve
+    cost_effort: float
+    cost_time: float
+    times: FloatArray
+    assessment: Assessment
+    solver: SolverStats | None
+    options: dict[str, Any] = field(default_factory=dict)
+    warm: Any = field(default=None, repr=False, compare=False)
+
+    @property
+    def final_time(self) -> float:
+        return float(self.curve.final_time)
+
+    @property
+    def cost(self) -> float:
+        """Total cost, effort plus time term."""
+        return self.cost_effort + self.cost_time
+
+    @property
+    def violations(self) -> tuple[Violation, ...]:
+        return self.assessment.violations
+
+    def trajectory(self) -> dict[str, FloatArray]:
+        """The sampled trajectory: t (s), x, y (m), theta (rad), v (m/s), omega (rad/s)."""
+        traj = sample(self.curve, self.times)
+        return {
+            "t": self.times,
+            "x": traj.x,
+            "y": traj.y,
+            "theta": traj.theta,
+            "v": traj.v,
+            "omega": traj.omega,
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        """The contract's Plan JSON (plain Python types, finite numbers)."""
+        from planner import __version__
+
+        a = self.assessment
+        return {
+            "method": self.method,
+            "status": self.status,
+            "final_time": self.final_time,
+            "cost": {"total": self.cost, "effort": self.cost_effort, "time": self.cost_time},
+            "trajectory": {k: [float(x) for x in v] for k, v in self.trajectory().items()},
+            "flat_outputs": self.curve.to_dict(),
+            "clearance": None
+            if a.certified_lower_bound is None
+            else {
+                "min_sampled": a.min_sampled,
+                "certified_lower_bound": a.certified_lower_bound,
+            },
+            "boundary_error": {
+                "position": a.boundary_position,
+                "heading": a.boundary_heading,
+                "speed": a.boundary_speed,
+            },
+            "violations": [{"constraint": v.constraint, "amount": v.amount} for v in a.violations],
+            "solver": None
+            if self.solver is None
+            else {
+                "iterations": self.solver.iterations,
+                "wall_time_ms": self.solver.wall_time_ms,
+                "return_status": self.solver.return_status,
+                "solves": self.solver.solves,
+                "objective": self.solver.objective,
+                "build_time_ms": self.solver.build_time_ms,
+            },
+            "planner": {"version": __version__, "options": dict(self.options)},
+        }
+
+
+def closed_form_status(assessment: Assessment) -> Status:
+    """Status of a plan no solver produced: feasible if every constraint holds."""
+    return "infeasible" if assessment.violations else "feasible"
+
+
+def make_plan(
+    problem: Problem,
+    method: str,
+    curve: BezierCurve | MonomialCurve,
+    status: Status | None,
+    solver: SolverStats | None,
+    options: dict[str, Any],
+    assessment: Assessment | None = None,
+    warm: Any = None,
+) -> Plan:
+    """Assemble a Plan; ``status=None`` means "decide from the assessment alone"."""
+    a = assessment if assessment is not None else assess(problem, curve)
+    final_status: Status = closed_form_status(a) if status is None else status
+    times = np.linspace(0.0, curve.final_time, problem.samples)
+    return Plan(
+        method=method,
+        status=final_status,
+        curve=curve,
+        cost_effort=a.effort,
+        cost_time=problem.weights.time * curve.final_time,
+        times=times,
+        assessment=a,
+        solver=solver,
+        options=options,
+        warm=warm,
+    )
+
+
+#: Ipopt statuses that mean the solver broke down rather than stopped.
+BREAKDOWNS = frozenset(
+    {
+        "Invalid_Number_Detected",
+        "Error_In_Step_Computation",
+        "Internal_Error",
+        "Insufficient_Memory",
+        "Invalid_Problem_Definition",
+        "Invalid_Option",
+        "Unrecoverable_Exception",
+        "NonIpopt_Exception_Thrown",
+        "Not_Enough_Degrees_Of_Freedom",
+    }
+)
+TIMEOUTS = frozenset({"Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"})
+
+
+def solver_status(return_status: str, success: bool, assessment: Assessment) -> Status:
+    """Status of a solver's plan, from Ipopt's word and the independent assessment.
+
+    ``optimal`` needs both a converged solver and every constraint proven on the final curve;
+    ``feasible`` is every constraint proven without a certificate of optimality.
+    """
+    if return_status in TIMEOUTS:
+        return "timeout"
+    if assessment.violations:
+        return "failed" if return_status in BREAKDOWNS else "infeasible"
+    return "optimal" if success and return_status == "Solve_Succeeded" else "feasible"
