@@ -204,8 +204,18 @@ class CompiledSolver:
     build_time: float
 
 
+#: CasADi's symbolic core is not thread-safe: two threads building at once crash the process.
+#: Every build, here and in other modules, holds this lock.
+BUILD_LOCK = threading.Lock()
+
+
 def build(shape: SolverShape) -> CompiledSolver:
     """Build the NLP of one shape (0.1 to 1 s); see the module docstring for the math."""
+    with BUILD_LOCK:
+        return _build(shape)
+
+
+def _build(shape: SolverShape) -> CompiledSolver:
     began = time.perf_counter()
     n = shape.degree
     x = ca.SX.sym("x", decision_size(shape))

@@ -338,9 +338,7 @@ def _parse(data: Any) -> Problem:
         r.number(top, "timeout_s", "timeout_s")
     robot_radius = r.number(top, "robot_radius", "robot_radius", 0.0)
     final_time = r.number(top, "final_time", "final_time", None)
-    if r.errors:
-        raise InvalidProblem(r.errors)
-    return Problem(
+    fields = dict(
         start=poses["start"],
         goal=poses["goal"],
         obstacles=tuple(discs),
@@ -353,6 +351,15 @@ def _parse(data: Any) -> Problem:
         samples=samples,
         options=PlannerOptions(**option_values),
     )
+    if r.errors:
+        # Report the semantic errors of the fields that did parse, too: one entry per field.
+        unchecked = object.__new__(Problem)
+        for key, value in fields.items():
+            object.__setattr__(unchecked, key, value)
+        seen = {e.field for e in r.errors}
+        extra = [e for e in _check(unchecked) if e.field not in seen]
+        raise InvalidProblem(r.errors + extra)
+    return Problem(**fields)
 
 
 # --- semantic checks -----------------------------------------------------------------------

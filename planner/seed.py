@@ -35,7 +35,7 @@ import numpy as np
 
 from planner import quadrature
 from planner.curve import MonomialCurve
-from planner.optimal import SolverCache, slots_for
+from planner.optimal import BUILD_LOCK, SolverCache, slots_for
 from planner.problem import Problem
 from planner.result import Plan, SolverStats, assess, make_plan, solver_status
 
@@ -101,6 +101,11 @@ class SeedSolver:
 
 def build_seed(shape: SeedShape) -> SeedSolver:
     """Build the two-variable NLP. Decision: (alpha, T) with a4 = alpha D / T^4 for scaling."""
+    with BUILD_LOCK:
+        return _build_seed(shape)
+
+
+def _build_seed(shape: SeedShape) -> SeedSolver:
     began = time.perf_counter()
     x = ca.SX.sym("x", 2)
     p = ca.SX.sym("p", 10 + _SLOT_PARAMS * shape.slots)

@@ -1,0 +1,65 @@
+import numpy as np
+import pytest
+
+from planner import BezierCurve, MonomialCurve, bezier, clearance
+from tests.conftest import power_polynomials
+
+
+def test_split_pieces_trace_the_same_curve():
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(8, 2))
+    left, right = bezier.split_matrices(7, 0.3)
+    s = np.linspace(0, 1, 11)
+    whole = bezier.evaluate(points, np.concatenate([0.3 * s, 0.3 + 0.7 * s]))[0]
+    pieces = np.concatenate(
+        [bezier.evaluate(left @ points, s)[0], bezier.evaluate(right @ points, s)[0]]
+    )
+    np.testing.assert_allclose(pieces, whole, atol=1e-12)
+    seg = bezier.segment_matrix(7, 0.2, 0.6) @ points
+    np.testing.assert_allclose(
+        bezier.evaluate(seg, s)[0], bezier.evaluate(points, 0.2 + 0.4 * s)[0], atol=1e-12
+    )
+
+
+def test_derivatives_match_power_basis():
+    rng = np.random.default_rng(1)
+    curve = BezierCurve(rng.normal(size=(10, 2)), 3.0)
+    x, y = power_polynomials(curve)
+    t = np.linspace(0, 3, 17)
+    flag = curve.flag(t, 3)
+    for j in range(4):
+        np.testing.assert_allclose(flag[0, j], x.deriv(j)(t), atol=1e-9)
+        np.testing.assert_allclose(flag[1, j], y.deriv(j)(t), atol=1e-9)
+
+
+def test_monomial_to_bezier_is_exact():
+    curve = MonomialCurve(np.array([1.0, -2.0, 0.5, 0.3, -0.1]), np.array([0.0, 1.0, 2.0]), 2.5)
+    as_bezier = BezierCurve(curve.bezier_points(), 2.5)
+    t = np.linspace(0, 2.5, 23)
+    np.testing.assert_allclose(as_bezier.flag(t, 3), curve.flag(t, 3), atol=1e-10)
+
+
+def test_squared_distance_coefficients_are_the_polynomial():
+    rng = np.random.default_rng(2)
+    points = rng.normal(size=(6, 2))
+    centre = np.array([0.3, -0.2])
+    coeffs = bezier.squared_distance_coefficients(points, centre)
+    tau = np.linspace(0, 1, 31)
+    direct = np.sum((bezier.evaluate(points, tau)[0] - centre) ** 2, axis=1)
+    via = bezier.basis_matrix(10, tau) @ coeffs
+    np.testing.assert_allclose(via, direct, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_certified_clearance_is_a_tight_lower_bound(seed):
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(10, 2)) * 3
+    centres = rng.normal(size=(3, 2)) * 3
+    radii = rng.uniform(0.2, 1.0, 3)
+    tau = np.linspace(0, 1, 400_001)
+    z = bezier.evaluate(points, tau)[0]
+    dense = clearance.sampled_clearance(z[:, 0], z[:, 1], centres, radii)
+    proven = clearance.certified_clearance(points, centres, radii)
+    # A proof never exceeds the truth, and it is tight (dense grid error is ~ 1e-10 here).
+    assert np.all(proven <= dense + 1e-9)
+    np.testing.assert_allclose(proven, dense, atol=2e-6)

@@ -1,0 +1,297 @@
+"""The optimal planner, judged by independent computations."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from planner import Problem, plan
+from planner.curve import sample
+from planner.optimal import SolverCache
+from tests.conftest import independent_effort, power_polynomials
+
+#: Dense multiple shooting (N = 150) optimum of the continuous problem, from the planning notes.
+REFERENCE_FREE = 14.555
+REFERENCE_ONE_DISC = 15.205
+DISC = {"x": 2.5, "y": 2.5, "radius": 1.0}
+
+
+def _dense_clearance(result, problem: Problem, points: int = 20_001) -> float:
+    x, y = power_polynomials(result.curve)
+    t = np.linspace(0, result.final_time, points)
+    xs, ys = x(t), y(t)
+    return min(
+        math.hypot(0, 0) + np.min(np.hypot(xs - d.x, ys - d.y)) - r
+        for d, r in zip(problem.obstacles, problem.inflated_radii, strict=False)
+    )
+
+
+def _heading_at_rest(result) -> tuple[float, float]:
+    """Rest headings from the power polynomials: along z''(0) leaving, along -z''(T) arriving."""
+    x, y = power_polynomials(result.curve)
+    t_end = result.final_time
+    return (
+        math.atan2(y.deriv(2)(0.0), x.deriv(2)(0.0)),
+        math.atan2(-y.deriv(2)(t_end), -x.deriv(2)(t_end)),
+    )
+
+
+def test_seed_problem(seed_problem_dict):
+    problem = Problem.from_dict(seed_problem_dict)
+    result = plan(problem)
+    assert result.status == "optimal"
+    a = result.assessment
+    assert a.boundary_position <= 1e-6 and a.boundary_heading <= 1e-6 and a.boundary_speed <= 1e-6
+    start_heading, goal_heading = _heading_at_rest(result)
+    assert abs(start_heading) < 1e-6 and abs(goal_heading) < 1e-6
+    x, y = power_polynomials(result.curve)
+    assert abs(x.deriv()(0)) + abs(y.deriv()(0)) < 1e-9  # at rest at both ends
+    assert abs(x.deriv()(result.final_time)) + abs(y.deriv()(result.final_time)) < 1e-9
+    assert (x(result.final_time), y(result.final_time)) == pytest.approx((5, 5), abs=1e-9)
+    # Its cost is the true integral of its curve, and within 2% of the continuous optimum.
+    assert result.cost_effort == pytest.approx(independent_effort(result.curve, 0.1), rel=1e-8)
+    assert result.cost_time == pytest.approx(result.final_time)
+    assert REFERENCE_FREE * 0.999 <= result.cost <= REFERENCE_FREE * 1.02
+    assert result.solver.objective == pytest.approx(result.cost, rel=1e-4)
+    assert result.to_dict()["clearance"] is None
+
+
+def test_seed_problem_with_one_disc(seed_problem_dict):
+    problem = Problem.from_dict({**seed_problem_dict, "obstacles": [DISC]})
+    result = plan(problem)
+    assert result.status == "optimal"
+    assert result.assessment.certified_lower_bound >= 0.0
+    assert _dense_clearance(result, problem) >= result.assessment.certified_lower_bound - 1e-12
+    assert REFERENCE_ONE_DISC * 0.999 <= result.cost <= REFERENCE_ONE_DISC * 1.02
+    assert result.cost_effort == pytest.approx(independent_effort(result.curve, 0.1), rel=1e-8)
+    d = result.to_dict()
+    assert d["clearance"]["certified_lower_bound"] <= d["clearance"]["min_sampled"]
+    assert d["flat_outputs"]["basis"] == "bezier" and len(d["flat_outputs"]["x"]) == 10
+
+
+def _scenes() -> list[dict]:
+    return [
+        {"start": {"x": 0, "y": 0, "theta": 0}, "goal": {"x": 5, "y": 5, "theta": 0}},
+        {
+            "start": {"x": 0, "y": 0, "theta": 0},
+            "goal": {"x": 5, "y": 5, "theta": 0},
+            "obstacles": [DISC],
+        },
+        {"start": {"x": 0, "y": 0, "theta": 1.0, "v": 1.0}, "goal": {"x": 5, "y": 2, "theta": 0}},
+        {"start": {"x": 0, "y": 0, "theta": 0}, "goal": {"x": -2, "y": 1, "theta": math.pi}},
+        {
+            "start": {"x": 1, "y": -1, "theta": 2.0, "v": 0.5},
+            "goal": {"x": 4, "y": 3, "theta": 0.5, "v": 0.8},
+        },
+    ]
+
+
+@pytest.mark.parametrize("index", range(5))
+def test_integrating_the_inputs_reproduces_the_plan(index):
+    problem = Problem.from_dict(_scenes()[index])
+    result = plan(problem)
+    assert result.status == "optimal"
+    curve = result.curve
+    initial = sample(curve, [0.0])
+
+    def rhs(t, state):
+        u = sample(curve, [min(max(t, 0.0), curve.final_time)])
+        return [u.v[0] * math.cos(state[2]), u.v[0] * math.sin(state[2]), u.omega[0]]
+
+    times = np.linspace(0, curve.final_time, 41)
+    sol = solve_ivp(
+        rhs,
+        (0, curve.final_time),
+        [initial.x[0], initial.y[0], initial.theta[0]],
+        t_eval=times,
+        rtol=1e-10,
+        atol=1e-10,
+        method="DOP853",
+    )
+    planned = sample(curve, times)
+    np.testing.assert_allclose(sol.y[0], planned.x, atol=1e-6)
+    np.testing.assert_allclose(sol.y[1], planned.y, atol=1e-6)
+    heading_error = np.angle(np.exp(1j * (sol.y[2] - planned.theta)))
+    np.testing.assert_allclose(heading_error, 0, atol=1e-6)
+
+
+def _random_scene(rng: np.random.Generator, discs: int) -> dict:
+    goal = np.array([10.0, rng.uniform(-3, 3)])
+    obstacles = []
+    while len(obstacles) < discs:
+        c = rng.uniform([1.0, -4.0], [9.0, 4.0])
+        r = rng.uniform(0.3, 1.0)
+        if np.hypot(*c) > r + 0.5 and np.hypot(*(c - goal)) > r + 0.5:
+            obstacles.append({"x": float(c[0]), "y": float(c[1]), "radius": float(r)})
+    return {
+        "start": {"x": 0, "y": 0, "theta": float(rng.uniform(-1, 1))},
+        "goal": {"x": float(goal[0]), "y": float(goal[1]), "theta": float(rng.uniform(-1, 1))},
+        "obstacles": obstacles,
+        "robot_radius": 0.1,
+    }
+
+
+def test_random_scenes_are_collision_free_where_claimed():
+    rng = np.random.default_rng(2026)
+    claimed = 0
+    for k in range(10):
+        problem = Problem.from_dict(_random_scene(rng, 3 + k % 6))
+        result = plan(problem)
+        if result.status in ("optimal", "feasible"):
+            claimed += 1
+            dense = _dense_clearance(result, problem)
+            assert dense >= 0.0, (k, dense)
+            assert 0.0 <= result.assessment.certified_lower_bound <= dense + 1e-9
+            assert result.assessment.boundary_heading <= 1e-6
+            assert result.cost_effort == pytest.approx(
+                independent_effort(result.curve, 0.1), rel=1e-6
+            )
+        else:
+            assert result.violations, "a plan that is not proven must say what fails"
+    assert claimed >= 9
+
+
+LIMITS = [
+    {"v_max": 0.8},
+    {"omega_max": 0.5},
+    {"a_max": 0.4},
+    {"wheel_speed_max": 0.7, "track_width": 0.5},
+    {"v_max": 1.0, "omega_max": 0.8, "a_max": 0.6},
+]
+
+
+@pytest.mark.parametrize("limits", LIMITS, ids=[",".join(x) for x in LIMITS])
+def test_limits_hold_on_a_dense_grid(seed_problem_dict, limits):
+    problem = Problem.from_dict({**seed_problem_dict, "obstacles": [DISC], "limits": limits})
+    result = plan(problem)
+    assert result.status == "optimal"
+    x, y = power_polynomials(result.curve)
+    t = np.linspace(0, result.final_time, 20_001)[1:-1]
+    dx, dy, ddx, ddy = x.deriv()(t), y.deriv()(t), x.deriv(2)(t), y.deriv(2)(t)
+    v = np.hypot(dx, dy)
+    omega = (dx * ddy - ddx * dy) / v**2
+    accel = (dx * ddx + dy * ddy) / v
+    tol = 1 + 1e-6
+    if "v_max" in limits:
+        assert v.max() <= limits["v_max"] * tol
+    if "omega_max" in limits:
+        assert np.abs(omega).max() <= limits["omega_max"] * tol
+    if "a_max" in limits:
+        assert np.abs(accel).max() <= limits["a_max"] * tol
+    if "wheel_speed_max" in limits:
+        half = limits["track_width"] / 2
+        rim = np.maximum(np.abs(v + omega * half), np.abs(v - omega * half))
+        assert rim.max() <= limits["wheel_speed_max"] * tol
+    assert result.assessment.certified_lower_bound >= 0
+
+
+def test_optimal_is_no_worse_than_a_feasible_cubic():
+    # Moving ends along the line's direction: here the cubic can meet every constraint.
+    rng = np.random.default_rng(7)
+    compared = 0
+    for _ in range(6):
+        goal = rng.uniform([4, -2], [8, 2])
+        heading = math.atan2(goal[1], goal[0])
+        base = {
+            "start": {"x": 0, "y": 0, "theta": heading, "v": float(rng.uniform(0.5, 1.5))},
+            "goal": {
+                "x": float(goal[0]),
+                "y": float(goal[1]),
+                "theta": heading,
+                "v": float(rng.uniform(0.5, 1.5)),
+            },
+        }
+        optimal = plan(Problem.from_dict(base))
+        assert optimal.status == "optimal"
+        for final_time in (optimal.final_time, 0.7 * optimal.final_time, 1.5 * optimal.final_time):
+            cubic = plan(Problem.from_dict({**base, "method": "cubic", "final_time": final_time}))
+            if cubic.status == "feasible":
+                compared += 1
+                assert optimal.cost <= cubic.cost + 1e-9
+    assert compared >= 6
+
+
+def test_fixed_and_bounded_final_time(seed_problem_dict):
+    fixed = plan(Problem.from_dict({**seed_problem_dict, "final_time": 4.0}))
+    assert fixed.status == "optimal" and fixed.final_time == pytest.approx(4.0, abs=1e-12)
+    bounded = plan(Problem.from_dict({**seed_problem_dict, "final_time_bounds": [1.0, 3.0]}))
+    # The free optimum is near 7.4 s, so the bound is active.
+    assert bounded.status == "optimal" and bounded.final_time == pytest.approx(3.0, abs=1e-6)
+    assert fixed.cost > plan(Problem.from_dict(seed_problem_dict)).cost
+
+
+def test_walled_off_goal_is_reported_not_faked():
+    ring = [
+        {"x": 5 + 1.6 * math.cos(a), "y": 5 + 1.6 * math.sin(a), "radius": 0.75}
+        for a in np.linspace(0, 2 * math.pi, 10, endpoint=False)
+    ]
+    problem = Problem.from_dict(
+        {"start": {"x": 0, "y": 0}, "goal": {"x": 5, "y": 5}, "obstacles": ring}
+    )
+    result = plan(problem)
+    assert result.status in ("infeasible", "failed")
+    assert any(v.constraint.startswith("obstacles.") for v in result.violations)
+    assert result.assessment.certified_lower_bound < 0
+
+
+def test_sparse_samples_are_refined_until_proven(seed_problem_dict):
+    problem = Problem.from_dict(
+        {**seed_problem_dict, "obstacles": [DISC], "options": {"constraint_samples": 6}}
+    )
+    result = plan(problem)
+    assert result.status == "optimal"
+    assert result.assessment.certified_lower_bound >= 0
+    assert _dense_clearance(result, problem) >= 0
+    assert max(result.options["margins"]) > 0
+
+
+def test_cache_reuses_solvers_across_problems():
+    cache = SolverCache()
+    rng = np.random.default_rng(5)
+    first = Problem.from_dict(_random_scene(rng, 5))
+    second = Problem.from_dict(_random_scene(rng, 6))  # same padded slot count (6)
+    plan(first, cache=cache)
+    builds = cache.builds
+    result = plan(second, cache=cache)
+    assert cache.builds == builds
+    assert result.solver.build_time_ms == 0.0
+
+
+def test_threads_never_share_a_solver():
+    problems = [Problem.from_dict(s) for s in _scenes()[:4]]
+    expected = [plan(p).cost for p in problems]
+    cache = SolverCache()
+    results: dict[int, float] = {}
+    errors: list[BaseException] = []
+
+    def work(i: int) -> None:
+        try:
+            for _ in range(3):
+                results[i] = plan(problems[i], cache=cache).cost
+        except BaseException as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    for i, cost in enumerate(expected):
+        assert results[i] == pytest.approx(cost, rel=1e-9)
+
+
+def test_warm_start_from_a_nearby_plan(seed_problem_dict):
+    # Moved along the diagonal, the disc leaves both sides equally good, so cold and warm
+    # solves agree on the cost whichever side each takes (a warm start keeps its side).
+    first = plan(Problem.from_dict({**seed_problem_dict, "obstacles": [DISC]}))
+    moved = Problem.from_dict({**seed_problem_dict, "obstacles": [{**DISC, "x": 2.6, "y": 2.6}]})
+    cold = plan(moved)
+    warm = plan(moved, warm_start=first)
+    assert warm.status == "optimal"
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-6)
+    assert warm.solver.iterations < cold.solver.iterations
