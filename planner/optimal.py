@@ -57,8 +57,6 @@ FloatArray = NDArray[np.float64]
 SLOT_SIZES: tuple[int, ...] = (0, 1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64)
 #: Gauss points per quadrature interval inside the NLP.
 GAUSS_ORDER = 4
-#: Grading of the NLP's quadrature towards the ends (see planner.quadrature).
-GAUSS_GRADING = 0.5
 
 
 def slots_for(count: int) -> int:
@@ -106,6 +104,7 @@ class SolverShape:
     max_wall_time: float
     warm: bool = False
     speed_floor: bool = True
+    quadrature_grading: float = 0.9
 
 
 def free_point_range(shape: SolverShape) -> range:
@@ -254,7 +253,9 @@ def _build(shape: SolverShape) -> CompiledSolver:
         return w, dw, norm2, s, ds
 
     # Cost: (1 / T) * sum_q weight_q (s^2 |W|^2 + w_omega (W x W')^2 / |W|^4) + w_time T.
-    nodes, weights = quadrature.gauss_rule(shape.quadrature_intervals, GAUSS_ORDER, GAUSS_GRADING)
+    nodes, weights = quadrature.gauss_rule(
+        shape.quadrature_intervals, GAUSS_ORDER, shape.quadrature_grading
+    )
     w, dw, norm2, s, _ = along(np.asarray(nodes))
     cross = w[:, 0] * dw[:, 1] - w[:, 1] * dw[:, 0]
     integrand = ca.DM(s**2) * norm2 + w_omega * cross**2 / norm2**2
@@ -302,7 +303,7 @@ def _build(shape: SolverShape) -> CompiledSolver:
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "ipopt.max_wall_time": float(shape.max_wall_time),
-        "ipopt.max_iter": 500,
+        "ipopt.max_iter": 200,
         "ipopt.tol": 1e-8,
         "ipopt.acceptable_tol": 1e-5,
         "ipopt.mu_strategy": "adaptive",

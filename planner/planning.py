@@ -286,6 +286,8 @@ def plan_optimal(
             floor = False
             margins = initial_margins(problem, base, guess.path_length(seed))
         limit_scale: dict[str, float] = {}
+        refinements = 0
+        base = shape_of(problem)
         while solves < o.max_attempts:
             shape = replace(base, warm=lam is not None, speed_floor=floor)
             params = _parameters(problem, shape, margins, limit_scale)
@@ -329,6 +331,7 @@ def plan_optimal(
                 **asdict(o),
                 "slots": base.slots,
                 "guess": guess_index,
+                "quadrature_intervals": shape.quadrature_intervals,
                 "speed_floor": floor,
                 "margins": [float(m) for m in margins],
                 "limit_scale": dict(limit_scale),
@@ -352,9 +355,12 @@ def plan_optimal(
             if status in ("optimal", "timeout"):
                 break
             converged = return_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-            if fooled and not floor:
-                floor, lam = True, None  # re-solve with the speed floor, from this point
-                x0 = x
+            if fooled and refinements < 2:
+                # The quadrature missed a fast turn: add the speed floor, double the nodes,
+                # and re-solve from this point.
+                refinements += 1
+                floor, lam, x0 = True, None, x
+                base = replace(base, quadrature_intervals=2 * base.quadrature_intervals)
                 continue
             if not converged:
                 break  # the solver did not converge from this guess: try the next one

@@ -127,9 +127,9 @@ class PlannerOptions:
         Ipopt's wall-time limit per solve, s.
     """
 
-    degree: int = 9
+    degree: int = 11
     constraint_samples: int = 40
-    quadrature_intervals: int = 16
+    quadrature_intervals: int = 32
     max_attempts: int = 6
     max_wall_time: float = 5.0
 

@@ -70,7 +70,7 @@ def test_seed_problem_with_one_disc(seed_problem_dict):
     assert result.cost_effort == pytest.approx(independent_effort(result.curve, 0.1), rel=1e-8)
     d = result.to_dict()
     assert d["clearance"]["certified_lower_bound"] <= d["clearance"]["min_sampled"]
-    assert d["flat_outputs"]["basis"] == "bezier" and len(d["flat_outputs"]["x"]) == 10
+    assert d["flat_outputs"]["basis"] == "bezier" and len(d["flat_outputs"]["x"]) == 12
 
 
 def _scenes() -> list[dict]:

@@ -63,6 +63,15 @@ def test_seed_optimum_is_a_minimum_of_the_independent_cost(seed_problem_dict):
     assert line.x == pytest.approx(t, abs=1e-3)
 
 
+def test_seed_optimum_of_the_exam_problem_is_the_cubic_stretched(seed_problem_dict):
+    # At a4 = 0 the seed curve is the cubic of Exercise 3.2 stretched to T: effort 60 / T
+    # (60 at T = 1), so J = 60 / T + T is least at T = sqrt(60) with J = 2 sqrt(60).
+    result = plan(Problem.from_dict({**seed_problem_dict, "method": "seed"}))
+    assert abs(result.options["a4"]) < 1e-8
+    assert result.final_time == pytest.approx(math.sqrt(60), rel=1e-6)
+    assert result.cost == pytest.approx(2 * math.sqrt(60), rel=1e-8)
+
+
 def test_seed_reports_heading_honestly(seed_problem_dict):
     result = plan(Problem.from_dict({**seed_problem_dict, "method": "seed"}))
     # It cannot hold heading 0 at rest: it leaves along atan2(b2, a2).
