@@ -28,7 +28,8 @@ away from zero; the cost is then smooth and its Gauss quadrature accurate, which
 checks against an independent dense quadrature of the final curve.
 
 **Build once, solve many.** Everything about a problem that is a number (poses, weights, disc
-centres and radii, limits, margins) is a solver parameter. Discs go into padded slots
+centres and radii, limits, margins, and the instants where each disc is checked) is a solver
+parameter. Discs go into padded slots
 (1, 2, 3, 4, 6, 8, ...), inactive slots switched off by a 0/1 flag, so a new request reuses a cached
 solver of its shape. A solver instance is only ever used by one thread at a time: the cache
 hands out instances from a pool and builds another when all are busy (two threads in one
@@ -78,7 +79,10 @@ class SolverShape:
     slots : int
         Padded number of disc slots.
     constraint_samples : int
-        Interior instants where discs, speed floor and limits are imposed.
+        Evenly spaced interior instants where the speed floor and limits are imposed.
+    disc_samples : int
+        Instants per disc slot where its clearance is imposed. Their normalised times are
+        parameters: the planner places them where the curve comes near that disc.
     quadrature_intervals : int
         Gauss intervals of the cost.
     rest_start, rest_end : bool
@@ -97,6 +101,7 @@ class SolverShape:
     degree: int
     slots: int
     constraint_samples: int
+    disc_samples: int
     quadrature_intervals: int
     rest_start: bool
     rest_end: bool
@@ -185,11 +190,23 @@ def sample_times(shape: SolverShape) -> FloatArray:
 _POSE_PARAMS = 10  # start(2) goal(2) e_start(2) e_goal(2) v_start v_goal
 _SCALAR_PARAMS = 3  # w_omega, w_time, w_min
 _LIMIT_PARAMS = 5  # v_max, omega_max, a_max, wheel_speed_max, half track width
-_SLOT_PARAMS = 4  # cx, cy, radius incl. margin, active flag
+_SLOT_HEAD = 4  # cx, cy, radius incl. margin, active flag; then the slot's sample times
+
+
+def slot_size(shape: SolverShape) -> int:
+    """Parameters per disc slot: centre, radius with margin, 0/1 flag, sample times."""
+    return _SLOT_HEAD + shape.disc_samples
 
 
 def parameter_size(shape: SolverShape) -> int:
-    return _POSE_PARAMS + _SCALAR_PARAMS + _LIMIT_PARAMS + _SLOT_PARAMS * shape.slots
+    return _POSE_PARAMS + _SCALAR_PARAMS + _LIMIT_PARAMS + slot_size(shape) * shape.slots
+
+
+def bernstein(degree: int, tau: Any) -> Any:
+    """Bernstein basis at symbolic or numeric times: shape (len(tau), degree + 1)."""
+    one_minus = 1 - tau
+    columns = [comb(degree, k) * tau**k * one_minus ** (degree - k) for k in range(degree + 1)]
+    return ca.horzcat(*columns)
 
 
 @dataclass
@@ -263,14 +280,16 @@ def _build(shape: SolverShape) -> CompiledSolver:
     objective = effort / final_time + w_time * final_time
 
     tau = sample_times(shape)
-    z = ca.mtimes(ca.DM(bezier.basis_matrix(n, tau)), points)
     w, dw, norm2, s, ds = along(tau)
     constraints = []
     # Speed floor: |Z'|^2 = s^2 |W|^2 >= (w_min tau (1 - tau))^2.
     if shape.speed_floor:
         constraints.append(ca.DM(s**2) * norm2 - (w_min * ca.DM(tau * (1 - tau))) ** 2)
     for i in range(shape.slots):
-        cx, cy, radius, active = (p[slot0 + _SLOT_PARAMS * i + k] for k in range(4))
+        offset = slot0 + slot_size(shape) * i
+        cx, cy, radius, active = (p[offset + k] for k in range(4))
+        times = p[offset + _SLOT_HEAD : offset + slot_size(shape)]
+        z = ca.mtimes(bernstein(n, times), points)
         # An inactive slot (active = 0) becomes the constant constraint 1 >= 0.
         clearance2 = (z[:, 0] - cx) ** 2 + (z[:, 1] - cy) ** 2 - radius**2
         constraints.append(active * clearance2 + (1 - active))

@@ -54,7 +54,7 @@ class WarmStart:
     x: FloatArray
     lam_x: FloatArray
     lam_g: FloatArray
-    margins: tuple[float, ...] = ()
+    windows: DiscWindows
 
 
 def plan(
@@ -91,6 +91,7 @@ def shape_of(problem: Problem, warm: bool = False, speed_floor: bool = False) ->
         degree=o.degree,
         slots=slots_for(len(problem.obstacles)),
         constraint_samples=o.constraint_samples,
+        disc_samples=o.disc_samples,
         quadrature_intervals=o.quadrature_intervals,
         rest_start=problem.start.v == 0.0,
         rest_end=problem.goal.v == 0.0,
@@ -112,7 +113,11 @@ def _ends(problem: Problem) -> tuple[FloatArray, ...]:
 
 
 def _parameters(
-    problem: Problem, shape: SolverShape, margins: FloatArray, limit_scale: dict[str, float]
+    problem: Problem,
+    shape: SolverShape,
+    margins: FloatArray,
+    limit_scale: dict[str, float],
+    windows: FloatArray,
 ) -> FloatArray:
     start, goal, e_start, e_goal = _ends(problem)
     lim = problem.limits
@@ -137,12 +142,13 @@ def _parameters(
         limit("wheel_speed_max", lim.wheel_speed_max),
         0.5 * (lim.track_width if lim.track_width is not None else 0.0),
     ]
+    idle = np.linspace(0.0, 1.0, shape.disc_samples)
     for i in range(shape.slots):
         if i < len(problem.obstacles):
             d = problem.obstacles[i]
-            params += [d.x, d.y, d.radius + problem.robot_radius + margins[i], 1.0]
+            params += [d.x, d.y, d.radius + problem.robot_radius + margins[i], 1.0, *windows[i]]
         else:
-            params += [0.0, 0.0, 0.0, 0.0]
+            params += [0.0, 0.0, 0.0, 0.0, *idle]
     return np.array(params, dtype=float)
 
 
@@ -181,27 +187,30 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
         u = tau
     target = guess.smooth_path(polyline, e_start, e_goal, u)
     size = decision_size(shape)
-
-    def points(x: FloatArray) -> FloatArray:
-        pts = control_points(
-            shape, x, start, goal, e_start, e_goal, problem.start.v, problem.goal.v
-        )
-        return np.array([np.asarray(q, dtype=float).ravel() for q in pts])
-
+    # The control points are affine in the decision vector for a fixed T: evaluate them at
+    # the base point and at each unit step in one call (columns of a matrix).
     base = np.zeros(size)
     base[0] = final_time
+    steps = np.tile(base[:, None], (1, size))
+    steps[1:, 1:] += np.eye(size - 1)
+    pts = control_points(
+        shape,
+        steps,
+        start[:, None],
+        goal[:, None],
+        e_start[:, None],
+        e_goal[:, None],
+        problem.start.v,
+        problem.goal.v,
+    )
+    stacked = np.stack([np.broadcast_to(q, (2, size)) for q in pts])  # (n + 1, 2, size)
     basis = bezier.basis_matrix(n, tau)
-    offset = basis @ points(base)
-    columns = []
-    for k in range(1, size):
-        unit = base.copy()
-        unit[k] = 1.0
-        columns.append((basis @ (points(unit) - points(base))).ravel())
+    curves = np.einsum("jk,kdc->jdc", basis, stacked)  # (samples, 2, size)
+    offset = curves[:, :, 0]
     x = base.copy()
-    if columns:
-        a = np.column_stack(columns)
-        sol, *_ = np.linalg.lstsq(a, (target - offset).ravel(), rcond=None)
-        x[1:] = sol
+    if size > 1:
+        columns = (curves[:, :, 1:] - offset[:, :, None]).reshape(-1, size - 1)
+        x[1:], *_ = np.linalg.lstsq(columns, (target - offset).ravel(), rcond=None)
     mu_min = _mu_min(problem, shape)
     k = 1
     for rest in (shape.rest_start, shape.rest_end):
@@ -234,16 +243,127 @@ def _bounds(problem: Problem, shape: SolverShape) -> tuple[FloatArray, FloatArra
 OBJECTIVE_GAP = 1e-4
 
 
-def initial_margins(problem: Problem, shape: SolverShape, length: float) -> FloatArray:
-    """Disc margins (m) that absorb the dip of a curve between constraint samples.
+#: Grid on which windows are placed (normalised time).
+_WINDOW_GRID = np.linspace(0.0, 1.0, 401)
 
-    A curve hugging a disc of radius R touches it at two samples a chord ``l`` apart and dips
-    by about :math:`l^2 / (8 R)` between them; ``l`` is estimated from the guess length L as
-    :math:`1.2 L / (N + 1)`. Certification afterwards decides; this only saves re-solves.
+
+@dataclass(frozen=True)
+class DiscWindows:
+    """Where each disc's clearance is imposed, and the margins that absorb the dip between.
+
+    Attributes
+    ----------
+    times : ndarray, shape (M, K)
+        Normalised sample times per disc.
+    margins : ndarray, shape (M,)
+        Extra radius per disc, m.
     """
-    chord = 1.2 * length / (shape.constraint_samples + 1)
-    radii = np.asarray(problem.inflated_radii, dtype=float)
-    return chord**2 / (8.0 * radii) if radii.size else np.zeros(0)
+
+    times: FloatArray
+    margins: FloatArray
+
+
+def place_windows(
+    problem: Problem,
+    points: FloatArray,
+    count: int,
+    only: FloatArray | None = None,
+    previous: DiscWindows | None = None,
+) -> DiscWindows:
+    """Put each disc's K samples where a curve passes near it, with a margin for the gaps.
+
+    A disc's window spans the normalised times where the curve's clearance from it is below
+    ``max(R / 2, 0.1 m)`` (or the closest approach if it never is), padded by 10% and 0.03.
+    A curve hugging a disc of radius R touches it at samples a chord ``l`` apart and dips by
+    about :math:`l^2 / (8 R)` between them, with :math:`l \\approx 1.2 |Z'| \\Delta\\tau`;
+    that is the initial margin. Certification afterwards decides.
+
+    Parameters
+    ----------
+    problem : Problem
+    points : ndarray, shape (n + 1, 2)
+        Control points of the curve (a guess or the last solution).
+    count : int
+        Samples per disc.
+    only : bool ndarray, shape (M,), optional
+        Re-place only these discs and keep the others from ``previous``.
+    """
+    m = len(problem.obstacles)
+    n = points.shape[0] - 1
+    values = bezier.evaluate(points, _WINDOW_GRID, 1)
+    z, speed = values[0], np.linalg.norm(values[1], axis=1)
+    times = np.zeros((m, count))
+    margins = np.zeros(m)
+    for i, (d, radius) in enumerate(zip(problem.obstacles, problem.inflated_radii, strict=True)):
+        if only is not None and previous is not None and not only[i]:
+            times[i], margins[i] = previous.times[i], previous.margins[i]
+            continue
+        gap = np.hypot(z[:, 0] - d.x, z[:, 1] - d.y) - radius
+        near = gap < max(0.5 * radius, 0.1)
+        if np.any(near):
+            lo, hi = _WINDOW_GRID[near].min(), _WINDOW_GRID[near].max()
+        else:
+            lo = hi = _WINDOW_GRID[int(np.argmin(gap))]
+        pad = 0.1 * (hi - lo) + 0.03
+        lo, hi = max(0.0, lo - pad), min(1.0, hi + pad)
+        times[i] = np.linspace(lo, hi, count)
+        inside = (lo <= _WINDOW_GRID) & (hi >= _WINDOW_GRID)
+        chord = 1.2 * float(speed[inside].max(initial=0.0)) * (hi - lo) / (count - 1)
+        margins[i] = chord**2 / (8.0 * radius)
+        if previous is not None:
+            margins[i] = max(margins[i], previous.margins[i])
+    del n
+    return DiscWindows(times, margins)
+
+
+@dataclass
+class _Attempt:
+    """The state of one line of solves from one starting point."""
+
+    x0: FloatArray
+    lam: tuple[FloatArray, FloatArray] | None
+    windows: DiscWindows
+    shape: SolverShape
+    limit_scale: dict[str, float]
+    refinements: int = 0
+
+
+def _starting_points(problem: Problem, base: SolverShape, warm_start: Plan | None) -> list[Any]:
+    """A compatible warm start first, then the graph's routes (fitted when they are used)."""
+    starts: list[Any] = []
+    previous = warm_start.warm if warm_start is not None else None
+    if isinstance(previous, WarmStart) and replace(
+        previous.shape, warm=False, speed_floor=False
+    ) == replace(base, quadrature_intervals=previous.shape.quadrature_intervals):
+        starts.append(previous)
+    routes = guess.polyline_guesses(problem, count=3)
+    if not routes:  # walled off: a straight line still gives the solver somewhere to start
+        start, goal, *_ = _ends(problem)
+        routes = [np.array([start, goal])]
+    return starts + routes
+
+
+def _attempt_from(
+    problem: Problem, base: SolverShape, start: Any, lbx: FloatArray, ubx: FloatArray
+) -> _Attempt:
+    if isinstance(start, WarmStart):
+        return _Attempt(
+            np.clip(start.x, lbx, ubx),
+            (start.lam_x, start.lam_g),
+            start.windows,
+            replace(start.shape, warm=False),
+            {},
+        )
+    x0 = _fit(problem, base, start)
+    points = _points_of(problem, base, x0)
+    return _Attempt(x0, None, place_windows(problem, points, base.disc_samples), base, {})
+
+
+def _points_of(problem: Problem, shape: SolverShape, x: FloatArray) -> FloatArray:
+    """Control points (n + 1, 2) of a decision vector."""
+    start, goal, e_start, e_goal = _ends(problem)
+    pts = control_points(shape, x, start, goal, e_start, e_goal, problem.start.v, problem.goal.v)
+    return np.array([np.broadcast_to(np.asarray(q, dtype=float).ravel(), (2,)) for q in pts])
 
 
 def plan_optimal(
@@ -256,55 +376,32 @@ def plan_optimal(
     base = shape_of(problem)
     lbx, ubx = _bounds(problem, base)
 
-    # Starting points, fitted lazily: a compatible warm start, then the graph's routes.
-    starts: list[tuple[str, Any]] = []
-    previous = warm_start.warm if warm_start is not None else None
-    if isinstance(previous, WarmStart) and replace(
-        previous.shape, warm=False, speed_floor=True
-    ) == replace(base, speed_floor=True):
-        starts.append(("warm", previous))
-    polylines = guess.polyline_guesses(problem, count=3)
-    if not polylines:  # walled off: a straight line still gives the solver somewhere to start
-        start, goal, *_ = _ends(problem)
-        polylines = [np.array([start, goal])]
-    starts.extend(("route", line) for line in polylines)
-
     best: Plan | None = None
     solves = iterations = 0
     build_ms = 0.0
-    for guess_index, (kind, seed) in enumerate(starts):
+    for guess_index, start in enumerate(_starting_points(problem, base, warm_start)):
         if solves >= o.max_attempts:
             break
-        lam: tuple[FloatArray, FloatArray] | None = None
-        if kind == "warm":
-            x0 = np.clip(seed.x, lbx, ubx)
-            lam = (seed.lam_x, seed.lam_g)
-            floor = seed.shape.speed_floor
-            margins = np.array(seed.margins, dtype=float)
-        else:
-            x0 = _fit(problem, base, seed)
-            floor = False
-            margins = initial_margins(problem, base, guess.path_length(seed))
-        limit_scale: dict[str, float] = {}
-        refinements = 0
-        base = shape_of(problem)
+        attempt = _attempt_from(problem, base, start, lbx, ubx)
         while solves < o.max_attempts:
-            shape = replace(base, warm=lam is not None, speed_floor=floor)
-            params = _parameters(problem, shape, margins, limit_scale)
+            shape = replace(attempt.shape, warm=attempt.lam is not None)
+            params = _parameters(
+                problem, shape, attempt.windows.margins, attempt.limit_scale, attempt.windows.times
+            )
             builds_before = cache.builds
             with cache.lease(shape) as compiled:
                 if cache.builds != builds_before:
                     build_ms += 1e3 * compiled.build_time
                 kwargs: dict[str, Any] = {
-                    "x0": x0,
+                    "x0": attempt.x0,
                     "p": params,
                     "lbx": lbx,
                     "ubx": ubx,
                     "lbg": 0.0,
                     "ubg": np.inf,
                 }
-                if lam is not None and lam[1].size == compiled.constraint_count:
-                    kwargs["lam_x0"], kwargs["lam_g0"] = lam
+                if attempt.lam is not None and attempt.lam[1].size == compiled.constraint_count:
+                    kwargs["lam_x0"], kwargs["lam_g0"] = attempt.lam
                 result = compiled.solver(**kwargs)
                 stats = compiled.solver.stats()
                 x = np.asarray(result["x"], dtype=float).ravel()
@@ -325,16 +422,16 @@ def plan_optimal(
                 x,
                 np.asarray(result["lam_x"], dtype=float).ravel(),
                 np.asarray(result["lam_g"], dtype=float).ravel(),
-                tuple(float(m) for m in margins),
+                attempt.windows,
             )
             options = {
                 **asdict(o),
-                "slots": base.slots,
+                "slots": shape.slots,
                 "guess": guess_index,
                 "quadrature_intervals": shape.quadrature_intervals,
-                "speed_floor": floor,
-                "margins": [float(m) for m in margins],
-                "limit_scale": dict(limit_scale),
+                "speed_floor": shape.speed_floor,
+                "margins": [float(m) for m in attempt.windows.margins],
+                "limit_scale": dict(attempt.limit_scale),
             }
             solver = SolverStats(
                 iterations=iterations,
@@ -354,19 +451,22 @@ def plan_optimal(
                 best = candidate
             if status in ("optimal", "timeout"):
                 break
-            converged = return_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-            if fooled and refinements < 2:
+            if fooled and attempt.refinements < 2:
                 # The quadrature missed a fast turn: add the speed floor, double the nodes,
                 # and re-solve from this point.
-                refinements += 1
-                floor, lam, x0 = True, None, x
-                base = replace(base, quadrature_intervals=2 * base.quadrature_intervals)
+                attempt.refinements += 1
+                attempt.shape = replace(
+                    attempt.shape,
+                    speed_floor=True,
+                    quadrature_intervals=2 * attempt.shape.quadrature_intervals,
+                )
+                attempt.x0, attempt.lam = x, None
                 continue
-            if not converged:
+            if return_status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
                 break  # the solver did not converge from this guess: try the next one
-            if not _tighten(problem, assessment, margins, limit_scale):
+            if not _tighten(problem, assessment, pts, attempt):
                 break
-            x0, lam = x, (state.lam_x, state.lam_g)
+            attempt.x0, attempt.lam = x, (state.lam_x, state.lam_g)
         if best is not None and best.status == "optimal":
             break
     assert best is not None and best.solver is not None
@@ -381,21 +481,42 @@ def plan_optimal(
     return best
 
 
-def _tighten(
-    problem: Problem, assessment: Any, margins: FloatArray, limit_scale: dict[str, float]
-) -> bool:
-    """Raise disc margins and tighten limits that failed between samples; False if none can."""
+def _tighten(problem: Problem, assessment: Any, points: FloatArray, attempt: _Attempt) -> bool:
+    """Fix what failed between samples; False if nothing can be changed.
+
+    A disc whose certified clearance is negative gets its samples moved to where the curve
+    now passes it, if the violation lies outside its window; inside, its margin grows by 1.5
+    times the deficit. A limit exceeded on the dense grid is tightened by 1.5 times the excess.
+    """
     changed = False
-    for i, value in enumerate(assessment.per_disc_certified):
-        if value < 0.0:
-            margins[i] += 1.5 * (-value) + 1e-6
-            changed = True
+    windows = attempt.windows
+    violated = assessment.per_disc_certified < 0.0
+    if np.any(violated):
+        margins = windows.margins.copy()
+        move = np.zeros_like(violated)
+        grid = np.linspace(0.0, 1.0, 2001)
+        z = bezier.evaluate(points, grid)[0]
+        for i in np.flatnonzero(violated):
+            d = problem.obstacles[i]
+            worst = grid[int(np.argmin(np.hypot(z[:, 0] - d.x, z[:, 1] - d.y)))]
+            if windows.times[i, 0] <= worst <= windows.times[i, -1]:
+                margins[i] += 1.5 * (-assessment.per_disc_certified[i]) + 1e-6
+            else:
+                move[i] = True
+        windows = DiscWindows(windows.times, margins)
+        if np.any(move):
+            windows = place_windows(
+                problem, points, windows.times.shape[1], only=move, previous=windows
+            )
+        attempt.windows = windows
+        changed = True
     lim = problem.limits
     for v in assessment.violations:
         if v.constraint.startswith("limits."):
             name = v.constraint.split(".", 1)[1]
             bound = getattr(lim, name)
             if bound:
-                limit_scale[name] = limit_scale.get(name, 1.0) * (1 - 1.5 * v.amount / bound) - 1e-6
+                scale = attempt.limit_scale.get(name, 1.0)
+                attempt.limit_scale[name] = scale * (1 - 1.5 * v.amount / bound) - 1e-6
                 changed = True
     return changed

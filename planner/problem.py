@@ -117,8 +117,11 @@ class PlannerOptions:
     degree : int
         Bezier degree of each flat output.
     constraint_samples : int
-        Evenly spaced instants where the NLP enforces obstacles and limits; clearance between
-        them is certified afterwards and the NLP re-solved with a margin where needed.
+        Evenly spaced instants where the NLP enforces limits (and a speed floor if needed).
+    disc_samples : int
+        Instants per disc where the NLP enforces clearance, placed where the curve passes the
+        disc; clearance between them is certified afterwards and the NLP re-solved with a
+        margin (or moved samples) where needed.
     quadrature_intervals : int
         Gauss intervals of the cost integral inside the NLP.
     max_attempts : int
@@ -129,6 +132,7 @@ class PlannerOptions:
 
     degree: int = 11
     constraint_samples: int = 40
+    disc_samples: int = 12
     quadrature_intervals: int = 32
     max_attempts: int = 6
     max_wall_time: float = 5.0
@@ -441,6 +445,8 @@ def _check(p: Problem) -> list[FieldError]:
         fail("options.degree", f"must be in [{MIN_DEGREE}, {MAX_DEGREE}]")
     if not (4 <= o.constraint_samples <= 400):
         fail("options.constraint_samples", "must be in [4, 400]")
+    if not (4 <= o.disc_samples <= 200):
+        fail("options.disc_samples", "must be in [4, 200]")
     if not (2 <= o.quadrature_intervals <= 200):
         fail("options.quadrature_intervals", "must be in [2, 200]")
     if not (1 <= o.max_attempts <= 20):

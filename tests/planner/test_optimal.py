@@ -293,5 +293,6 @@ def test_warm_start_from_a_nearby_plan(seed_problem_dict):
     cold = plan(moved)
     warm = plan(moved, warm_start=first)
     assert warm.status == "optimal"
-    assert warm.cost == pytest.approx(cold.cost, rel=1e-6)
+    # Same optimum up to the disc margins, which each keeps from its own sample placement.
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-3)
     assert warm.solver.iterations < cold.solver.iterations
