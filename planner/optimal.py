@@ -322,7 +322,7 @@ def _build(shape: SolverShape) -> CompiledSolver:
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
         "ipopt.max_wall_time": float(shape.max_wall_time),
-        "ipopt.max_iter": 200,
+        "ipopt.max_iter": 150,
         "ipopt.tol": 1e-8,
         "ipopt.acceptable_tol": 1e-5,
         "ipopt.mu_strategy": "adaptive",
