@@ -11,12 +11,14 @@ from planner.errors import FieldError, InvalidProblem
 from planner.planning import plan
 from planner.problem import Disc, Limits, PlannerOptions, Pose, Problem, Weights
 from planner.result import Plan
+from planner.tracking import FeedbackLinearization, Rollout, RolloutRequest, rollout
 
 __version__ = "0.1.0"
 
 __all__ = [
     "BezierCurve",
     "Disc",
+    "FeedbackLinearization",
     "FieldError",
     "InvalidProblem",
     "Limits",
@@ -25,8 +27,11 @@ __all__ = [
     "PlannerOptions",
     "Pose",
     "Problem",
+    "Rollout",
+    "RolloutRequest",
     "Weights",
     "__version__",
     "curve_from_dict",
     "plan",
+    "rollout",
 ]
