@@ -108,6 +108,7 @@ def evaluate(points: ArrayLike, tau: ArrayLike, derivatives: int = 0) -> FloatAr
     return np.stack(out)
 
 
+@lru_cache(maxsize=64)
 def split_matrices(degree: int, at: float) -> tuple[FloatArray, FloatArray]:
     """De Casteljau subdivision as two linear maps.
 
@@ -124,6 +125,8 @@ def split_matrices(degree: int, at: float) -> tuple[FloatArray, FloatArray]:
     for j in range(n + 1):
         left[j, : j + 1] = basis_matrix(j, [at])[0]
         right[n - j, n - j :] = basis_matrix(j, [at])[0]
+    left.setflags(write=False)
+    right.setflags(write=False)
     return left, right
 
 
@@ -138,6 +141,7 @@ def segment_matrix(degree: int, start: float, stop: float) -> FloatArray:
     return left @ right
 
 
+@lru_cache(maxsize=64)
 def product_weights(degree: int) -> FloatArray:
     """Weights of the Bernstein product rule.
 
@@ -156,6 +160,7 @@ def product_weights(degree: int) -> FloatArray:
     for i in range(n + 1):
         for j in range(n + 1):
             w[i, j] = comb(n, i) * comb(n, j) / comb(2 * n, i + j)
+    w.setflags(write=False)
     return w
 
 

@@ -24,7 +24,11 @@ FloatArray = NDArray[np.float64]
 
 
 def certified_distance_squared(
-    points: FloatArray, centre: FloatArray, tolerance: float = 1e-6, max_depth: int = 24
+    points: FloatArray,
+    centre: FloatArray,
+    tolerance: float = 1e-6,
+    max_depth: int = 24,
+    stop_above: float = np.inf,
 ) -> float:
     """Proven lower bound of :math:`\\min_\\tau |Z(\\tau) - c|^2`.
 
@@ -37,6 +41,9 @@ def certified_distance_squared(
     tolerance : float
         The bound is refined until it is within ``tolerance`` (m) of the smallest distance
         seen at piece ends, in distance units, or ``max_depth`` halvings are reached.
+    stop_above : float
+        Pieces whose bound already exceeds this (m^2) are not refined further: the result is
+        then a valid but looser bound, enough when only the smallest over many discs matters.
 
     Returns
     -------
@@ -56,7 +63,9 @@ def certified_distance_squared(
         upper = min(upper, float(coeffs[:, 0].min()), float(coeffs[:, -1].min()))
         root_upper = np.sqrt(upper)
         # A piece is settled when its bound is within tolerance of the best true value.
-        settled = np.sqrt(np.maximum(lower, 0.0)) >= root_upper - tolerance
+        settled = (np.sqrt(np.maximum(lower, 0.0)) >= root_upper - tolerance) | (
+            lower >= stop_above
+        )
         if np.any(settled):
             final_lower = min(final_lower, float(lower[settled].min()))
         pieces = pieces[~settled]
@@ -93,11 +102,20 @@ def certified_clearance(
     centres: Sequence[Sequence[float]] | FloatArray,
     radii: Sequence[float] | FloatArray,
     tolerance: float = 1e-6,
+    enough: float = np.inf,
 ) -> FloatArray:
-    """Proven lower bound of each disc's clearance over the whole curve, m; shape (M,)."""
+    """Proven lower bound of each disc's clearance over the whole curve, m; shape (M,).
+
+    A disc whose bound exceeds ``enough`` (m) is not tightened further: pass the smallest
+    sampled clearance over all discs to get the overall minimum to ``tolerance`` at a fraction
+    of the work.
+    """
     out = np.empty(len(radii))
-    for i, (centre, radius) in enumerate(zip(centres, radii, strict=False)):
-        d2 = certified_distance_squared(points, np.asarray(centre, dtype=float), tolerance)
+    for i, (centre, radius) in enumerate(zip(centres, radii, strict=True)):
+        stop = (radius + enough) ** 2 if np.isfinite(enough) and enough > -radius else np.inf
+        d2 = certified_distance_squared(
+            points, np.asarray(centre, dtype=float), tolerance, stop_above=stop
+        )
         out[i] = np.sqrt(max(d2, 0.0)) - radius
     return out
 

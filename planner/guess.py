@@ -15,6 +15,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
+from collections.abc import Iterator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -71,16 +72,24 @@ def _dijkstra(weights: FloatArray, source: int, target: int) -> list[int] | None
 def polyline_guesses(problem: Problem, count: int = 3) -> list[FloatArray]:
     """Up to ``count`` collision-free polylines from start to goal, shortest first.
 
+    See :func:`iter_routes`, of which this takes the first ``count``.
+    """
+    return list(itertools.islice(iter_routes(problem), count))
+
+
+def iter_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
+    """Collision-free polylines from start to goal, shortest first, computed on demand.
+
     Parameters
     ----------
     problem : Problem
-    count : int
-        How many distinct routes to return.
+    limit : int
+        Most shortest-path searches to run.
 
-    Returns
-    -------
-    list of ndarray, shape (K, 2)
-        Each begins at the start and ends at the goal (m). The list is empty only when the
+    Yields
+    ------
+    ndarray, shape (K, 2)
+        Each begins at the start and ends at the goal (m). Nothing is yielded only when the
         discs wall the goal off from the start.
     """
     start = np.array([problem.start.x, problem.start.y])
@@ -89,6 +98,9 @@ def polyline_guesses(problem: Problem, count: int = 3) -> list[FloatArray]:
     radii = np.array(problem.inflated_radii, dtype=float)
     distance = float(np.linalg.norm(goal - start))
     head, tail = [start], [goal]
+    if radii.size == 0:  # nothing in the way: the straight line is the only route
+        yield np.array([start, goal])
+        return
     sides = 12 if len(radii) <= 16 else 8
     angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
     ring = np.column_stack([np.cos(angles), np.sin(angles)])
@@ -112,23 +124,23 @@ def polyline_guesses(problem: Problem, count: int = 3) -> list[FloatArray]:
     weights[i[clear], j[clear]] = lengths[clear]
     weights[j[clear], i[clear]] = lengths[clear]
 
-    routes: list[FloatArray] = []
     seen: set[tuple[int, ...]] = set()
+    previous: tuple[int, ...] | None = None
     penalised = weights.copy()
-    for _ in range(3 * count):
+    for _ in range(limit):
         path = _dijkstra(penalised, 0, 1)
         if path is None:
-            break
+            return
         key = tuple(path)
+        if key == previous:
+            return  # penalties no longer change the route
+        previous = key
         if key not in seen:
             seen.add(key)
-            routes.append(np.array(head[:-1] + [nodes[k] for k in path] + tail[1:]))
-            if len(routes) == count:
-                break
+            yield np.array(head[:-1] + [nodes[k] for k in path] + tail[1:])
         for a, b in itertools.pairwise(path):
             penalised[a, b] *= 4.0
             penalised[b, a] *= 4.0
-    return routes
 
 
 def resample(polyline: FloatArray, fractions: FloatArray) -> FloatArray:

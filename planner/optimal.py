@@ -112,6 +112,17 @@ class SolverShape:
     quadrature_grading: float = 0.9
 
 
+def gram_matrix(degree: int) -> FloatArray:
+    """Integrals of products of Bernstein polynomials over [0, 1], shape (m + 1, m + 1)."""
+    m = degree
+    return np.array(
+        [
+            [comb(m, i) * comb(m, j) / ((2 * m + 1) * comb(2 * m, i + j)) for j in range(m + 1)]
+            for i in range(m + 1)
+        ]
+    )
+
+
 def free_point_range(shape: SolverShape) -> range:
     """Indices of the control points that are free decision variables."""
     return range(2 + shape.rest_start, shape.degree - 1 - shape.rest_end)
@@ -269,15 +280,19 @@ def _build(shape: SolverShape) -> CompiledSolver:
         norm2 = w[:, 0] ** 2 + w[:, 1] ** 2
         return w, dw, norm2, s, ds
 
-    # Cost: (1 / T) * sum_q weight_q (s^2 |W|^2 + w_omega (W x W')^2 / |W|^4) + w_time T.
+    # Cost: (1 / T) (int |Z'|^2 dtau + w_omega int Omega^2 dtau) + w_time T. The first
+    # integral is exact, a quadratic form in the hodograph's control points Q:
+    # int B_i,m B_j,m dtau = C(m, i) C(m, j) / ((2m + 1) C(2m, i + j)). The second, with
+    # Omega = (W x W') / |W|^2, is rational: graded Gauss.
+    hodograph = ca.mtimes(ca.DM(bezier.derivative_matrix(n)), points)
+    speed_integral = ca.sum1(ca.sum2(hodograph * ca.mtimes(ca.DM(gram_matrix(n - 1)), hodograph)))
     nodes, weights = quadrature.gauss_rule(
         shape.quadrature_intervals, GAUSS_ORDER, shape.quadrature_grading
     )
     w, dw, norm2, s, _ = along(np.asarray(nodes))
     cross = w[:, 0] * dw[:, 1] - w[:, 1] * dw[:, 0]
-    integrand = ca.DM(s**2) * norm2 + w_omega * cross**2 / norm2**2
-    effort = ca.dot(ca.DM(weights), integrand)
-    objective = effort / final_time + w_time * final_time
+    turn_integral = ca.dot(ca.DM(weights), cross**2 / norm2**2)
+    objective = (speed_integral + w_omega * turn_integral) / final_time + w_time * final_time
 
     tau = sample_times(shape)
     w, dw, norm2, s, ds = along(tau)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
@@ -328,19 +329,20 @@ class _Attempt:
     refinements: int = 0
 
 
-def _starting_points(problem: Problem, base: SolverShape, warm_start: Plan | None) -> list[Any]:
-    """A compatible warm start first, then the graph's routes (fitted when they are used)."""
-    starts: list[Any] = []
+def _starting_points(problem: Problem, base: SolverShape, warm_start: Plan | None) -> Iterator[Any]:
+    """A compatible warm start first, then the graph's routes, each computed when needed."""
     previous = warm_start.warm if warm_start is not None else None
     if isinstance(previous, WarmStart) and replace(
         previous.shape, warm=False, speed_floor=False
     ) == replace(base, quadrature_intervals=previous.shape.quadrature_intervals):
-        starts.append(previous)
-    routes = guess.polyline_guesses(problem, count=3)
-    if not routes:  # walled off: a straight line still gives the solver somewhere to start
+        yield previous
+    found = False
+    for route in guess.iter_routes(problem):
+        found = True
+        yield route
+    if not found:  # walled off: a straight line still gives the solver somewhere to start
         start, goal, *_ = _ends(problem)
-        routes = [np.array([start, goal])]
-    return starts + routes
+        yield np.array([start, goal])
 
 
 def _attempt_from(

@@ -28,6 +28,8 @@ Status = Literal["optimal", "feasible", "infeasible", "timeout", "failed"]
 BOUNDARY_TOLERANCE = 1e-6
 #: Limits must hold on the dense grid to this relative tolerance.
 LIMIT_TOLERANCE = 1e-6
+#: The proven clearance bound is tightened to within this of the true minimum, m.
+CLEARANCE_TOLERANCE = 1e-5
 #: Points of the dense grid for clearance and limit checks.
 DENSE_POINTS = 2001
 #: Accurate quadrature: graded Gauss intervals and points per interval.
@@ -98,7 +100,14 @@ def assess(problem: Problem, curve: FlatCurve) -> Assessment:
         centres = [(d.x, d.y) for d in problem.obstacles]
         radii = problem.inflated_radii
         min_sampled = float(clearance.sampled_clearance(traj.x, traj.y, centres, radii).min())
-        per_disc = clearance.certified_clearance(curve.bezier_points(), centres, radii)
+        # Discs proven clear of the sampled minimum (plus 1 cm) need no tighter bound.
+        per_disc = clearance.certified_clearance(
+            curve.bezier_points(),
+            centres,
+            radii,
+            CLEARANCE_TOLERANCE,
+            enough=max(min_sampled, 0.0) + 0.01,
+        )
         certified = float(per_disc.min())
         for i, value in enumerate(per_disc):
             if value < 0.0:
