@@ -407,16 +407,22 @@ def plan_optimal(
                 result = compiled.solver(**kwargs)
                 stats = compiled.solver.stats()
                 x = np.asarray(result["x"], dtype=float).ravel()
+                broke = not np.all(np.isfinite(x))
+                if broke:  # a NaN from the solver: judge the starting point instead
+                    x = attempt.x0
                 pts = np.asarray(compiled.points(x, params), dtype=float)
             solves += 1
             iterations += int(stats.get("iter_count", 0))
-            return_status = str(stats["return_status"])
+            return_status = "Invalid_Number_Detected" if broke else str(stats["return_status"])
             curve = BezierCurve(pts, float(x[0]))
             assessment = assess(problem, curve)
             status = solver_status(return_status, bool(stats["success"]), assessment)
-            objective = float(result["f"])
+            value = float(result["f"])
+            objective = value if np.isfinite(value) and not broke else None
             accurate = assessment.effort + problem.weights.time * curve.final_time
-            fooled = abs(objective - accurate) > OBJECTIVE_GAP * max(abs(accurate), 1e-9)
+            fooled = objective is not None and abs(objective - accurate) > OBJECTIVE_GAP * max(
+                abs(accurate), 1e-9
+            )
             if fooled and status == "optimal":
                 status = "feasible"  # constraints hold, but the optimum was of a wrong cost
             state = WarmStart(
@@ -522,3 +528,25 @@ def _tighten(problem: Problem, assessment: Any, points: FloatArray, attempt: _At
                 attempt.limit_scale[name] = scale * (1 - 1.5 * v.amount / bound) - 1e-6
                 changed = True
     return changed
+
+
+#: Disc slot counts whose solvers :func:`warm_up` builds by default.
+WARM_SLOTS: tuple[int, ...] = (0, 1, 2, 3, 4, 6, 8, 12, 16)
+
+
+def warm_up(slots: tuple[int, ...] = WARM_SLOTS, cache: SolverCache | None = None) -> float:
+    """Build the solvers of the common shapes (default options, rest to rest, no limits).
+
+    Returns the seconds spent. A service calls this at startup so that its first request is
+    as fast as the hundredth.
+    """
+    cache = DEFAULT_CACHE if cache is None else cache
+    began = time.perf_counter()
+    for count in slots:
+        obstacles = [{"x": 5.0 + 2.0 * i, "y": 50.0, "radius": 0.5} for i in range(count)]
+        problem = Problem.from_dict(
+            {"start": {"x": 0, "y": 0}, "goal": {"x": 10, "y": 0}, "obstacles": obstacles}
+        )
+        shape = shape_of(problem)
+        cache.warm_up([shape, replace(shape, warm=True)])
+    return time.perf_counter() - began

@@ -309,7 +309,7 @@ def _parse(data: Any) -> Problem:
     bounds_raw = top.get("final_time_bounds", [0.1, 60.0])
     if bounds_raw is None:
         bounds_raw = [0.1, 60.0]
-    if not isinstance(bounds_raw, list) or len(bounds_raw) != 2:
+    if not isinstance(bounds_raw, (list, tuple)) or len(bounds_raw) != 2:
         r.fail("final_time_bounds", "must be a list of two numbers [min, max]")
         bounds = (0.1, 60.0)
     else:

@@ -1,0 +1,65 @@
+"""The FastAPI application: ``uvicorn api.main:app``.
+
+Configuration comes from ``UNIPLAN_*`` environment variables (:class:`api.settings.Settings`).
+The lifespan starts the solver processes and waits until each has built its solvers, so the
+first request is as fast as the hundredth.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+
+from api import errors
+from api.middleware import RequestIdAndBodyLimit
+from api.pool import SolverPool
+from api.routers import health, plans, rollouts
+from api.settings import Settings, get_settings
+from planner import __version__
+
+DESCRIPTION = """
+Optimal, provably collision-free trajectories for unicycle (differential-drive) robots.
+
+All quantities are SI (m, s, rad); every number must be finite. Errors are
+`application/problem+json` with one entry per bad field in `errors`.
+"""
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the app; tests pass their own settings."""
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        pool = SolverPool(settings.workers, settings.queue, settings.warm_slots)
+        await pool.start()
+        app.state.pool = pool
+        try:
+            yield
+        finally:
+            await pool.close()
+
+    app = FastAPI(title="uniplan", version=__version__, description=DESCRIPTION, lifespan=lifespan)
+    app.state.settings = settings
+    errors.install(app)
+    app.include_router(plans.router)
+    app.include_router(rollouts.router)
+    app.include_router(health.router)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=list(settings.cors_origins),
+            allow_methods=["GET", "POST"],
+            allow_headers=["*"],
+            expose_headers=["X-Request-ID", "Retry-After"],
+        )
+    app.add_middleware(RequestIdAndBodyLimit, max_body_bytes=settings.max_body_bytes)
+    return app
+
+
+logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
+app = create_app()

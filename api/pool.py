@@ -1,0 +1,202 @@
+"""A pool of solver processes with bounded queueing and enforced deadlines.
+
+Why processes: a CasADi solver must never be called from two threads at once, and Ipopt's
+linear solver serialises on a process-wide lock, so threads do not scale; and a thread cannot
+be stopped, so a hard deadline needs a process that can be ended. Each worker holds its own
+warm solvers (built before it reports ready). A job past its deadline gets its worker
+terminated; a replacement starts and warms up while the others serve.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+import logging
+import multiprocessing as mp
+import time
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
+from typing import Any
+
+from api import worker
+
+log = logging.getLogger("uniplan.pool")
+
+
+class Overloaded(Exception):
+    """Every worker is busy and the queue is full."""
+
+
+class DeadlineExceeded(Exception):
+    """The job did not finish before its deadline."""
+
+
+class JobInvalid(Exception):
+    """The worker rejected the input; ``errors`` lists (field, message)."""
+
+    def __init__(self, errors: list[tuple[str, str]]) -> None:
+        super().__init__("; ".join(f"{f}: {m}" for f, m in errors))
+        self.errors = errors
+
+
+class JobFailed(Exception):
+    """The worker hit an unexpected error (its name only; details are in the logs)."""
+
+
+@dataclass(eq=False)
+class _Worker:
+    process: BaseProcess
+    conn: Connection
+    ready: asyncio.Future[None]
+    pending: dict[int, asyncio.Future[tuple[str, Any]]] = field(default_factory=dict)
+    started: float = field(default_factory=time.monotonic)
+
+
+class SolverPool:
+    """``await pool.run("plan", payload, timeout)``; see the module docstring.
+
+    Parameters
+    ----------
+    workers : int
+        Solver processes.
+    queue : int
+        Requests allowed to wait for a free worker; one more gets :class:`Overloaded`.
+    warm_slots : tuple of int
+        Disc slot counts each worker builds solvers for before it serves.
+    """
+
+    def __init__(self, workers: int, queue: int, warm_slots: tuple[int, ...]) -> None:
+        self.size = workers
+        self.queue_limit = queue
+        self.warm_slots = warm_slots
+        self._context = mp.get_context("spawn")
+        self._idle: asyncio.Queue[_Worker] = asyncio.Queue()
+        self._all: set[_Worker] = set()
+        self._waiting = 0
+        self._ids = itertools.count()
+        self._closed = False
+        self.replaced = 0
+
+    # -- lifecycle ------------------------------------------------------------------------
+
+    async def start(self) -> None:
+        """Start every worker and wait until all are warm."""
+        workers = [self._spawn() for _ in range(self.size)]
+        await asyncio.gather(*(w.ready for w in workers))
+
+    async def close(self) -> None:
+        self._closed = True
+        for w in list(self._all):
+            self._stop(w)
+
+    @property
+    def ready_workers(self) -> int:
+        return sum(1 for w in self._all if w.ready.done() and not w.ready.exception())
+
+    @property
+    def busy(self) -> int:
+        return len(self._all) - self._idle.qsize()
+
+    def _spawn(self) -> _Worker:
+        loop = asyncio.get_running_loop()
+        parent, child = self._context.Pipe()
+        process = self._context.Process(
+            target=worker.serve,
+            args=(child, self.warm_slots),
+            daemon=True,
+            name="uniplan-solver",
+        )
+        process.start()
+        child.close()
+        w = _Worker(process, parent, loop.create_future())
+        self._all.add(w)
+        loop.add_reader(parent.fileno(), self._on_message, w)
+        return w
+
+    def _stop(self, w: _Worker) -> None:
+        loop = asyncio.get_running_loop()
+        with contextlib.suppress(Exception):
+            loop.remove_reader(w.conn.fileno())
+        with contextlib.suppress(Exception):
+            w.conn.close()
+        if w.process.is_alive():
+            w.process.terminate()
+            w.process.join(timeout=2)
+            if w.process.is_alive():
+                w.process.kill()
+        self._all.discard(w)
+        for future in w.pending.values():
+            if not future.done():
+                future.set_exception(JobFailed("worker stopped"))
+
+    def _on_message(self, w: _Worker) -> None:
+        try:
+            message = w.conn.recv()
+        except (EOFError, OSError):
+            self._on_death(w)
+            return
+        if message[0] == "ready":
+            log.info("solver process %s ready after %.1f s of warm-up", message[1], message[2])
+            if not w.ready.done():
+                w.ready.set_result(None)
+            self._idle.put_nowait(w)
+            return
+        job_id, outcome, body = message
+        future = w.pending.pop(job_id, None)
+        if future is not None and not future.done():
+            future.set_result((outcome, body))
+
+    def _on_death(self, w: _Worker) -> None:
+        log.error("solver process %s died", w.process.pid)
+        self._stop(w)
+        if not w.ready.done():
+            w.ready.set_exception(JobFailed("solver process died during warm-up"))
+        if not self._closed:
+            self._replace()
+
+    def _replace(self) -> None:
+        self.replaced += 1
+        self._spawn()  # joins the idle queue once warm
+
+    # -- jobs -----------------------------------------------------------------------------
+
+    async def run(self, kind: str, payload: dict[str, Any], timeout: float) -> Any:
+        """Run a job on a free worker within ``timeout`` seconds (waiting included)."""
+        if self._idle.empty() and self._waiting >= self.queue_limit:
+            raise Overloaded()
+        deadline = time.monotonic() + timeout
+        self._waiting += 1
+        try:
+            w = await asyncio.wait_for(self._idle.get(), timeout)
+        except TimeoutError as exc:
+            raise DeadlineExceeded() from exc
+        finally:
+            self._waiting -= 1
+        if w not in self._all:  # stopped while idle
+            return await self.run(kind, payload, max(0.0, deadline - time.monotonic()))
+        job_id = next(self._ids)
+        future: asyncio.Future[tuple[str, Any]] = asyncio.get_running_loop().create_future()
+        w.pending[job_id] = future
+        try:
+            w.conn.send((job_id, kind, payload))
+            outcome, body = await asyncio.wait_for(future, max(0.0, deadline - time.monotonic()))
+        except TimeoutError as exc:
+            log.warning(
+                "job %s passed its deadline: replacing solver process %s", job_id, w.process.pid
+            )
+            self._stop(w)
+            self._replace()
+            raise DeadlineExceeded() from exc
+        except (OSError, EOFError) as exc:
+            self._stop(w)
+            self._replace()
+            raise JobFailed("solver process unreachable") from exc
+        if w in self._all:
+            self._idle.put_nowait(w)
+        if outcome == "ok":
+            return body
+        if outcome == "invalid":
+            raise JobInvalid([tuple(e) for e in body])
+        raise JobFailed(str(body))

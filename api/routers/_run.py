@@ -1,0 +1,58 @@
+"""Running a job on the solver pool and mapping its failures to HTTP errors."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import HTTPException, Request
+
+from api.deps import deadline
+from api.errors import request_id_of
+from api.models import ProblemDetails
+from api.pool import DeadlineExceeded, JobFailed, JobInvalid, Overloaded, SolverPool
+from api.settings import Settings
+from planner import FieldError, InvalidProblem
+
+#: Error responses every solving endpoint may give, for the OpenAPI docs.
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    status: {
+        "description": text,
+        "model": ProblemDetails,
+        "content": {"application/problem+json": {}},
+    }
+    for status, text in (
+        (401, "Missing or wrong X-API-Key (when a key is configured)."),
+        (413, "Body too large."),
+        (422, "Invalid input; `errors` has one entry per bad field."),
+        (500, "Unexpected server error; the body carries the request id, never a traceback."),
+        (503, "At capacity; retry after the Retry-After header's seconds."),
+        (504, "The request's deadline passed."),
+    )
+}
+
+
+async def run_job(
+    request: Request,
+    pool: SolverPool,
+    settings: Settings,
+    kind: str,
+    payload: dict[str, Any],
+    timeout_s: float | None,
+) -> Any:
+    """Run a job within the request's deadline; errors become 422, 500, 503 or 504."""
+    seconds = deadline(settings, timeout_s)
+    try:
+        return await pool.run(kind, payload, seconds)
+    except Overloaded:
+        raise HTTPException(
+            503,
+            "all solver processes are busy and the queue is full",
+            headers={"Retry-After": str(settings.retry_after_s)},
+        ) from None
+    except DeadlineExceeded:
+        raise HTTPException(504, f"no answer within {seconds:g} s") from None
+    except JobInvalid as exc:
+        raise InvalidProblem([FieldError(f, m) for f, m in exc.errors]) from None
+    except JobFailed as exc:
+        rid = request_id_of(request)
+        raise HTTPException(500, f"solver error ({exc}); quote request id {rid}") from None

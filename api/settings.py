@@ -1,0 +1,69 @@
+"""Service configuration from environment variables (prefix ``UNIPLAN_``)."""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from typing import Annotated
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+
+def _split(value: object) -> object:
+    """``"a, b"`` -> ``("a", "b")``; other values pass through."""
+    if isinstance(value, str):
+        return tuple(part.strip() for part in value.split(",") if part.strip())
+    return value
+
+
+class Settings(BaseSettings):
+    """Every field is read from ``UNIPLAN_<NAME>``, e.g. ``UNIPLAN_WORKERS=2``.
+
+    Attributes
+    ----------
+    host, port : str, int
+        Where ``uniplan serve`` / uvicorn listens.
+    workers : int
+        Solver processes (default: one per core).
+    queue : int
+        Requests that may wait for a free solver process; beyond, 503 with Retry-After.
+    deadline_s : float
+        Default deadline of a request, s; a request's ``timeout_s`` may ask for another, up
+        to ``max_timeout_s``. Past it the answer is 504 and the solver process is replaced.
+    max_timeout_s : float
+    max_body_bytes : int
+        Larger bodies get 413.
+    api_key : str or None
+        When set, requests must carry it in ``X-API-Key`` (else 401).
+    cors_origins : tuple of str
+        Origins allowed by CORS; empty for none.
+    warm_slots : tuple of int
+        Disc slot counts whose solvers each process builds before serving.
+    retry_after_s : int
+        Value of the Retry-After header on 503.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="UNIPLAN_")
+
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=1, le=65535)
+    workers: int = Field(default_factory=lambda: max(1, os.cpu_count() or 1), ge=1, le=64)
+    queue: int = Field(16, ge=0, le=10_000)
+    deadline_s: float = Field(10.0, gt=0, le=3600)
+    max_timeout_s: float = Field(60.0, gt=0, le=3600)
+    max_body_bytes: int = Field(1_000_000, ge=1024)
+    api_key: str | None = None
+    cors_origins: Annotated[tuple[str, ...], NoDecode] = ()
+    warm_slots: Annotated[tuple[int, ...], NoDecode] = (0, 1, 2, 3, 4, 6, 8, 12, 16)
+    retry_after_s: int = Field(1, ge=0)
+
+    @field_validator("cors_origins", "warm_slots", mode="before")
+    @classmethod
+    def _comma_separated(cls, value: object) -> object:
+        return _split(value)
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()
