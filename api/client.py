@@ -10,7 +10,9 @@ fields: :class:`InvalidProblemError` (422), :class:`UnauthorizedError` (401),
 :class:`PayloadTooLargeError` (413), :class:`OverloadedError` (503),
 :class:`DeadlineExceededError` (504 or a client-side timeout), :class:`ServerError` (other
 5xx) and :class:`PlannerConnectionError`. 503s and connection errors are retried with
-exponential back-off (honouring Retry-After); 4xx never are.
+exponential back-off (honouring Retry-After); 4xx never are. Inputs are validated against
+the wire models before sending, so most bad fields raise :class:`InvalidProblemError`
+without a round trip (``status`` is then None).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import time
 from typing import Any, TypeVar
 
 import httpx
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 
 from api.models import FieldProblem, Health, Plan, Problem, Rollout, RolloutRequest
 
@@ -109,7 +111,18 @@ def _error(response: httpx.Response) -> PlannerError:
 
 
 def _body(value: BaseModel | dict[str, Any], model: type[BaseModel]) -> dict[str, Any]:
-    validated = value if isinstance(value, model) else model.model_validate(value)
+    """The JSON body, validated here first: a bad field raises before any request is sent."""
+    try:
+        validated = value if isinstance(value, model) else model.model_validate(value)
+    except ValidationError as exc:
+        errors = [
+            FieldProblem(field=".".join(str(p) for p in e["loc"]) or "body", message=e["msg"])
+            for e in exc.errors()
+        ]
+        detail = "; ".join(f"{e.field}: {e.message}" for e in errors)
+        raise InvalidProblemError(
+            f"invalid input: {detail}", title="Invalid input", detail=detail, errors=errors
+        ) from None
     return validated.model_dump(mode="json", exclude_none=False)
 
 

@@ -35,7 +35,7 @@ Coordinate = Annotated[float, Field(ge=-1e5, le=1e5, description="m")]
 class Pose(_Wire):
     x: Coordinate
     y: Coordinate
-    theta: float = Field(0.0, description="heading, rad")
+    theta: float = Field(0.0, ge=-1e4, le=1e4, description="heading, rad")
     v: float = Field(0.0, ge=0, le=1e3, description="forward speed, m/s; 0 means rest")
 
 
@@ -51,18 +51,20 @@ class Weights(_Wire):
 
 
 class Limits(_Wire):
-    v_max: float | None = Field(None, gt=0, description="bound on v, m/s")
-    omega_max: float | None = Field(None, gt=0, description="bound on |omega|, rad/s")
-    a_max: float | None = Field(None, gt=0, description="bound on |dv/dt|, m/s^2")
-    wheel_speed_max: float | None = Field(None, gt=0, description="wheel rim speed bound, m/s")
-    track_width: float | None = Field(None, gt=0, description="distance between wheels, m")
+    v_max: float | None = Field(None, gt=0, le=1e6, description="bound on v, m/s")
+    omega_max: float | None = Field(None, gt=0, le=1e6, description="bound on |omega|, rad/s")
+    a_max: float | None = Field(None, gt=0, le=1e6, description="bound on |dv/dt|, m/s^2")
+    wheel_speed_max: float | None = Field(
+        None, gt=0, le=1e6, description="wheel rim speed bound, m/s"
+    )
+    track_width: float | None = Field(None, gt=0, le=1e6, description="distance between wheels, m")
 
 
 class PlannerOptions(_Wire):
     degree: int = Field(11, ge=5, le=20, description="Bezier degree")
-    constraint_samples: int = Field(40, ge=4, le=400)
-    disc_samples: int = Field(12, ge=4, le=200)
-    quadrature_intervals: int = Field(32, ge=2, le=200)
+    constraint_samples: int = Field(40, ge=4, le=100)
+    disc_samples: int = Field(12, ge=4, le=40)
+    quadrature_intervals: int = Field(32, ge=2, le=100)
     max_attempts: int = Field(6, ge=1, le=20)
     max_wall_time: float = Field(5.0, gt=0, le=600, description="Ipopt limit per solve, s")
 
@@ -76,14 +78,20 @@ class Problem(_Wire):
     robot_radius: float = Field(0.0, ge=0, le=1e5, description="m, inflates every disc")
     method: Literal["optimal", "cubic", "seed"] = "optimal"
     weights: Weights = Field(default_factory=Weights)
-    final_time: float | None = Field(None, gt=0, le=3600, description="fixed T_f, s")
+    final_time: float | None = Field(None, ge=1e-3, le=3600, description="fixed T_f, s")
     final_time_bounds: tuple[
-        Annotated[float, Field(gt=0, le=3600)], Annotated[float, Field(gt=0, le=3600)]
+        Annotated[float, Field(ge=1e-3, le=3600)], Annotated[float, Field(ge=1e-3, le=3600)]
     ] = (0.1, 60.0)
     limits: Limits = Field(default_factory=Limits)
     samples: int = Field(101, ge=2, le=MAX_SAMPLES)
     options: PlannerOptions = Field(default_factory=PlannerOptions)
-    timeout_s: float | None = Field(None, gt=0, description="request deadline, s (capped)")
+    timeout_s: float | None = Field(
+        None,
+        ge=0.1,
+        le=3600,
+        description="request deadline, s (at least 0.1; capped by the "
+        "server's UNIPLAN_MAX_TIMEOUT_S)",
+    )
 
 
 class FlatOutputs(_Loose):
@@ -197,7 +205,13 @@ class RolloutRequest(_Wire):
     limits: RolloutLimits = Field(default_factory=RolloutLimits)
     obstacles: list[Disc] = Field(default_factory=list, max_length=MAX_OBSTACLES)
     robot_radius: float = Field(0.0, ge=0, le=1e5)
-    timeout_s: float | None = Field(None, gt=0, description="request deadline, s (capped)")
+    timeout_s: float | None = Field(
+        None,
+        ge=0.1,
+        le=3600,
+        description="request deadline, s (at least 0.1; capped by the "
+        "server's UNIPLAN_MAX_TIMEOUT_S)",
+    )
 
 
 class Rollout(_Loose):

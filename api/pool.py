@@ -176,6 +176,9 @@ class SolverPool:
             self._waiting -= 1
         if w not in self._all:  # stopped while idle
             return await self.run(kind, payload, max(0.0, deadline - time.monotonic()))
+        if deadline - time.monotonic() <= 0:  # spent waiting: give the worker back unharmed
+            self._idle.put_nowait(w)
+            raise DeadlineExceeded()
         job_id = next(self._ids)
         future: asyncio.Future[tuple[str, Any]] = asyncio.get_running_loop().create_future()
         w.pending[job_id] = future

@@ -78,6 +78,42 @@ def polyline_guesses(problem: Problem, count: int = 3) -> list[FloatArray]:
 
 
 def iter_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
+    """Routes of :func:`graph_routes`, with U-turn waypoints where an end heading points back.
+
+    A route that leaves against the start heading (or arrives against the goal heading)
+    would make its smoothed path stop and reverse. A waypoint a turning radius ahead and to
+    the side turns it into a loop; both sides are offered, the goal's side first.
+    """
+    start = np.array([problem.start.x, problem.start.y])
+    goal = np.array([problem.goal.x, problem.goal.y])
+    e_start = np.array([math.cos(problem.start.theta), math.sin(problem.start.theta)])
+    e_goal = np.array([math.cos(problem.goal.theta), math.sin(problem.goal.theta)])
+    radius = 0.5 * float(np.linalg.norm(goal - start))
+    for route in graph_routes(problem, limit):
+        first, last = route[1] - route[0], route[-1] - route[-2]
+        back_start = float(first @ e_start) < 0
+        back_goal = float(last @ e_goal) < 0
+        if not (back_start or back_goal):
+            yield route
+            continue
+        for side in (1.0, -1.0):
+            points = list(route)
+            if back_start:
+                normal = _towards(e_start, goal - start) * side
+                points.insert(1, start + radius * (e_start + normal))
+            if back_goal:
+                normal = _towards(-e_goal, start - goal) * side
+                points.insert(len(points) - 1, goal - radius * (e_goal - normal))
+            yield np.array(points)
+
+
+def _towards(direction: FloatArray, target: FloatArray) -> FloatArray:
+    """The unit normal of ``direction`` on the side of ``target`` (left if straight ahead)."""
+    normal = np.array([-direction[1], direction[0]])
+    return normal if float(normal @ target) >= 0 else -normal
+
+
+def graph_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
     """Collision-free polylines from start to goal, shortest first, computed on demand.
 
     Parameters

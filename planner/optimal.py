@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -54,6 +55,12 @@ from planner import bezier, quadrature
 
 FloatArray = NDArray[np.float64]
 
+#: Ipopt's wall-time limit per solve, s: a safety net fixed at build time. The planner's own
+#: budget (``options.max_wall_time``) is checked between solves, and the service enforces a
+#: hard deadline by ending the solver process.
+IPOPT_WALL_TIME = 10.0
+#: Normalised times next to each end where the robot must still move along the end heading.
+EDGE_TIMES = np.array([1e-3, 1e-2, 3e-2])
 #: Padded obstacle slot counts; a problem with k discs uses the smallest slot count >= k.
 SLOT_SIZES: tuple[int, ...] = (0, 1, 2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64)
 #: Gauss points per quadrature interval inside the NLP.
@@ -89,8 +96,6 @@ class SolverShape:
         Whether the start or goal speed is zero.
     limits : tuple of bool
         Which of (v, omega, dv/dt, wheel speed) are bounded.
-    max_wall_time : float
-        Ipopt wall-time limit, s.
     warm : bool
         Whether Ipopt starts from given multipliers (warm_start_init_point).
     speed_floor : bool
@@ -106,7 +111,6 @@ class SolverShape:
     rest_start: bool
     rest_end: bool
     limits: tuple[bool, bool, bool, bool]
-    max_wall_time: float
     warm: bool = False
     speed_floor: bool = True
     quadrature_grading: float = 0.9
@@ -229,6 +233,7 @@ class CompiledSolver:
     points: ca.Function  # (x, p) -> control points, shape (n + 1, 2)
     constraint_count: int
     build_time: float
+    leases: int = 0
 
 
 #: CasADi's symbolic core is not thread-safe: two threads building at once crash the process.
@@ -300,6 +305,13 @@ def _build(shape: SolverShape) -> CompiledSolver:
     # Speed floor: |Z'|^2 = s^2 |W|^2 >= (w_min tau (1 - tau))^2.
     if shape.speed_floor:
         constraints.append(ca.DM(s**2) * norm2 - (w_min * ca.DM(tau * (1 - tau))) ** 2)
+    # No reversal at the ends: just after the start and just before the goal the robot still
+    # moves along the end heading, W(tau) . e >= 0 (a cusp there would be a turn in place
+    # that the flat cost cannot see: on a straight line omega is zero on both sides of it).
+    w_start = along(EDGE_TIMES)[0]
+    w_goal = along(1.0 - EDGE_TIMES)[0]
+    constraints.append(w_start[:, 0] * e_start[0] + w_start[:, 1] * e_start[1])
+    constraints.append(w_goal[:, 0] * e_goal[0] + w_goal[:, 1] * e_goal[1])
     for i in range(shape.slots):
         offset = slot0 + slot_size(shape) * i
         cx, cy, radius, active = (p[offset + k] for k in range(4))
@@ -336,7 +348,7 @@ def _build(shape: SolverShape) -> CompiledSolver:
         "print_time": False,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
-        "ipopt.max_wall_time": float(shape.max_wall_time),
+        "ipopt.max_wall_time": IPOPT_WALL_TIME,
         "ipopt.max_iter": 150,
         "ipopt.tol": 1e-8,
         "ipopt.acceptable_tol": 1e-5,
@@ -362,11 +374,13 @@ class SolverCache:
     """Compiled solvers by shape, each instance lent to one caller at a time.
 
     ``with cache.lease(shape) as compiled:`` gives exclusive use of an instance; concurrent
-    callers of the same shape get separate instances, built on demand.
+    callers of the same shape get separate instances, built on demand. At most
+    ``max_shapes`` shapes are kept; the least recently used are dropped beyond that.
     """
 
     builder: Callable[[Any], Any] = field(default=lambda shape: build(shape))
-    _idle: dict[Any, list[Any]] = field(default_factory=dict)
+    max_shapes: int = 64
+    _idle: OrderedDict[Any, list[Any]] = field(default_factory=OrderedDict)
     _lock: threading.Lock = field(default_factory=threading.Lock)
     builds: int = 0
 
@@ -374,16 +388,20 @@ class SolverCache:
     def lease(self, shape: Any) -> Iterator[Any]:
         with self._lock:
             pool = self._idle.setdefault(shape, [])
+            self._idle.move_to_end(shape)
             compiled = pool.pop() if pool else None
         if compiled is None:
             compiled = self.builder(shape)
             with self._lock:
                 self.builds += 1
+        compiled.leases += 1  # only this caller holds it now
         try:
             yield compiled
         finally:
             with self._lock:
-                self._idle[shape].append(compiled)
+                self._idle.setdefault(shape, []).append(compiled)
+                while len(self._idle) > self.max_shapes:
+                    self._idle.popitem(last=False)
 
     def warm_up(self, shapes: list[Any]) -> float:
         """Build one instance of each shape not yet cached; returns the seconds spent."""

@@ -97,7 +97,6 @@ def shape_of(problem: Problem, warm: bool = False, speed_floor: bool = False) ->
         rest_start=problem.start.v == 0.0,
         rest_end=problem.goal.v == 0.0,
         limits=problem.limits.active(),
-        max_wall_time=o.max_wall_time,
         warm=warm,
         speed_floor=speed_floor,
     )
@@ -275,9 +274,10 @@ def place_windows(
 
     A disc's window spans the normalised times where the curve's clearance from it is below
     ``max(R / 2, 0.1 m)`` (or the closest approach if it never is), padded by 10% and 0.03.
-    A curve hugging a disc of radius R touches it at samples a chord ``l`` apart and dips by
-    about :math:`l^2 / (8 R)` between them, with :math:`l \\approx 1.2 |Z'| \\Delta\\tau`;
-    that is the initial margin. Certification afterwards decides.
+    A straight chord ``l`` between two samples at distance R + m from the centre keeps out of
+    the disc when :math:`m = \\sqrt{R^2 + l^2/4} - R` (about :math:`l^2 / (8 R)` for a large
+    disc), with :math:`l \\approx 1.2 |Z'| \\Delta\\tau`; that is the initial margin.
+    Certification afterwards decides.
 
     Parameters
     ----------
@@ -310,7 +310,10 @@ def place_windows(
         times[i] = np.linspace(lo, hi, count)
         inside = (lo <= _WINDOW_GRID) & (hi >= _WINDOW_GRID)
         chord = 1.2 * float(speed[inside].max(initial=0.0)) * (hi - lo) / (count - 1)
-        margins[i] = chord**2 / (8.0 * radius)
+        # A straight chord between two samples at distance R + m from the centre keeps out of
+        # the disc when (R + m)^2 >= R^2 + (l / 2)^2: m = sqrt(R^2 + l^2 / 4) - R, which is
+        # l^2 / (8 R) for a large disc and l / 2 for a tiny one.
+        margins[i] = math.sqrt(radius**2 + chord**2 / 4) - radius
         if previous is not None:
             margins[i] = max(margins[i], previous.margins[i])
     del n
@@ -349,12 +352,12 @@ def _attempt_from(
     problem: Problem, base: SolverShape, start: Any, lbx: FloatArray, ubx: FloatArray
 ) -> _Attempt:
     if isinstance(start, WarmStart):
+        x0 = np.clip(start.x, lbx, ubx)
+        windows = start.windows
+        if windows.times.shape[0] != len(problem.obstacles):  # other discs: place anew
+            windows = place_windows(problem, _points_of(problem, base, x0), base.disc_samples)
         return _Attempt(
-            np.clip(start.x, lbx, ubx),
-            (start.lam_x, start.lam_g),
-            start.windows,
-            replace(start.shape, warm=False),
-            {},
+            x0, (start.lam_x, start.lam_g), windows, replace(start.shape, warm=False), {}
         )
     x0 = _fit(problem, base, start)
     points = _points_of(problem, base, x0)
@@ -381,18 +384,23 @@ def plan_optimal(
     best: Plan | None = None
     solves = iterations = 0
     build_ms = 0.0
+
+    def may_solve() -> bool:
+        """Within the attempt count and, after the first solve, the time budget."""
+        in_time = solves == 0 or time.perf_counter() - began < o.max_wall_time
+        return solves < o.max_attempts and in_time
+
     for guess_index, start in enumerate(_starting_points(problem, base, warm_start)):
-        if solves >= o.max_attempts:
+        if not may_solve():
             break
         attempt = _attempt_from(problem, base, start, lbx, ubx)
-        while solves < o.max_attempts:
+        while may_solve():
             shape = replace(attempt.shape, warm=attempt.lam is not None)
             params = _parameters(
                 problem, shape, attempt.windows.margins, attempt.limit_scale, attempt.windows.times
             )
-            builds_before = cache.builds
             with cache.lease(shape) as compiled:
-                if cache.builds != builds_before:
+                if compiled.leases == 1:  # built for this call
                     build_ms += 1e3 * compiled.build_time
                 kwargs: dict[str, Any] = {
                     "x0": attempt.x0,
@@ -459,9 +467,10 @@ def plan_optimal(
                 best = candidate
             if status in ("optimal", "timeout"):
                 break
-            if fooled and attempt.refinements < 2:
-                # The quadrature missed a fast turn: add the speed floor, double the nodes,
-                # and re-solve from this point.
+            reversed_ = any(v.constraint == "forward_motion" for v in assessment.violations)
+            if (fooled or reversed_) and attempt.refinements < 2:
+                # The quadrature missed a fast turn, or the curve reverses: add the speed
+                # floor, double the nodes, and re-solve from this point.
                 attempt.refinements += 1
                 attempt.shape = replace(
                     attempt.shape,
@@ -478,6 +487,8 @@ def plan_optimal(
         if best is not None and best.status == "optimal":
             break
     assert best is not None and best.solver is not None
+    if best.status in ("infeasible", "failed") and time.perf_counter() - began >= o.max_wall_time:
+        best.status = "timeout"  # the budget ran out before anything was proven
     # Report the work of the whole call, whichever attempt won.
     best.solver = replace(
         best.solver,
@@ -525,7 +536,8 @@ def _tighten(problem: Problem, assessment: Any, points: FloatArray, attempt: _At
             bound = getattr(lim, name)
             if bound:
                 scale = attempt.limit_scale.get(name, 1.0)
-                attempt.limit_scale[name] = scale * (1 - 1.5 * v.amount / bound) - 1e-6
+                tighter = scale * (1 - 1.5 * v.amount / bound) - 1e-6
+                attempt.limit_scale[name] = max(tighter, 0.5 * scale)
                 changed = True
     return changed
 

@@ -22,8 +22,17 @@ MAX_SAMPLES = 10_001
 MIN_SAMPLES = 2
 MAX_DEGREE = 20
 MIN_DEGREE = 5
-#: Positions farther than this from the origin (m) are refused.
+#: Positions (and disc radii) beyond this (m) are refused.
 MAX_COORDINATE = 1e5
+#: Headings beyond +-this (rad) are refused: past it, double precision loses the angle.
+MAX_HEADING = 1e4
+#: Speeds (m/s), weights and limits beyond these are refused.
+MAX_SPEED = 1e3
+MAX_WEIGHT = 1e6
+MAX_LIMIT = 1e6
+#: Final times (fixed or bounds) must lie in [MIN_TIME, MAX_TIME] s.
+MIN_TIME = 1e-3
+MAX_TIME = 3600.0
 #: Start and goal closer than this (m) count as the same position.
 SAME_POSITION = 1e-9
 
@@ -127,7 +136,9 @@ class PlannerOptions:
     max_attempts : int
         Solves allowed, counting margin refinements and alternative initial guesses.
     max_wall_time : float
-        Ipopt's wall-time limit per solve, s.
+        Time budget of one plan, s: no new solve starts after it (each solve is also capped
+        by Ipopt at ``planner.optimal.IPOPT_WALL_TIME``). A plan cut short this way that
+        proved nothing has status ``timeout``.
     """
 
     degree: int = 11
@@ -223,10 +234,14 @@ class _Reader:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             self.fail(path, "must be a number")
             return math.nan
-        if not math.isfinite(value):
+        try:
+            number = float(value)  # a huge JSON integer overflows here
+        except OverflowError:
+            number = math.inf
+        if not math.isfinite(number):
             self.fail(path, "must be a finite number")
             return math.nan
-        return float(value)
+        return number
 
     def mapping(self, obj: Any, path: str, allowed: set[str]) -> dict[str, Any]:
         if not isinstance(obj, dict):
@@ -379,80 +394,75 @@ def _check(p: Problem) -> list[FieldError]:
     def fail(path: str, message: str) -> None:
         errors.append(FieldError(path, message))
 
+    def number(
+        path: str, value: Any, low: float, high: float, low_open: bool = False, null: bool = False
+    ) -> None:
+        """A finite number in [low, high] (or (low, high] with low_open), or None if null."""
+        if value is None and null:
+            return
+        if not _finite(value):
+            fail(path, "must be a finite number" + (" or null" if null else ""))
+        elif value < low or (low_open and value == low):
+            fail(
+                path,
+                f"must be {'>' if low_open else '>='} {low:g}"
+                + (" (null means no limit)" if null else ""),
+            )
+        elif value > high:
+            fail(path, f"must be <= {high:g}")
+
     for name, pose in (("start", p.start), ("goal", p.goal)):
-        for key in ("x", "y", "theta", "v"):
+        for key in ("x", "y"):
             value = getattr(pose, key)
             if not _finite(value):
                 fail(f"{name}.{key}", "must be a finite number")
-            elif key in ("x", "y") and abs(value) > MAX_COORDINATE:
+            elif abs(value) > MAX_COORDINATE:
                 fail(f"{name}.{key}", f"must lie within +-{MAX_COORDINATE:g} m")
+        number(f"{name}.theta", pose.theta, -MAX_HEADING, MAX_HEADING)
         if _finite(pose.v) and pose.v < 0:
             fail(f"{name}.v", "must be >= 0: motion is forward only")
+        else:
+            number(f"{name}.v", pose.v, 0.0, MAX_SPEED)
     if len(p.obstacles) > MAX_OBSTACLES:
         fail("obstacles", f"at most {MAX_OBSTACLES} discs")
-    if not _finite(p.robot_radius):
-        fail("robot_radius", "must be a finite number")
-    elif p.robot_radius < 0:
-        fail("robot_radius", "must be >= 0")
+    number("robot_radius", p.robot_radius, 0.0, MAX_COORDINATE)
     for i, d in enumerate(p.obstacles[:MAX_OBSTACLES]):
-        for key in ("x", "y", "radius"):
-            if not _finite(getattr(d, key)):
-                fail(f"obstacles.{i}.{key}", "must be a finite number")
-        if _finite(d.radius) and d.radius <= 0:
-            fail(f"obstacles.{i}.radius", "must be > 0")
+        number(f"obstacles.{i}.x", d.x, -MAX_COORDINATE, MAX_COORDINATE)
+        number(f"obstacles.{i}.y", d.y, -MAX_COORDINATE, MAX_COORDINATE)
+        number(f"obstacles.{i}.radius", d.radius, 0.0, MAX_COORDINATE, low_open=True)
     if p.method not in METHODS:
         fail("method", f"must be one of {', '.join(METHODS)}")
     for key in ("omega", "time"):
-        value = getattr(p.weights, key)
-        if not _finite(value):
-            fail(f"weights.{key}", "must be a finite number")
-        elif value < 0:
-            fail(f"weights.{key}", "must be >= 0")
+        number(f"weights.{key}", getattr(p.weights, key), 0.0, MAX_WEIGHT)
     for key in ("v_max", "omega_max", "a_max", "wheel_speed_max", "track_width"):
-        value = getattr(p.limits, key)
-        if value is None:
-            continue
-        if not _finite(value):
-            fail(f"limits.{key}", "must be a finite number or null")
-        elif value <= 0:
-            fail(f"limits.{key}", "must be > 0 (null means no limit)")
+        number(f"limits.{key}", getattr(p.limits, key), 0.0, MAX_LIMIT, low_open=True, null=True)
     if (p.limits.wheel_speed_max is None) != (p.limits.track_width is None):
         missing = "track_width" if p.limits.track_width is None else "wheel_speed_max"
         fail(f"limits.{missing}", "wheel_speed_max and track_width must be given together")
     lo, hi = p.final_time_bounds
-    bounds_ok = _finite(lo) and _finite(hi)
-    if not bounds_ok:
-        fail("final_time_bounds", "must be two finite numbers")
-    elif lo <= 0:
-        fail("final_time_bounds.0", "must be > 0")
-    elif lo > hi:
+    before = len(errors)
+    number("final_time_bounds.0", lo, MIN_TIME, MAX_TIME)
+    number("final_time_bounds.1", hi, MIN_TIME, MAX_TIME)
+    if len(errors) == before and lo > hi:
         fail("final_time_bounds", f"inverted bounds: min {lo:g} > max {hi:g}")
-    if p.final_time is not None:
-        if not _finite(p.final_time):
-            fail("final_time", "must be a finite number or null")
-        elif p.final_time <= 0:
-            fail("final_time", "must be > 0")
-        elif p.final_time > 3600:
-            fail("final_time", "must be <= 3600 s")
-    elif p.method == "cubic":
+    number("final_time", p.final_time, MIN_TIME, MAX_TIME, null=True)
+    if p.final_time is None and p.method == "cubic":
         fail("final_time", 'method "cubic" needs a final_time: the cubic has no free time')
-    if bounds_ok and _finite(hi) and hi > 3600:
-        fail("final_time_bounds.1", "must be <= 3600 s")
     if not (isinstance(p.samples, int) and MIN_SAMPLES <= p.samples <= MAX_SAMPLES):
         fail("samples", f"must be an integer in [{MIN_SAMPLES}, {MAX_SAMPLES}]")
     o = p.options
     if not (MIN_DEGREE <= o.degree <= MAX_DEGREE):
         fail("options.degree", f"must be in [{MIN_DEGREE}, {MAX_DEGREE}]")
-    if not (4 <= o.constraint_samples <= 400):
-        fail("options.constraint_samples", "must be in [4, 400]")
-    if not (4 <= o.disc_samples <= 200):
-        fail("options.disc_samples", "must be in [4, 200]")
-    if not (2 <= o.quadrature_intervals <= 200):
-        fail("options.quadrature_intervals", "must be in [2, 200]")
-    if not (1 <= o.max_attempts <= 20):
-        fail("options.max_attempts", "must be in [1, 20]")
-    if not (_finite(o.max_wall_time) and 0 < o.max_wall_time <= 600):
-        fail("options.max_wall_time", "must be in (0, 600] s")
+    # Bounds that keep a solver build to seconds and a plan to minutes.
+    for key, low, high in (
+        ("constraint_samples", 4, 100),
+        ("disc_samples", 4, 40),
+        ("quadrature_intervals", 2, 100),
+        ("max_attempts", 1, 20),
+    ):
+        if not (low <= getattr(o, key) <= high):
+            fail(f"options.{key}", f"must be in [{low}, {high}]")
+    number("options.max_wall_time", o.max_wall_time, 0.0, 600.0, low_open=True)
     if errors:
         return errors
 

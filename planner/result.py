@@ -32,6 +32,9 @@ LIMIT_TOLERANCE = 1e-6
 CLEARANCE_TOLERANCE = 1e-5
 #: Points of the dense grid for clearance and limit checks.
 DENSE_POINTS = 2001
+#: A heading change of more than this (rad) between dense-grid neighbours that the turn rate
+#: does not explain is a reversal (cusp).
+REVERSAL_TOLERANCE = 0.3
 #: Accurate quadrature: graded Gauss intervals and points per interval.
 ACCURATE_INTERVALS = 200
 ACCURATE_ORDER = 8
@@ -131,8 +134,9 @@ def assess(problem: Problem, curve: FlatCurve) -> Assessment:
     ):
         if value > tol:
             violations.append(Violation(name, float(value)))
-    if np.any(traj.v[1:-1] <= 0.0):
-        violations.append(Violation("forward_motion", float(-traj.v[1:-1].min())))
+    reversal = _unexplained_turn(traj.theta, traj.omega, curve.final_time)
+    if reversal > REVERSAL_TOLERANCE:
+        violations.append(Violation("forward_motion", reversal))
 
     ratios: dict[str, float] = {}
     lim = p.limits
@@ -165,6 +169,19 @@ def assess(problem: Problem, curve: FlatCurve) -> Assessment:
         limit_ratios=ratios,
         violations=tuple(violations),
     )
+
+
+def _unexplained_turn(theta: FloatArray, omega: FloatArray, final_time: float) -> float:
+    """Largest heading change between grid neighbours that omega does not account for, rad.
+
+    Where the flat outputs stop and reverse (a cusp), the heading jumps by pi while the flat
+    omega stays finite (zero on a straight line): a turn in place, which a forward plan must
+    not hide. Smooth motion leaves only the trapezoid rule's small error here.
+    """
+    step = final_time / (theta.size - 1)
+    turned = np.angle(np.exp(1j * np.diff(theta)))
+    integrated = 0.5 * step * (omega[1:] + omega[:-1])
+    return float(np.max(np.abs(np.angle(np.exp(1j * (turned - integrated)))), initial=0.0))
 
 
 @dataclass(frozen=True)
@@ -347,6 +364,8 @@ def solver_status(return_status: str, success: bool, assessment: Assessment) -> 
     """
     if return_status in TIMEOUTS:
         return "timeout"
+    if return_status in BREAKDOWNS:
+        return "failed"
     if assessment.violations:
-        return "failed" if return_status in BREAKDOWNS else "infeasible"
+        return "infeasible"
     return "optimal" if success and return_status == "Solve_Succeeded" else "feasible"

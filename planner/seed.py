@@ -35,7 +35,7 @@ import numpy as np
 
 from planner import quadrature
 from planner.curve import MonomialCurve
-from planner.optimal import BUILD_LOCK, SolverCache, slots_for
+from planner.optimal import BUILD_LOCK, IPOPT_WALL_TIME, SolverCache, slots_for
 from planner.problem import Problem
 from planner.result import Plan, SolverStats, assess, make_plan, solver_status
 
@@ -86,10 +86,9 @@ def coefficients(
 
 @dataclass(frozen=True)
 class SeedShape:
-    """Structure of the seed NLP: disc slots and the Ipopt wall-time limit (s)."""
+    """Structure of the seed NLP: its number of disc slots."""
 
     slots: int
-    max_wall_time: float
 
 
 @dataclass
@@ -97,6 +96,7 @@ class SeedSolver:
     shape: SeedShape
     solver: ca.Function
     build_time: float
+    leases: int = 0
 
 
 def build_seed(shape: SeedShape) -> SeedSolver:
@@ -140,7 +140,7 @@ def _build_seed(shape: SeedShape) -> SeedSolver:
         "print_time": False,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
-        "ipopt.max_wall_time": float(shape.max_wall_time),
+        "ipopt.max_wall_time": IPOPT_WALL_TIME,
         "ipopt.tol": 1e-10,
     }
     solver = ca.nlpsol("seed", "ipopt", nlp, options)
@@ -155,7 +155,7 @@ def plan_seed(problem: Problem, cache: SolverCache | None = None) -> Plan:
     began = time.perf_counter()
     cache = SEED_CACHE if cache is None else cache
     s, g = problem.start, problem.goal
-    shape = SeedShape(slots_for(len(problem.obstacles)), problem.options.max_wall_time)
+    shape = SeedShape(slots_for(len(problem.obstacles)))
     v0 = [s.v * math.cos(s.theta), s.v * math.sin(s.theta)]
     vf = [g.v * math.cos(g.theta), g.v * math.sin(g.theta)]
     params = [s.x, s.y, g.x, g.y, *v0, *vf, problem.weights.omega, problem.weights.time]

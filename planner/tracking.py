@@ -498,7 +498,11 @@ def _parse(data: Any) -> RolloutRequest:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             errors.append(FieldError(path, "must be a number"))
             return default if default is not None else math.nan
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:
+            errors.append(FieldError(path, "must be a finite number"))
+            return default if default is not None else math.nan
 
     top = obj(data, "body")
     known = {

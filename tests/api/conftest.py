@@ -90,6 +90,11 @@ class Server:
 @pytest.fixture(scope="session")
 def server() -> Iterator[Server]:
     """A real server, two solver processes, small queue (so load reaches 503)."""
-    s = Server(queue="4", deadline_s="20")
+    s = Server(queue="4", deadline_s="10", max_timeout_s="10")
     yield s
     s.stop()
+
+
+@pytest.fixture
+def anyio_backend() -> str:
+    return "asyncio"

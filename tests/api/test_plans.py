@@ -23,7 +23,7 @@ def test_optimal_plan_follows_the_contract(service):
     assert plan.cost.total == pytest.approx(plan.cost.effort + plan.cost.time)
     assert plan.cost.time == pytest.approx(plan.final_time)  # weights.time = 1
     assert plan.flat_outputs.basis == "bezier"
-    assert plan.clearance is not None and 0 <= plan.clearance.certified_lower_bound
+    assert plan.clearance is not None and plan.clearance.certified_lower_bound >= 0
     assert plan.clearance.certified_lower_bound <= plan.clearance.min_sampled
     assert (
         max(plan.boundary_error.position, plan.boundary_error.heading, plan.boundary_error.speed)

@@ -32,7 +32,7 @@ CASES = [
     ),
     (_with(obstacles=[{"x": 9, "y": math.nan, "radius": 1}]), "obstacles.0.y", "finite"),
     (_with(final_time_bounds=[10.0, 2.0]), "final_time_bounds", "inverted"),
-    (_with(final_time_bounds=[0.0, 2.0]), "final_time_bounds.0", "> 0"),
+    (_with(final_time_bounds=[0.0, 2.0]), "final_time_bounds.0", ">= 0.001"),
     (_with(obstacles=[{"x": 0.5, "y": 0, "radius": 1}]), "start", "inside obstacle 0"),
     (
         _with(obstacles=[{"x": 5, "y": 6.2, "radius": 1}], robot_radius=0.3),
@@ -56,7 +56,12 @@ CASES = [
     (_with(start__x="1"), "start.x", "number"),
     (_with(colour="red"), "colour", "unknown field"),
     (_with(options={"degree": 3}), "options.degree", "in [5, 20]"),
-    (_with(final_time=-1.0), "final_time", "> 0"),
+    (_with(final_time=-1.0), "final_time", ">= 0.001"),
+    (_with(final_time=1e-300, method="cubic"), "final_time", ">= 0.001"),
+    (_with(start__theta=1e300), "start.theta", "<= 10000"),
+    (_with(start__x=10**400), "start.x", "finite"),
+    (_with(obstacles=[{"x": 1e200, "y": 0, "radius": 1}]), "obstacles.0.x", "<= 100000"),
+    (_with(options={"disc_samples": 200}), "options.disc_samples", "in [4, 40]"),
     ({"goal": {"x": 1, "y": 1}}, "start", "required"),
     (_with(start__x=1e9), "start.x", "within"),
     (
