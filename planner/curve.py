@@ -23,6 +23,11 @@ from planner import bezier, flat
 
 FloatArray = NDArray[np.float64]
 
+#: Most coefficients (degree + 1) a curve from outside may have.
+MAX_COEFFICIENTS = 64
+#: A curve from outside must stay within +-this (m) of the origin.
+MAX_EXTENT = 1e6
+
 
 class FlatCurve(Protocol):
     """What every flat-output curve offers."""
@@ -160,13 +165,26 @@ def curve_from_dict(data: dict[str, Any]) -> BezierCurve | MonomialCurve:
         raise ValueError("flat_outputs.final_time: must be > 0")
     if x.ndim != 1 or y.ndim != 1 or x.size == 0 or y.size == 0:
         raise ValueError("flat_outputs.x/y: need non-empty coefficient lists")
+    if max(x.size, y.size) > MAX_COEFFICIENTS:
+        raise ValueError(f"flat_outputs.x/y: at most {MAX_COEFFICIENTS} coefficients")
+    if final_time > 3600:
+        raise ValueError("flat_outputs.final_time: must be <= 3600 s")
+    curve: BezierCurve | MonomialCurve
     if basis == "bezier":
         if x.size != y.size:
             raise ValueError("flat_outputs: bezier x and y need the same number of points")
-        return BezierCurve(np.column_stack([x, y]), final_time)
-    if basis == "monomial":
-        return MonomialCurve(x, y, final_time)
-    raise ValueError(f"flat_outputs.basis: unknown basis {basis!r}")
+        curve = BezierCurve(np.column_stack([x, y]), final_time)
+    elif basis == "monomial":
+        curve = MonomialCurve(x, y, final_time)
+    else:
+        raise ValueError(f"flat_outputs.basis: unknown basis {basis!r}")
+    # The curve must stay in a sane region of the plane over [0, T]: its Bezier control
+    # points bound it (convex hull), and bound it within MAX_EXTENT.
+    with np.errstate(over="ignore", invalid="ignore"):
+        hull = curve.bezier_points()
+    if not np.all(np.isfinite(hull)) or np.abs(hull).max() > MAX_EXTENT:
+        raise ValueError(f"flat_outputs: the curve leaves +-{MAX_EXTENT:g} m over [0, T]")
+    return curve
 
 
 def sample(curve: FlatCurve, t: ArrayLike) -> flat.UnicycleTrajectory:

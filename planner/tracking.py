@@ -48,6 +48,9 @@ FloatArray = NDArray[np.float64]
 MAX_STEPS = 200_000
 #: dt may be at most this fraction of the plan's final time.
 MAX_DT_FRACTION = 0.1
+#: gain x dt (and gain x sample_time) at most this: the P error loop e' = -K e is stable
+#: under RK4 up to K dt = 2.78 and under a zero-order hold up to K T = 2.
+MAX_GAIN_STEP = 1.0
 
 
 @dataclass(frozen=True)
@@ -355,6 +358,7 @@ def rollout(request: RolloutRequest, controller: Controller | None = None) -> Ro
         dist = np.hypot(state[0][None] - centres[:, :1], state[1][None] - centres[:, 1:])
         metrics["min_clearance"] = float((dist - radii[:, None]).min())
     state[2] = wrap_angle(state[2])
+    reference[2] = wrap_angle(reference[2])
     return Rollout(t, state, reference, inputs, p_error, saturated, metrics)
 
 
@@ -435,11 +439,23 @@ def _check(r: RolloutRequest) -> list[FieldError]:
             f"too large for the plan: at most {MAX_DT_FRACTION:g} x its final time "
             f"({MAX_DT_FRACTION * final_time:.4g} s)",
         )
+    elif _finite(c.gain) and c.gain * r.dt > MAX_GAIN_STEP:
+        fail(
+            "controller.gain",
+            f"gain x dt = {c.gain * r.dt:.3g} is past RK4's stable range "
+            f"(at most {MAX_GAIN_STEP:g}): lower the gain or dt",
+        )
     if r.sample_time is not None:
         if not _finite(r.sample_time):
             fail("sample_time", "must be a finite number or null")
         elif _finite(r.dt) and r.dt > 0 and r.sample_time < r.dt:
             fail("sample_time", "must be >= dt")
+        elif _finite(c.gain) and c.gain * r.sample_time > MAX_GAIN_STEP:
+            fail(
+                "sample_time",
+                f"gain x sample_time = {c.gain * r.sample_time:.3g}: a held "
+                f"command is unstable past {MAX_GAIN_STEP:g}",
+            )
     if r.duration is not None:
         if not _finite(r.duration):
             fail("duration", "must be a finite number or null")

@@ -6,10 +6,9 @@ import asyncio
 import time
 
 import httpx
-import pytest
 import schemathesis
-from schemathesis.specs.openapi.checks import ignored_auth, positive_data_acceptance
 from hypothesis import HealthCheck, given, settings
+from schemathesis.specs.openapi.checks import ignored_auth, positive_data_acceptance
 
 from api.models import Plan
 from tests.api.conftest import DISC, SEED

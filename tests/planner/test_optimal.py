@@ -296,3 +296,91 @@ def test_warm_start_from_a_nearby_plan(seed_problem_dict):
     # Same optimum up to the disc margins, which each keeps from its own sample placement.
     assert warm.cost == pytest.approx(cold.cost, rel=1e-3)
     assert warm.solver.iterations < cold.solver.iterations
+
+
+def _reverses(result) -> bool:
+    """Whether the heading flips between dense neighbours without the turn rate to do it."""
+    t = np.linspace(0, result.final_time, 20_001)
+    traj = sample(result.curve, t)
+    turned = np.angle(np.exp(1j * np.diff(traj.theta)))
+    integrated = 0.5 * (t[1] - t[0]) * (traj.omega[1:] + traj.omega[:-1])
+    return bool(np.max(np.abs(np.angle(np.exp(1j * (turned - integrated))))) > 0.3)
+
+
+def test_turning_back_is_a_loop_not_a_hidden_turn_in_place():
+    # The goal lies behind the start heading, on its line: the straight answer would creep
+    # forward, stop and drive back, a turn in place the flat cost cannot see.
+    problem = Problem.from_dict(
+        {"start": {"x": 0, "y": 0, "theta": 0}, "goal": {"x": -3, "y": 0, "theta": math.pi}}
+    )
+    result = plan(problem)
+    assert result.status == "optimal"
+    assert not _reverses(result)
+    assert result.cost_effort == pytest.approx(independent_effort(result.curve, 0.1), rel=1e-6)
+
+
+def test_a_reversing_cubic_is_reported():
+    cubic = plan(
+        Problem.from_dict(
+            {
+                "start": {"x": 0, "y": 0, "v": 1},
+                "goal": {"x": 1, "y": 0, "v": 1},
+                "method": "cubic",
+                "final_time": 10.0,
+            }
+        )
+    )
+    assert _reverses(cubic)
+    assert cubic.status == "infeasible"
+    assert "forward_motion" in {v.constraint for v in cubic.violations}
+
+
+def test_tiny_discs_get_sane_margins(seed_problem_dict):
+    free = plan(Problem.from_dict(seed_problem_dict))
+    for radius in (1e-3, 1e-6):
+        problem = Problem.from_dict(
+            {**seed_problem_dict, "obstacles": [{"x": 2.5, "y": 2.4, "radius": radius}]}
+        )
+        result = plan(problem)
+        assert result.status == "optimal"
+        assert max(result.options["margins"]) < 0.5
+        assert result.cost < 1.05 * free.cost
+        assert _dense_clearance(result, problem) >= 0
+
+
+def test_warm_start_across_disc_counts_in_one_slot():
+    rng = np.random.default_rng(11)
+    five = Problem.from_dict(_random_scene(rng, 5))
+    six = Problem.from_dict(
+        {
+            **five.to_dict(),
+            "obstacles": [
+                *[{"x": d.x, "y": d.y, "radius": d.radius} for d in five.obstacles],
+                {"x": 5.0, "y": 8.0, "radius": 0.5},
+            ],
+        }
+    )
+    first = plan(five)
+    result = plan(six, warm_start=first)
+    assert result.status in ("optimal", "feasible")
+    assert result.assessment.certified_lower_bound >= 0
+
+
+def test_time_budget_stops_new_solves():
+    ring = [
+        {"x": 5 + 1.6 * math.cos(a), "y": 5 + 1.6 * math.sin(a), "radius": 0.75}
+        for a in np.linspace(0, 2 * math.pi, 10, endpoint=False)
+    ]
+    result = plan(
+        Problem.from_dict(
+            {
+                "start": {"x": 0, "y": 0},
+                "goal": {"x": 5, "y": 5},
+                "obstacles": ring,
+                "options": {"max_wall_time": 0.01, "max_attempts": 20},
+            }
+        )
+    )
+    assert result.solver.solves == 1
+    assert result.status == "timeout"
+    assert result.violations

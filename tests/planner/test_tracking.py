@@ -231,3 +231,62 @@ def test_bad_rollout_input_names_the_field(seed_plan, change, field):
 def test_step_budget_is_documented_in_the_message(seed_plan):
     with pytest.raises(InvalidProblem, match=str(MAX_STEPS)):
         RolloutRequest.from_dict({"plan": seed_plan, "dt": 0.0001, "duration": 100.0})
+
+
+def test_headings_are_wrapped():
+    result = plan(
+        Problem.from_dict(
+            {
+                "start": {"x": 0, "y": 0, "theta": math.pi / 2},
+                "goal": {"x": -5, "y": 0, "theta": -math.pi / 2},
+            }
+        )
+    )
+    body = rollout(RolloutRequest.from_dict({"plan": result.to_dict()})).to_dict()
+    for part in ("trajectory", "reference"):
+        assert all(-math.pi < th <= math.pi + 1e-12 for th in body[part]["theta"])
+
+
+@pytest.mark.parametrize(
+    "plan_json,words",
+    [
+        (
+            {
+                "final_time": 1,
+                "flat_outputs": {
+                    "basis": "bezier",
+                    "final_time": 1,
+                    "x": [0.0] * 65,
+                    "y": [0.0] * 65,
+                },
+            },
+            "at most 64",
+        ),
+        (
+            {
+                "final_time": 1,
+                "flat_outputs": {
+                    "basis": "monomial",
+                    "final_time": 1,
+                    "x": [0, 0, 1e300],
+                    "y": [0],
+                },
+            },
+            "leaves",
+        ),
+    ],
+)
+def test_unreasonable_curves_are_refused(plan_json, words):
+    with pytest.raises(InvalidProblem, match=words):
+        RolloutRequest.from_dict({"plan": plan_json})
+
+
+def test_gain_beyond_the_integrators_stability_is_refused(seed_plan):
+    with pytest.raises(InvalidProblem) as info:
+        RolloutRequest.from_dict({"plan": seed_plan, "controller": {"gain": 1000}})
+    assert info.value.field == "controller.gain"
+    with pytest.raises(InvalidProblem) as info:
+        RolloutRequest.from_dict(
+            {"plan": seed_plan, "controller": {"gain": 50}, "dt": 0.001, "sample_time": 0.1}
+        )
+    assert info.value.field == "sample_time"
