@@ -15,7 +15,8 @@ from tests.api.conftest import DISC, SEED
 
 
 def test_fuzzing_finds_no_5xx_and_no_schema_breach(server):
-    # Generated inputs for every operation: never a 5xx (a 503 at capacity is allowed), and
+    # Generated inputs for every operation: never a 5xx but the documented 503 (capacity) and
+    # 504 (a generated timeout_s as short as 0.1 s), and
     # every response matches the schema (status codes, content types, bodies).
     schema = schemathesis.openapi.from_url(f"{server.url}/openapi.json")
     operations = [result.ok() for result in schema.get_all_operations()]
@@ -32,7 +33,7 @@ def test_fuzzing_finds_no_5xx_and_no_schema_breach(server):
         )
         def check(case):
             response = case.call(base_url=server.url, timeout=30)
-            assert response.status_code < 500 or response.status_code == 503, response.text
+            assert response.status_code < 500 or response.status_code in (503, 504), response.text
             # Schema-valid but semantically invalid input (a start inside a disc, the goal at
             # the start) is a documented 422, which the schema cannot express; and the API
             # key is optional, this server has none configured.
@@ -94,8 +95,9 @@ def _slow_problem() -> dict:
         "options": {
             "max_attempts": 20,
             "degree": 20,
-            "disc_samples": 100,
-            "quadrature_intervals": 200,
+            "disc_samples": 40,
+            "quadrature_intervals": 100,
+            "constraint_samples": 100,
             "max_wall_time": 600,
         },
     }
