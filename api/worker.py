@@ -2,12 +2,13 @@
 
 Run by :class:`api.pool.SolverPool` with the ``spawn`` start method. Messages on its pipe:
 ``(job_id, kind, payload)`` in, ``(job_id, outcome, body)`` out, where ``outcome`` is
-``"ok"``, ``"invalid"`` (body: a list of ``(field, message)``) or ``"error"`` (body: a short
-message, never a traceback).
+``"ok"`` (body: the response's JSON bytes), ``"invalid"`` (body: a list of
+``(field, message)``) or ``"error"`` (body: a short message, never a traceback).
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
@@ -41,7 +42,8 @@ def serve(conn: Connection, warm_slots: tuple[int, ...]) -> None:
                 body = {"pid": os.getpid()}
             else:
                 raise ValueError(f"unknown job kind {kind!r}")
-            conn.send((job_id, "ok", body))
+            # Encoded here, off the server's event loop; strict JSON: a NaN is a bug, not data.
+            conn.send((job_id, "ok", json.dumps(body, allow_nan=False).encode()))
         except InvalidProblem as exc:
             conn.send((job_id, "invalid", [(e.field, e.message) for e in exc.errors]))
         except Exception as exc:  # reported to the parent, which logs it with the request id

@@ -44,8 +44,8 @@ from planner.problem import MAX_OBSTACLES, Disc
 
 FloatArray = NDArray[np.float64]
 
-#: Most RK4 steps one rollout may take (duration / dt).
-MAX_STEPS = 200_000
+#: Most RK4 steps one rollout may take (duration / dt); the response holds every step.
+MAX_STEPS = 50_000
 #: dt may be at most this fraction of the plan's final time.
 MAX_DT_FRACTION = 0.1
 #: gain x dt (and gain x sample_time) at most this: the P error loop e' = -K e is stable
@@ -188,10 +188,15 @@ class RolloutRequest:
     def steps(self) -> int:
         """RK4 steps the rollout takes (see :func:`time_grid`), counted without building it."""
         final_time, total, dt = self.curve.final_time, self.total_time, self.dt
-        if total <= final_time:
-            return max(1, math.ceil(total / dt - 1e-9))
-        head = max(1, math.ceil(final_time / dt - 1e-9))
-        return head + max(0, math.ceil((total - final_time) / dt - 1e-9))
+        with np.errstate(over="ignore"):
+            if total <= final_time:
+                count = total / dt
+                head, tail = (count, 0.0)
+            else:
+                head, tail = final_time / dt, (total - final_time) / dt
+        if not (math.isfinite(head) and math.isfinite(tail)) or head + tail > 10 * MAX_STEPS:
+            return 10 * MAX_STEPS + 1  # far past the budget; no need to count exactly
+        return max(1, math.ceil(head - 1e-9)) + max(0, math.ceil(tail - 1e-9))
 
     @classmethod
     def from_dict(cls, data: Any) -> RolloutRequest:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Request
+from fastapi.responses import Response
 
 from api.deps import ApiKeyDep, PoolDep, SettingsDep
 from api.models import Plan, Problem
@@ -64,4 +65,7 @@ async def create_plan(
 ) -> Any:
     payload = problem.model_dump(mode="json", exclude={"timeout_s"})
     PlannerProblem.from_dict(payload)  # semantic checks (discs at the ends, ...) before queueing
-    return await run_job(request, pool, settings, "plan", payload, problem.timeout_s)
+    # The worker sends the body as JSON bytes in the contract's shape: pass them through
+    # (the schema is the response_model, which the fuzz tests check responses against).
+    body_json = await run_job(request, pool, settings, "plan", payload, problem.timeout_s)
+    return Response(body_json, media_type="application/json")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Request
+from fastapi.responses import Response
 
 from api.deps import ApiKeyDep, PoolDep, SettingsDep
 from api.models import Rollout, RolloutRequest
@@ -54,4 +55,7 @@ async def create_rollout(
 ) -> Any:
     payload = body.model_dump(mode="json", exclude={"timeout_s"})
     PlannerRollout.from_dict(payload)  # step budget, dt against the plan, ... before queueing
-    return await run_job(request, pool, settings, "rollout", payload, body.timeout_s)
+    # The worker sends the body as JSON bytes in the contract's shape: pass them through
+    # (the schema is the response_model, which the fuzz tests check responses against).
+    body_json = await run_job(request, pool, settings, "rollout", payload, body.timeout_s)
+    return Response(body_json, media_type="application/json")

@@ -8,6 +8,7 @@ import time
 import httpx
 import schemathesis
 from hypothesis import HealthCheck, given, settings
+from schemathesis.checks import not_a_server_error
 from schemathesis.specs.openapi.checks import ignored_auth, positive_data_acceptance
 
 from api.models import Plan
@@ -35,10 +36,11 @@ def test_fuzzing_finds_no_5xx_and_no_schema_breach(server):
             response = case.call(base_url=server.url, timeout=30)
             assert response.status_code < 500 or response.status_code in (503, 504), response.text
             # Schema-valid but semantically invalid input (a start inside a disc, the goal at
-            # the start) is a documented 422, which the schema cannot express; and the API
-            # key is optional, this server has none configured.
+            # the start) is a documented 422, which the schema cannot express; the API key
+            # is optional, this server has none configured; 5xx are judged just above.
             case.validate_response(
-                response, excluded_checks=[positive_data_acceptance, ignored_auth]
+                response,
+                excluded_checks=[positive_data_acceptance, ignored_auth, not_a_server_error],
             )
 
         check()

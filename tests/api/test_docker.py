@@ -1,0 +1,47 @@
+"""The Dockerfile's install step, run here as CI runs it (no Docker engine on this machine)."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import venv
+from pathlib import Path
+
+from tests.api.conftest import ROOT
+
+DOCKERFILE = (ROOT / "Dockerfile").read_text()
+
+
+def test_dockerfile_shape():
+    assert re.search(r"^FROM python:3\.11-slim", DOCKERFILE, re.M)
+    assert re.search(r"^USER uniplan", DOCKERFILE, re.M)
+    assert re.search(r"^EXPOSE 8000", DOCKERFILE, re.M)
+    assert "HEALTHCHECK" in DOCKERFILE and "/healthz" in DOCKERFILE
+    assert "UNIPLAN_WORKERS" in DOCKERFILE
+    assert "[test]" not in DOCKERFILE  # runtime dependencies only
+
+
+def test_dockerfile_install_step_gives_a_working_service(tmp_path: Path):
+    # The RUN line installs the package (runtime extras only) into a fresh venv: do the same.
+    run = re.search(
+        r"^RUN python -m venv /opt/venv && /opt/venv/bin/pip install \.$", DOCKERFILE, re.M
+    )
+    assert run, "the Dockerfile's install step changed: update this test with it"
+    target = tmp_path / "venv"
+    venv.create(target, with_pip=True)
+    python = target / "bin" / "python"
+    subprocess.run([str(python), "-m", "pip", "install", "-q", str(ROOT)], check=True, cwd=tmp_path)
+    # The image's HEALTHCHECK and CMD rely on these imports working from the install alone.
+    check = (
+        "import api.main, api.__main__, planner, fastapi, uvicorn, pydantic_settings;"
+        "import importlib.util as u; assert u.find_spec('pytest') is None; print('ok')"
+    )
+    result = subprocess.run(
+        [str(python), "-c", check],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=False,
+        env={"UNIPLAN_WARM_SLOTS": "0", "PATH": str(target / "bin")},
+    )
+    assert result.stdout.strip() == "ok", result.stderr
