@@ -14,6 +14,7 @@ Both convert to Bezier form, which is what clearance certification works on.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import comb
 from typing import Any, Protocol
 
 import numpy as np
@@ -188,17 +189,55 @@ def curve_from_dict(data: dict[str, Any]) -> BezierCurve | MonomialCurve:
 
 
 def sample(curve: FlatCurve, t: ArrayLike) -> flat.UnicycleTrajectory:
-    """State and input along a curve at times t (s), with rest limits at the two ends.
-
-    At t = 0 the limit is taken leaving rest, at t = T arriving, as :func:`planner.flat.reverse`
-    explains.
-    """
+    """State and input along a curve at times t (s); see :func:`sample_normalised`."""
     t = np.atleast_1d(np.asarray(t, dtype=float))
-    before = t >= 0.5 * curve.final_time
-    return flat.reverse(curve.flag(t, 3), side=before)
+    return sample_normalised(curve, np.clip(t / curve.final_time, 0.0, 1.0))
 
 
 def sample_normalised(curve: FlatCurve, tau: ArrayLike) -> flat.UnicycleTrajectory:
-    """As :func:`sample`, at t = tau T for tau in [0, 1]."""
+    """State and input at t = tau T (tau in [0, 1]), without cancellation near rest ends.
+
+    The flat map of :mod:`planner.flat` divides by |z'|^2, which near a rest end is a small
+    difference of large numbers: evaluated naively, omega there is noise. Instead the Bezier
+    hodograph is factored as :math:`Z' = s(\\tau) W(\\tau)` with
+    :math:`s = \\tau^{r_0} (1 - \\tau)^{r_1}` (:math:`r = 1` at a rest end), and
+
+    .. math:: \\theta = \\operatorname{atan2}(W), \\quad v = s |W| / T, \\quad
+              \\omega = \\frac{W \\times W'}{|W|^2 T}, \\quad
+              \\dot v = \\frac{s' |W| + s\\, W \\cdot W' / |W|}{T^2},
+
+    which hold at the ends too (there they are the one-sided limits of the flat map).
+    """
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
-    return flat.reverse(curve.flag_normalised(tau, 3), side=tau >= 0.5)
+    points = curve.bezier_points()
+    n = points.shape[0] - 1
+    final_time = curve.final_time
+    q = n * np.diff(points, axis=0)  # hodograph control points, degree m = n - 1
+    scale = max(float(np.abs(q).max(initial=0.0)), 1e-300)
+    r0 = int(n >= 2 and float(np.abs(q[0]).max()) <= 1e-12 * scale)
+    r1 = int(n >= 2 + r0 and float(np.abs(q[-1]).max()) <= 1e-12 * scale)
+    m = n - 1
+    k = m - r0 - r1
+    # W_j = Q_{j + r0} C(m, j + r0) / C(k, j): Bernstein division by tau^r0 (1 - tau)^r1.
+    w_points = np.array([q[j + r0] * comb(m, j + r0) / comb(k, j) for j in range(k + 1)])
+    values = bezier.evaluate(w_points, tau, 1)
+    w, dw = values[0], values[1] if k > 0 else np.zeros_like(values[0])
+    z = bezier.evaluate(points, tau)[0]
+    s = tau**r0 * (1 - tau) ** r1
+    ds = r0 * tau ** max(r0 - 1, 0) * (1 - tau) ** r1 - r1 * tau**r0 * (1 - tau) ** max(r1 - 1, 0)
+    norm2 = np.sum(w * w, axis=1)
+    norm = np.sqrt(norm2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        omega = (w[:, 0] * dw[:, 1] - w[:, 1] * dw[:, 0]) / norm2
+        accel = (ds * norm + s * np.sum(w * dw, axis=1) / norm) / final_time**2
+    stopped = norm2 == 0.0  # a curve that stands still: no heading to speak of
+    omega[stopped] = 0.0
+    accel[stopped] = 0.0
+    return flat.UnicycleTrajectory(
+        x=z[:, 0],
+        y=z[:, 1],
+        theta=flat.wrap_angle(np.arctan2(w[:, 1], w[:, 0])),
+        v=s * norm / final_time,
+        omega=omega / final_time,
+        accel=accel,
+    )

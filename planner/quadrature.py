@@ -15,11 +15,19 @@ FloatArray = NDArray[np.float64]
 
 
 @lru_cache(maxsize=64)
-def _rule(intervals: int, order: int, grading: float) -> tuple[FloatArray, FloatArray]:
+def _rule(
+    intervals: int, order: int, grading: float, end_decades: int
+) -> tuple[FloatArray, FloatArray]:
     # Interval edges u_i = g(i / m) with g(s) = smoothstep-like map of strength `grading`:
     # g(s) = s - grading * sin(2 pi s) / (2 pi), so g'(0) = g'(1) = 1 - grading.
     s = np.linspace(0.0, 1.0, intervals + 1)
     edges = s - grading * np.sin(2.0 * np.pi * s) / (2.0 * np.pi)
+    if end_decades > 0:
+        # Split the first and last intervals geometrically, down to 10^-end_decades of their
+        # width: a layer of any thickness above that at an end gets nodes.
+        first = edges[1] * np.logspace(-end_decades, 0, end_decades + 1)
+        last = 1.0 - (1.0 - edges[-2]) * np.logspace(0, -end_decades, end_decades + 1)
+        edges = np.concatenate([[0.0], first, edges[2:-2], last, [1.0]])
     x, w = np.polynomial.legendre.leggauss(order)
     lo, hi = edges[:-1, None], edges[1:, None]
     nodes = 0.5 * (hi - lo) * x + 0.5 * (hi + lo)
@@ -31,7 +39,7 @@ def _rule(intervals: int, order: int, grading: float) -> tuple[FloatArray, Float
 
 
 def gauss_rule(
-    intervals: int, order: int = 4, grading: float = 0.0
+    intervals: int, order: int = 4, grading: float = 0.0, end_decades: int = 0
 ) -> tuple[FloatArray, FloatArray]:
     """Nodes and weights of a composite Gauss-Legendre rule on [0, 1].
 
@@ -44,10 +52,16 @@ def gauss_rule(
     grading : float in [0, 1)
         0 gives equal intervals; towards 1 the end intervals shrink to (1 - grading) times
         the mean width.
+    end_decades : int
+        If > 0, the two end intervals are further split at 10^-k of their width for
+        k = 1..end_decades (one interval per decade).
+    end_decades : int
+        If > 0, the two end intervals are further split at 10^-k of their width for
+        k = 1..end_decades (one interval per decade).
 
     Returns
     -------
     nodes, weights : ndarray, shape (intervals * order,)
         Read-only arrays; ``sum(weights * f(nodes))`` approximates the integral of f on [0, 1].
     """
-    return _rule(int(intervals), int(order), float(grading))
+    return _rule(int(intervals), int(order), float(grading), int(end_decades))

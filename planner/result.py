@@ -39,6 +39,8 @@ REVERSAL_TOLERANCE = 0.3
 ACCURATE_INTERVALS = 200
 ACCURATE_ORDER = 8
 ACCURATE_GRADING = 0.95
+#: The end intervals are split geometrically over this many decades (down to ~1e-14 T).
+ACCURATE_END_DECADES = 10
 
 
 @dataclass(frozen=True)
@@ -82,10 +84,13 @@ def _dense_grid(points: int) -> FloatArray:
 def accurate_effort(curve: FlatCurve, omega_weight: float) -> float:
     """:math:`\\int_0^T (v^2 + w_\\omega \\omega^2) dt` on a Gauss rule graded towards the ends.
 
-    1600 nodes, end intervals about 1e-4 T wide, so the fast heading swing near a rest end
-    (see the planning notes) is resolved.
+    200 graded intervals of 8 Gauss points, the end intervals (about 1e-4 T wide) split
+    geometrically down to about 1e-14 T: a fast heading swing near an end (a rest end, or
+    a nearly-stopped moving one; see the planning notes) is resolved whatever its width.
     """
-    nodes, weights = quadrature.gauss_rule(ACCURATE_INTERVALS, ACCURATE_ORDER, ACCURATE_GRADING)
+    nodes, weights = quadrature.gauss_rule(
+        ACCURATE_INTERVALS, ACCURATE_ORDER, ACCURATE_GRADING, ACCURATE_END_DECADES
+    )
     traj = sample_normalised(curve, nodes)
     integrand = traj.v**2 + omega_weight * traj.omega**2
     return float(curve.final_time * np.dot(weights, integrand))

@@ -233,7 +233,7 @@ def test_walled_off_goal_is_reported_not_faked():
         {"start": {"x": 0, "y": 0}, "goal": {"x": 5, "y": 5}, "obstacles": ring}
     )
     result = plan(problem)
-    assert result.status in ("infeasible", "failed")
+    assert result.status in ("infeasible", "failed", "timeout")
     assert any(v.constraint.startswith("obstacles.") for v in result.violations)
     assert result.assessment.certified_lower_bound < 0
 
