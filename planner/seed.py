@@ -40,6 +40,8 @@ from planner.problem import Problem
 from planner.result import Plan, SolverStats, assess, make_plan, solver_status
 
 _SAMPLES = 100
+#: Relative margin on each disc radius in the seed NLP.
+SEED_MARGIN = 2e-3
 _SLOT_PARAMS = 4
 
 
@@ -162,7 +164,9 @@ def plan_seed(problem: Problem, cache: SolverCache | None = None) -> Plan:
     for i in range(shape.slots):
         if i < len(problem.obstacles):
             d = problem.obstacles[i]
-            params += [d.x, d.y, d.radius + problem.robot_radius, 1.0]
+            radius = d.radius + problem.robot_radius
+            # A small margin absorbs the dip between the 100 samples; certification decides.
+            params += [d.x, d.y, radius + SEED_MARGIN * radius, 1.0]
         else:
             params += [0.0, 0.0, 0.0, 0.0]
     lo, hi = problem.final_time_bounds
@@ -170,22 +174,49 @@ def plan_seed(problem: Problem, cache: SolverCache | None = None) -> Plan:
         lo = hi = problem.final_time
     distance = math.hypot(g.x - s.x, g.y - s.y)
     guess_time = min(max(1.1 * distance / math.sqrt(max(problem.weights.time, 1e-12)), lo), hi)
-    with cache.lease(shape) as compiled:
-        result = compiled.solver(
-            x0=[0.0, guess_time], p=params, lbx=[-1e3, lo], ubx=[1e3, hi], lbg=0.0, ubg=np.inf
+    # Several starting values of alpha = a4 T^4 / D: the symmetric a4 = 0 can sit on a disc
+    # placed on the line of symmetry, where the gradient cannot say which side to take.
+    best: tuple[float, float] | None = None
+    chosen: Any = None
+    iterations = 0
+    for alpha0 in (0.0, 2.0, -2.0, 5.0, -5.0, 10.0, -10.0):
+        with cache.lease(shape) as compiled:
+            result = compiled.solver(
+                x0=[alpha0, guess_time],
+                p=params,
+                lbx=[-1e3, lo],
+                ubx=[1e3, hi],
+                lbg=0.0,
+                ubg=np.inf,
+            )
+            stats = compiled.solver.stats()
+        iterations += int(stats["iter_count"])
+        alpha, final_time = (float(v) for v in np.asarray(result["x"]).ravel())
+        if not (np.isfinite(alpha) and np.isfinite(final_time)):
+            continue
+        a4 = alpha * distance / final_time**4
+        cx, cy = coefficients(final_time, a4, [s.x, s.y], [g.x, g.y], v0, vf)
+        curve = MonomialCurve(np.array(cx, dtype=float), np.array(cy, dtype=float), final_time)
+        assessment = assess(problem, curve)
+        intrusion = sum(
+            v.amount for v in assessment.violations if v.constraint.startswith("obstacles.")
         )
-        stats = compiled.solver.stats()
-    alpha, final_time = (float(v) for v in np.asarray(result["x"]).ravel())
-    a4 = alpha * distance / final_time**4
-    cx, cy = coefficients(final_time, a4, [s.x, s.y], [g.x, g.y], v0, vf)
-    curve = MonomialCurve(np.array(cx, dtype=float), np.array(cy, dtype=float), final_time)
-    assessment = assess(problem, curve)
+        clear = intrusion == 0.0
+        key = (intrusion, assessment.effort + problem.weights.time * final_time)
+        if best is None or key < best:
+            best, chosen = key, (a4, curve, assessment, stats, result)
+        if clear and not problem.obstacles:
+            break  # nothing to go around: the first solve is the answer
+    if chosen is None:
+        raise RuntimeError("the seed solver returned no finite point")
+    a4, curve, assessment, stats, result = chosen
     status = solver_status(stats["return_status"], bool(stats["success"]), assessment)
+    value = float(result["f"])
     solver = SolverStats(
-        iterations=int(stats["iter_count"]),
+        iterations=iterations,
         wall_time_ms=1e3 * (time.perf_counter() - began),
         return_status=str(stats["return_status"]),
-        objective=float(result["f"]),
+        objective=value if np.isfinite(value) else None,
     )
     return make_plan(
         problem, "seed", curve, status, solver, {"a4": a4, "samples": _SAMPLES}, assessment
