@@ -37,8 +37,9 @@ def _in_process_ms(data: dict, repeats: int) -> float:
     return statistics.median(times)
 
 
-async def _load(url: str, data: dict, clients: int, requests: int) -> tuple[list[float], float,
-                                                                            int]:
+async def _load(
+    url: str, data: dict, clients: int, requests: int
+) -> tuple[list[float], float, int]:
     latencies: list[float] = []
     failures = 0
     queue: asyncio.Queue[int] = asyncio.Queue()
@@ -55,8 +56,9 @@ async def _load(url: str, data: dict, clients: int, requests: int) -> tuple[list
             failures += response.status_code != 200
 
     began = time.perf_counter()
-    async with httpx.AsyncClient(base_url=url, timeout=120,
-                                 limits=httpx.Limits(max_connections=clients)) as http:
+    async with httpx.AsyncClient(
+        base_url=url, timeout=120, limits=httpx.Limits(max_connections=clients)
+    ) as http:
         await http.post("/v1/plans", json=data)  # warm the connection and the shape
         began = time.perf_counter()
         await asyncio.gather(*(client_loop(http) for _ in range(clients)))
@@ -69,21 +71,24 @@ def main() -> int:
     args = parser.parse_args()
     scenes = named_scenes()
     problems = {"1 disc": scenes["seed + 1 disc"], "10 discs": scenes["10 discs"]}
-    print("| workers | problem | clients | p50 ms | p99 ms | req/s | errors | in-process ms "
-          "| HTTP overhead ms |")
+    print(
+        "| workers | problem | clients | p50 ms | p99 ms | req/s | errors | in-process ms "
+        "| HTTP overhead ms |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for workers in (1, 2):
         with LoopbackServer(workers=str(workers), queue="256", warm_slots="0,1,12") as server:
             for name, data in problems.items():
                 baseline = _in_process_ms(data, 20)
                 for clients in (1, 4, 16):
-                    lat, rate, errors = asyncio.run(_load(server.url, data, clients,
-                                                          args.requests))
+                    lat, rate, errors = asyncio.run(_load(server.url, data, clients, args.requests))
                     p50 = float(np.percentile(lat, 50))
                     p99 = float(np.percentile(lat, 99))
                     overhead = f"{p50 - baseline:.1f}" if clients == 1 else ""
-                    print(f"| {workers} | {name} | {clients} | {p50:.1f} | {p99:.1f} | "
-                          f"{rate:.0f} | {errors} | {baseline:.1f} | {overhead} |")
+                    print(
+                        f"| {workers} | {name} | {clients} | {p50:.1f} | {p99:.1f} | "
+                        f"{rate:.0f} | {errors} | {baseline:.1f} | {overhead} |"
+                    )
                     sys.stdout.flush()
     return 0
 

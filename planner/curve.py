@@ -212,6 +212,11 @@ def sample_normalised(curve: FlatCurve, tau: ArrayLike) -> flat.UnicycleTrajecto
     points = curve.bezier_points()
     n = points.shape[0] - 1
     final_time = curve.final_time
+    if n == 0:  # a point: the robot stands still
+        zero = np.zeros(tau.size)
+        return flat.UnicycleTrajectory(
+            np.full(tau.size, points[0, 0]), np.full(tau.size, points[0, 1]), zero, zero, zero, zero
+        )
     q = n * np.diff(points, axis=0)  # hodograph control points, degree m = n - 1
     scale = max(float(np.abs(q).max(initial=0.0)), 1e-300)
     r0 = int(n >= 2 and float(np.abs(q[0]).max()) <= 1e-12 * scale)

@@ -34,7 +34,11 @@ def test_fuzzing_finds_no_5xx_and_no_schema_breach(server):
         )
         def check(case):
             response = case.call(base_url=server.url, timeout=30)
-            assert response.status_code < 500 or response.status_code in (503, 504), response.text
+            assert response.status_code < 500 or response.status_code in (503, 504), (
+                response.text,
+                case.path,
+                case.body,
+            )
             # Schema-valid but semantically invalid input (a start inside a disc, the goal at
             # the start) is a documented 422, which the schema cannot express; the API key
             # is optional, this server has none configured; 5xx are judged just above.

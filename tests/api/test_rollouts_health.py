@@ -51,7 +51,7 @@ def test_only_final_time_and_flat_outputs_are_read(service, plan_json):
         ({"dt": 0}, "dt"),
         ({"dt": 5.0}, "dt"),
         ({"dt": 1e-5, "duration": 100}, "duration"),
-    ({"dt": 5e-324}, "duration"),
+        ({"dt": 5e-324}, "duration"),
         ({"noise": {"position_std": -1}}, "noise.position_std"),
     ],
 )

@@ -98,8 +98,11 @@ def test_seed_with_fixed_time(seed_problem_dict):
 def test_seed_goes_around_a_disc_on_its_line_of_symmetry(seed_problem_dict):
     # Exercise 3.4: the disc constraint in the seed's own two-variable problem. From a4 = 0 the
     # curve runs through the disc's centre; other starting values find a way around.
-    problem = {**seed_problem_dict, "method": "seed",
-               "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1.0}]}
+    problem = {
+        **seed_problem_dict,
+        "method": "seed",
+        "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1.0}],
+    }
     result = plan(Problem.from_dict(problem))
     assert result.assessment.certified_lower_bound >= 0
     assert {v.constraint for v in result.violations} == {"start.theta", "goal.theta"}
