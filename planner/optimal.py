@@ -99,8 +99,10 @@ class SolverShape:
     warm : bool
         Whether Ipopt starts from given multipliers (warm_start_init_point).
     speed_floor : bool
-        Whether the speed floor is imposed. The planner solves without it first and adds it
-        only if the solver's objective disagrees with the accurate cost of the curve.
+        Whether the safeguards are imposed: the speed floor, and motion along the end headings
+        next to each end. The planner solves without them first and adds them only if the
+        solver's objective disagrees with the accurate cost of the curve, or the curve
+        reverses.
     """
 
     degree: int
@@ -305,13 +307,14 @@ def _build(shape: SolverShape) -> CompiledSolver:
     # Speed floor: |Z'|^2 = s^2 |W|^2 >= (w_min tau (1 - tau))^2.
     if shape.speed_floor:
         constraints.append(ca.DM(s**2) * norm2 - (w_min * ca.DM(tau * (1 - tau))) ** 2)
-    # No reversal at the ends: just after the start and just before the goal the robot still
-    # moves along the end heading, W(tau) . e >= 0 (a cusp there would be a turn in place
-    # that the flat cost cannot see: on a straight line omega is zero on both sides of it).
-    w_start = along(EDGE_TIMES)[0]
-    w_goal = along(1.0 - EDGE_TIMES)[0]
-    constraints.append(w_start[:, 0] * e_start[0] + w_start[:, 1] * e_start[1])
-    constraints.append(w_goal[:, 0] * e_goal[0] + w_goal[:, 1] * e_goal[1])
+        # No reversal at the ends: just after the start and just before the goal the robot
+        # still moves along the end heading, W(tau) . e >= 0 (a cusp there would be a turn in
+        # place that the flat cost cannot see: on a straight line omega is zero on both
+        # sides of it).
+        w_start = along(EDGE_TIMES)[0]
+        w_goal = along(1.0 - EDGE_TIMES)[0]
+        constraints.append(w_start[:, 0] * e_start[0] + w_start[:, 1] * e_start[1])
+        constraints.append(w_goal[:, 0] * e_goal[0] + w_goal[:, 1] * e_goal[1])
     for i in range(shape.slots):
         offset = slot0 + slot_size(shape) * i
         cx, cy, radius, active = (p[offset + k] for k in range(4))
