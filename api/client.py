@@ -139,6 +139,22 @@ class _Base:
                 return min(float(after), self.max_backoff)
         return min(self.backoff * 2**attempt, self.max_backoff)
 
+    def _after_transport_error(self, exc: httpx.TransportError, attempt: int) -> float:
+        """Seconds to wait before retrying a connection error; raises if no retry is due."""
+        if isinstance(exc, httpx.TimeoutException):
+            raise DeadlineExceededError(f"no answer within the client timeout: {exc}") from exc
+        if attempt == self.retries:
+            raise PlannerConnectionError(f"cannot reach the server: {exc}") from exc
+        return self._delay(attempt, None)
+
+    def _outcome(self, response: httpx.Response, model: type[Model], attempt: int) -> Model | float:
+        """The parsed body, or seconds to wait before retrying a 503; raises otherwise."""
+        if response.status_code == 503 and attempt < self.retries:
+            return float(self._delay(attempt, response))
+        if response.is_success:
+            return model.model_validate(response.json())
+        raise _error(response)
+
     def _headers(self, api_key: str | None) -> dict[str, str]:
         return {"X-API-Key": api_key} if api_key else {}
 
@@ -205,22 +221,16 @@ class PlannerClient(_Base):
         self, method: str, path: str, model: type[Model], body: dict[str, Any] | None = None
     ) -> Model:
         for attempt in range(self.retries + 1):
-            last = attempt == self.retries
             try:
                 response = self._http.request(method, path, json=body)
-            except httpx.TimeoutException as exc:
-                raise DeadlineExceededError(f"no answer within the client timeout: {exc}") from exc
             except httpx.TransportError as exc:
-                if last:
-                    raise PlannerConnectionError(f"cannot reach the server: {exc}") from exc
-                time.sleep(self._delay(attempt, None))
+                time.sleep(self._after_transport_error(exc, attempt))
                 continue
-            if response.status_code == 503 and not last:
-                time.sleep(self._delay(attempt, response))
+            outcome = self._outcome(response, model, attempt)
+            if isinstance(outcome, float):
+                time.sleep(outcome)
                 continue
-            if response.is_success:
-                return model.model_validate(response.json())
-            raise _error(response)
+            return outcome
         raise AssertionError("unreachable")
 
 
@@ -268,20 +278,14 @@ class AsyncPlannerClient(_Base):
         self, method: str, path: str, model: type[Model], body: dict[str, Any] | None = None
     ) -> Model:
         for attempt in range(self.retries + 1):
-            last = attempt == self.retries
             try:
                 response = await self._http.request(method, path, json=body)
-            except httpx.TimeoutException as exc:
-                raise DeadlineExceededError(f"no answer within the client timeout: {exc}") from exc
             except httpx.TransportError as exc:
-                if last:
-                    raise PlannerConnectionError(f"cannot reach the server: {exc}") from exc
-                await asyncio.sleep(self._delay(attempt, None))
+                await asyncio.sleep(self._after_transport_error(exc, attempt))
                 continue
-            if response.status_code == 503 and not last:
-                await asyncio.sleep(self._delay(attempt, response))
+            outcome = self._outcome(response, model, attempt)
+            if isinstance(outcome, float):
+                await asyncio.sleep(outcome)
                 continue
-            if response.is_success:
-                return model.model_validate(response.json())
-            raise _error(response)
+            return outcome
         raise AssertionError("unreachable")

@@ -30,6 +30,15 @@ class _Loose(BaseModel):
 
 
 Coordinate = Annotated[float, Field(ge=-1e5, le=1e5, description="m")]
+Timeout = Annotated[
+    float | None,
+    Field(
+        ge=0.1,
+        le=3600,
+        description="request deadline, s (at least 0.1; capped by the "
+        "server's UNIPLAN_MAX_TIMEOUT_S)",
+    ),
+]
 
 
 class Pose(_Wire):
@@ -85,13 +94,7 @@ class Problem(_Wire):
     limits: Limits = Field(default_factory=Limits)
     samples: int = Field(101, ge=2, le=MAX_SAMPLES)
     options: PlannerOptions = Field(default_factory=PlannerOptions)
-    timeout_s: float | None = Field(
-        None,
-        ge=0.1,
-        le=3600,
-        description="request deadline, s (at least 0.1; capped by the "
-        "server's UNIPLAN_MAX_TIMEOUT_S)",
-    )
+    timeout_s: Timeout = None
 
 
 class FlatOutputs(_Loose):
@@ -205,13 +208,7 @@ class RolloutRequest(_Wire):
     limits: RolloutLimits = Field(default_factory=RolloutLimits)
     obstacles: list[Disc] = Field(default_factory=list, max_length=MAX_OBSTACLES)
     robot_radius: float = Field(0.0, ge=0, le=1e5)
-    timeout_s: float | None = Field(
-        None,
-        ge=0.1,
-        le=3600,
-        description="request deadline, s (at least 0.1; capped by the "
-        "server's UNIPLAN_MAX_TIMEOUT_S)",
-    )
+    timeout_s: Timeout = None
 
 
 class Rollout(_Loose):

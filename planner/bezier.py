@@ -130,17 +130,6 @@ def split_matrices(degree: int, at: float) -> tuple[FloatArray, FloatArray]:
     return left, right
 
 
-def segment_matrix(degree: int, start: float, stop: float) -> FloatArray:
-    """Linear map from control points to those of the piece on ``[start, stop]`` of [0, 1]."""
-    if not 0.0 <= start < stop <= 1.0:
-        raise ValueError("need 0 <= start < stop <= 1")
-    _, right = split_matrices(degree, start)
-    if stop == 1.0:
-        return right
-    left, _ = split_matrices(degree, (stop - start) / (1.0 - start))
-    return left @ right
-
-
 @lru_cache(maxsize=64)
 def product_weights(degree: int) -> FloatArray:
     """Weights of the Bernstein product rule.

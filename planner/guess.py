@@ -179,16 +179,6 @@ def graph_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
             penalised[b, a] *= 4.0
 
 
-def resample(polyline: FloatArray, fractions: FloatArray) -> FloatArray:
-    """Points at the given fractions (in [0, 1]) of a polyline's arc length, shape (N, 2)."""
-    seg = np.linalg.norm(np.diff(polyline, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    target = np.clip(fractions, 0.0, 1.0) * s[-1]
-    return np.column_stack(
-        [np.interp(target, s, polyline[:, 0]), np.interp(target, s, polyline[:, 1])]
-    )
-
-
 def path_length(polyline: FloatArray) -> float:
     """Arc length of a polyline, m."""
     return float(np.sum(np.linalg.norm(np.diff(polyline, axis=0), axis=1)))

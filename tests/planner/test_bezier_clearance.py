@@ -15,10 +15,6 @@ def test_split_pieces_trace_the_same_curve():
         [bezier.evaluate(left @ points, s)[0], bezier.evaluate(right @ points, s)[0]]
     )
     np.testing.assert_allclose(pieces, whole, atol=1e-12)
-    seg = bezier.segment_matrix(7, 0.2, 0.6) @ points
-    np.testing.assert_allclose(
-        bezier.evaluate(seg, s)[0], bezier.evaluate(points, 0.2 + 0.4 * s)[0], atol=1e-12
-    )
 
 
 def test_derivatives_match_power_basis():
