@@ -74,6 +74,9 @@ def field_errors(exc: RequestValidationError) -> list[dict[str, str]]:
             loc = loc[:-1]
         name = _field(loc)
         message = str(error.get("msg", "invalid"))
+        if error.get("type") == "json_invalid":  # its loc is a byte offset, not a field
+            name = "body"
+            message = f"invalid JSON at byte {loc[-1] if loc else '?'}: {message}"
         if error.get("type") == "finite_number":
             message = "must be a finite number"
         seen.setdefault(name, message)

@@ -131,7 +131,8 @@ def test_malformed_json_is_422(service):
         "/v1/plans", content=b"{not json", headers={"content-type": "application/json"}
     )
     assert response.status_code == 422
-    _problem(response)
+    errors = _problem(response)["errors"]
+    assert errors[0]["field"] == "body" and "invalid JSON" in errors[0]["message"]
 
 
 def test_body_too_large_is_413(service):
