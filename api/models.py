@@ -73,7 +73,7 @@ class PlannerOptions(_Wire):
     degree: int = Field(11, ge=5, le=20, description="Bezier degree")
     constraint_samples: int = Field(40, ge=4, le=100)
     disc_samples: int = Field(12, ge=4, le=40)
-    quadrature_intervals: int = Field(32, ge=2, le=100)
+    quadrature_intervals: int = Field(16, ge=2, le=100)
     max_attempts: int = Field(6, ge=1, le=20)
     max_wall_time: float = Field(5.0, gt=0, le=600, description="Ipopt limit per solve, s")
 

@@ -144,7 +144,7 @@ class PlannerOptions:
     degree: int = 11
     constraint_samples: int = 40
     disc_samples: int = 12
-    quadrature_intervals: int = 32
+    quadrature_intervals: int = 16
     max_attempts: int = 6
     max_wall_time: float = 5.0
 
