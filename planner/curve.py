@@ -42,10 +42,6 @@ class FlatCurve(Protocol):
         """Flag of shape (2, derivatives + 1, N) at times t (s)."""
         ...
 
-    def flag_normalised(self, tau: ArrayLike, derivatives: int = 3) -> FloatArray:
-        """The same flag (time derivatives) at t = tau T, for tau in [0, 1]."""
-        ...
-
     def bezier_points(self) -> FloatArray:
         """Control points, shape (n + 1, 2), of the same curve in normalised time."""
         ...
@@ -80,9 +76,6 @@ class BezierCurve:
 
     def flag(self, t: ArrayLike, derivatives: int = 3) -> FloatArray:
         tau = np.clip(np.atleast_1d(np.asarray(t, dtype=float)) / self.final_time, 0.0, 1.0)
-        return self.flag_normalised(tau, derivatives)
-
-    def flag_normalised(self, tau: ArrayLike, derivatives: int = 3) -> FloatArray:
         values = bezier.evaluate(self.points, tau, derivatives)  # (k+1, N, 2)
         values /= (self.final_time ** np.arange(derivatives + 1))[:, None, None]
         return np.transpose(values, (2, 0, 1))
@@ -128,9 +121,6 @@ class MonomialCurve:
                 out[i, j] = poly(t)
                 poly = poly.deriv()
         return out
-
-    def flag_normalised(self, tau: ArrayLike, derivatives: int = 3) -> FloatArray:
-        return self.flag(np.asarray(tau, dtype=float) * self.final_time, derivatives)
 
     def bezier_points(self) -> FloatArray:
         n = max(len(self.x), len(self.y)) - 1

@@ -6,9 +6,12 @@ The optimal planner (NLP in :mod:`planner.optimal`) runs this loop:
    classes (:mod:`planner.guess`), each fitted by least squares with a Bezier curve that
    already meets the end conditions.
 2. Solve. Assess the final curve independently (:func:`planner.result.assess`).
-3. If a disc's certified clearance is negative although the samples keep out, raise that
-   disc's margin by 1.5 times the deficit and re-solve from the last solution (warm start);
-   likewise tighten a limit that the dense grid finds exceeded between samples.
+3. If a disc's certified clearance is negative, move that disc's samples to where the curve
+   passes it, or raise its margin by 1.5 times the deficit where the samples already cover
+   the violation, and re-solve from the last solution (warm start); likewise tighten a limit
+   that the dense grid finds exceeded between samples. If the solver's objective disagrees
+   with the accurate cost, or the curve reverses, add the safeguards (speed floor, motion
+   along the end headings) and double the quadrature nodes.
 4. Stop at the first plan that is proven (``optimal``); otherwise return the best attempt,
    ranked by status and then cost, with its violations stated.
 """
@@ -85,7 +88,7 @@ def plan(
     return plan_optimal(problem, warm_start=warm_start, cache=cache)
 
 
-def shape_of(problem: Problem, warm: bool = False, speed_floor: bool = False) -> SolverShape:
+def shape_of(problem: Problem) -> SolverShape:
     """The solver shape a problem needs."""
     o = problem.options
     return SolverShape(
@@ -97,8 +100,8 @@ def shape_of(problem: Problem, warm: bool = False, speed_floor: bool = False) ->
         rest_start=problem.start.v == 0.0,
         rest_end=problem.goal.v == 0.0,
         limits=problem.limits.active(),
-        warm=warm,
-        speed_floor=speed_floor,
+        warm=False,
+        speed_floor=False,
     )
 
 
