@@ -1,0 +1,502 @@
+"""The batch runner: many scenarios, several methods, on local processes, Dask or a service.
+
+Each (scenario, method) pair is one *task*; its outcome is one *record*, a JSON object
+written as a line of the output file as soon as the task finishes:
+
+==========================  ==========================================================
+``suite``, ``scenario``     the scenario's suite and id
+``method``                  ``optimal``, ``seed`` or ``cubic``
+``status``                  a Plan status, or ``invalid`` (the problem was refused),
+                            ``error`` (the planner raised) or ``timeout`` (the service's
+                            deadline passed)
+``cost``, ``cost_effort``   total and effort part of the plan's cost (null without a plan)
+``final_time``              s
+``certified_clearance``     the proven clearance bound, m; null without obstacles
+``iterations``              Ipopt iterations (null for the closed-form cubic)
+``wall_time_ms``            the task's wall time as the runner saw it, ms
+``solve_ms``                the planner's own ``solver.wall_time_ms``, ms
+``cubic_cost``              the closed-form cubic's cost at the plan's final time
+``worker``                  where it ran (``host:pid``, Dask worker address, or the URL)
+``error``                   the message, for ``invalid`` and ``error``
+``flat_outputs``            the plan's exact curve, so plots need no re-solve
+``problem``                 the scenario's Problem JSON, so a record stands alone
+``problem_sha256``          digest of the problem, to resume safely
+==========================  ==========================================================
+
+The same suite gives the same status, cost and final time on every backend: each task is a
+fresh ``plan()`` call with no warm start, and only wall times and workers differ.
+
+Resuming: records already in the output file are skipped, matched by (scenario, method) and
+the problem's digest; a torn last line (a run killed mid-write) is dropped. ``Ctrl-C`` stops
+scheduling, keeps every record that finished, and leaves the file ready to resume.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import hashlib
+import json
+import math
+import multiprocessing
+import os
+import signal
+import socket
+import time
+from collections.abc import Callable, Generator, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from planner.suites import SUITES, Scenario
+
+METHODS = ("optimal", "seed", "cubic")
+STOP_GRACE_S = 30.0  # how long a stopped run waits for its running tasks, s
+SUCCESS = ("optimal", "feasible")
+Record = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Task:
+    """One scenario planned with one method."""
+
+    suite: str
+    scenario: str
+    method: str
+    problem: dict[str, Any]
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return self.scenario, self.method
+
+
+def problem_digest(problem: dict[str, Any]) -> str:
+    """SHA-256 of the problem's canonical JSON (sorted keys, no spaces)."""
+    canonical = json.dumps(problem, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def tasks_for(scenarios: Iterable[Scenario], methods: Sequence[str]) -> list[Task]:
+    """Every scenario with every method, in file order."""
+    return [Task(s.suite, s.id, m, s.problem) for s in scenarios for m in methods]
+
+
+def _record(
+    task: Task,
+    worker: str,
+    wall_time_ms: float,
+    plan: dict[str, Any] | None = None,
+    cubic: dict[str, Any] | None = None,
+    status: str | None = None,
+    error: str | None = None,
+) -> Record:
+    clearance = (plan or {}).get("clearance")
+    solver = (plan or {}).get("solver")
+    return {
+        "suite": task.suite,
+        "scenario": task.scenario,
+        "method": task.method,
+        "status": status or (plan or {}).get("status", "error"),
+        "cost": None if plan is None else plan["cost"]["total"],
+        "cost_effort": None if plan is None else plan["cost"]["effort"],
+        "final_time": None if plan is None else plan["final_time"],
+        "certified_clearance": None if not clearance else clearance["certified_lower_bound"],
+        "iterations": None if not solver else solver["iterations"],
+        "wall_time_ms": wall_time_ms,
+        "solve_ms": None if not solver else solver["wall_time_ms"],
+        "cubic_cost": None if cubic is None else cubic["cost"]["total"],
+        "worker": worker,
+        "error": error,
+        "flat_outputs": None if plan is None else plan["flat_outputs"],
+        "problem": task.problem,
+        "problem_sha256": problem_digest(task.problem),
+    }
+
+
+def plan_of(record: Record) -> dict[str, Any]:
+    """The parts of a Plan JSON that a record keeps (enough to draw the curve)."""
+    clearance = record.get("certified_clearance")
+    return {
+        "method": record["method"],
+        "status": record["status"],
+        "final_time": record["final_time"],
+        "cost": {"total": record["cost"], "effort": record.get("cost_effort")},
+        "flat_outputs": record["flat_outputs"],
+        "clearance": None if clearance is None else {"certified_lower_bound": clearance},
+    }
+
+
+def _with_method(problem: dict[str, Any], method: str) -> dict[str, Any]:
+    # The trajectory samples are not recorded: keep them few.
+    return {**problem, "method": method, "samples": 2}
+
+
+def _cubic_at(problem: dict[str, Any], final_time: float) -> dict[str, Any]:
+    """The cubic baseline's problem at a plan's final time."""
+    return {**_with_method(problem, "cubic"), "final_time": final_time}
+
+
+def run_task(task: Task, worker: str | None = None) -> Record:
+    """Plan one task in this process and return its record; never raises.
+
+    The cubic baseline is planned at the plan's final time for the cost ratio.
+    """
+    from planner import InvalidProblem, Problem, plan
+
+    worker = worker or f"{socket.gethostname()}:{os.getpid()}"
+    began = time.perf_counter()
+    try:
+        result = plan(Problem.from_dict(_with_method(task.problem, task.method)))
+        elapsed = 1e3 * (time.perf_counter() - began)
+        cubic = plan(Problem.from_dict(_cubic_at(task.problem, result.final_time)))
+        return _record(task, worker, elapsed, result.to_dict(), cubic.to_dict())
+    except InvalidProblem as exc:
+        message = "; ".join(f"{e.field}: {e.message}" for e in exc.errors)
+        return _record(task, worker, _ms(began), status="invalid", error=message)
+    except Exception as exc:  # a broken scenario is recorded; the batch goes on
+        return _record(
+            task, worker, _ms(began), status="error", error=f"{type(exc).__name__}: {exc}"
+        )
+
+
+def _ms(began: float) -> float:
+    return 1e3 * (time.perf_counter() - began)
+
+
+# --- backends ------------------------------------------------------------------------------
+
+
+class Backend(Protocol):
+    """Runs tasks and yields their records as they finish (in any order).
+
+    Closing the iterator early (the runner does on ``Ctrl-C``) cancels the tasks not yet
+    started; a backend whose running tasks can still finish puts their records in
+    ``finished_after_stop``.
+    """
+
+    finished_after_stop: list[Record]
+
+    def run(self, tasks: Sequence[Task]) -> Generator[Record, None, None]: ...
+
+
+def _worker_init() -> None:
+    # Ctrl-C goes to the parent, which stops scheduling and lets running tasks finish.
+    # Solvers are built on first use and kept for the life of the process.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class ProcessBackend:
+    """A pool of local processes, one per core by default, each building its solvers once."""
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = workers or os.cpu_count() or 1
+        self.finished_after_stop: list[Record] = []
+
+    def run(self, tasks: Sequence[Task]) -> Generator[Record, None, None]:
+        context = multiprocessing.get_context("spawn")  # CasADi and fork do not mix
+        executor = concurrent.futures.ProcessPoolExecutor(
+            self.workers, mp_context=context, initializer=_worker_init
+        )
+        try:
+            futures = [executor.submit(run_task, task) for task in tasks]
+            yield from _stream(futures, self.finished_after_stop)
+        finally:
+            executor.shutdown(wait=False, cancel_futures=True)
+
+
+def _stream(
+    futures: list[concurrent.futures.Future[Record]], finished_after_stop: list[Record]
+) -> Generator[Record, None, None]:
+    """Records of futures as they complete; when stopped, cancel what has not started and
+    wait (a bounded time) for what is running, collecting it in ``finished_after_stop``."""
+    yielded: set[concurrent.futures.Future[Record]] = set()
+    try:
+        for future in concurrent.futures.as_completed(futures):
+            yielded.add(future)
+            yield future.result()
+    except (KeyboardInterrupt, GeneratorExit):
+        for future in futures:
+            future.cancel()
+        running = [f for f in futures if f not in yielded and not f.cancelled()]
+        done, _ = concurrent.futures.wait(running, timeout=STOP_GRACE_S)
+        finished_after_stop.extend(f.result() for f in done if f.exception() is None)
+        raise
+
+
+def _run_on_dask_worker(task: Task) -> Record:
+    from distributed import get_worker
+
+    return run_task(task, worker=get_worker().address)
+
+
+class DaskBackend:
+    """Tasks on a ``dask.distributed`` cluster: ``"tcp://host:port"``, or ``"local"`` for a
+    ``LocalCluster`` of one single-threaded worker process per core."""
+
+    def __init__(self, scheduler: str) -> None:
+        self.scheduler = scheduler
+        self.finished_after_stop: list[Record] = []
+
+    def run(self, tasks: Sequence[Task]) -> Generator[Record, None, None]:
+        from distributed import Client, LocalCluster, as_completed
+
+        cluster = None
+        if self.scheduler == "local":
+            cluster = LocalCluster(
+                n_workers=os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
+        client = Client(cluster if cluster is not None else self.scheduler)
+        futures = client.map(_run_on_dask_worker, list(tasks), pure=False)
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        except (KeyboardInterrupt, GeneratorExit):
+            client.cancel(futures)
+            raise
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+class ServiceBackend:
+    """Tasks sent to a running service through :class:`api.client.PlannerClient`."""
+
+    def __init__(
+        self, url: str, jobs: int = 2, api_key: str | None = None, timeout: float = 60.0
+    ) -> None:
+        self.url, self.jobs, self.api_key, self.timeout = url, jobs, api_key, timeout
+        self.finished_after_stop: list[Record] = []
+
+    def _run_one(self, client: Any, task: Task) -> Record:
+        from api.client import DeadlineExceededError, InvalidProblemError, PlannerError
+
+        began = time.perf_counter()
+        try:
+            plan = client.plan(_with_method(task.problem, task.method)).model_dump(mode="json")
+            elapsed = _ms(began)
+            cubic = client.plan(_cubic_at(task.problem, plan["final_time"]))
+            return _record(task, self.url, elapsed, plan, cubic.model_dump(mode="json"))
+        except InvalidProblemError as exc:
+            message = "; ".join(f"{e.field}: {e.message}" for e in exc.errors) or str(exc)
+            return _record(task, self.url, _ms(began), status="invalid", error=message)
+        except DeadlineExceededError as exc:
+            return _record(task, self.url, _ms(began), status="timeout", error=str(exc))
+        except PlannerError as exc:
+            return _record(task, self.url, _ms(began), status="error", error=str(exc))
+
+    def run(self, tasks: Sequence[Task]) -> Generator[Record, None, None]:
+        from api.client import PlannerClient
+
+        client = PlannerClient(self.url, api_key=self.api_key, timeout=self.timeout)
+        executor = concurrent.futures.ThreadPoolExecutor(self.jobs)
+        try:
+            futures = [executor.submit(self._run_one, client, task) for task in tasks]
+            yield from _stream(futures, self.finished_after_stop)
+        finally:
+            executor.shutdown(wait=True, cancel_futures=True)
+            client.close()
+
+
+# --- the output file -----------------------------------------------------------------------
+
+
+class RecordsMismatch(ValueError):
+    """The output file holds records of other problems under the same scenario ids."""
+
+
+def read_records(path: Path) -> list[Record]:
+    """Records of a JSON Lines file; a torn last line is dropped (and cut from the file)."""
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    records: list[Record] = []
+    good = 0  # bytes up to the end of the last complete record
+    for line in data.splitlines(keepends=True):
+        try:
+            record = json.loads(line) if line.endswith(b"\n") else None
+        except json.JSONDecodeError:
+            record = None
+        if record is None:
+            if line.strip():
+                break  # a torn write: only the last line can be one
+            good += len(line)
+            continue
+        records.append(record)
+        good += len(line)
+    if good < len(data):
+        with path.open("r+b") as handle:
+            handle.truncate(good)
+    return records
+
+
+def pending_tasks(tasks: Sequence[Task], done: Sequence[Record]) -> list[Task]:
+    """Tasks with no record yet.
+
+    Raises
+    ------
+    RecordsMismatch
+        If a record has a task's key but another problem's digest.
+    """
+    finished = {(r["scenario"], r["method"]): r.get("problem_sha256") for r in done}
+    todo = []
+    for task in tasks:
+        if task.key not in finished:
+            todo.append(task)
+        elif finished[task.key] != problem_digest(task.problem):
+            raise RecordsMismatch(
+                f"the output already holds {task.scenario!r} ({task.method}) for another "
+                "problem; write to another file"
+            )
+    return todo
+
+
+@dataclass
+class BatchOutcome:
+    """What a run did: records written now, tasks skipped as already done, and whether it
+    was interrupted."""
+
+    written: list[Record]
+    skipped: int
+    interrupted: bool
+
+
+def run_batch(
+    tasks: Sequence[Task],
+    output: Path,
+    backend: Backend,
+    progress: bool = True,
+    on_record: Callable[[Record], None] | None = None,
+) -> BatchOutcome:
+    """Run the tasks that ``output`` has no record of, appending a line per finished task.
+
+    Each line is flushed and synced as soon as its task finishes, so a crash or ``Ctrl-C``
+    loses at most the tasks still running.
+    """
+    done = read_records(output)
+    todo = pending_tasks(tasks, done)
+    written: list[Record] = []
+    interrupted = False
+    bar = _progress(len(todo), progress)
+    with output.open("a") as handle:
+
+        def keep(record: Record) -> None:
+            handle.write(json.dumps(record, separators=(",", ":")) + "\n")
+            handle.flush()
+            os.fsync(handle.fileno())
+            written.append(record)
+            if bar is not None:
+                bar.update(1)
+            if on_record is not None:
+                on_record(record)
+
+        records = backend.run(todo)
+        try:
+            for record in records:
+                keep(record)
+        except KeyboardInterrupt:
+            interrupted = True
+            records.close()  # cancels what has not started; running tasks may still finish
+            for record in backend.finished_after_stop:
+                keep(record)
+        finally:
+            if bar is not None:
+                bar.close()
+    return BatchOutcome(written, len(tasks) - len(todo), interrupted)
+
+
+def _progress(total: int, enabled: bool) -> Any:
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # the bar is an optional extra
+        return None
+    return tqdm(total=total, unit="plan", smoothing=0.1)
+
+
+# --- the summary ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SummaryRow:
+    """Statistics of one (suite, method) group.
+
+    ``success`` is the share of ``optimal`` and ``feasible`` records; times are over every
+    record that reached the planner (not ``invalid``), ms; ``cost_ratio`` is the median of
+    cost / cubic cost over every record with a plan, whatever its status (the cubic itself
+    ignores discs and heading at rest, so it is a yardstick, not a rival).
+    """
+
+    suite: str
+    method: str
+    count: int
+    success: float
+    median_ms: float | None
+    p95_ms: float | None
+    cost_ratio: float | None
+    statuses: dict[str, int]
+
+
+def summarise(records: Iterable[Record]) -> list[SummaryRow]:
+    """One row per (suite, method), suites in :data:`~planner.suites.SUITES` order, then one
+    ``all`` row per method."""
+    groups: dict[tuple[str, str], list[Record]] = {}
+    for record in records:
+        groups.setdefault((record["suite"], record["method"]), []).append(record)
+        groups.setdefault(("all", record["method"]), []).append(record)
+    known = list(SUITES)
+
+    def order(key: tuple[str, str]) -> tuple[bool, int, str, int]:
+        suite, method = key
+        rank = known.index(suite) if suite in known else len(known)
+        return suite == "all", rank, suite, METHODS.index(method) if method in METHODS else 9
+
+    ordered = sorted(groups.items(), key=lambda item: order(item[0]))
+    return [_row(suite, method, group) for (suite, method), group in ordered]
+
+
+def _row(suite: str, method: str, records: list[Record]) -> SummaryRow:
+    times = [r["wall_time_ms"] for r in records if r["status"] != "invalid"]
+    ratios = [
+        r["cost"] / r["cubic_cost"]
+        for r in records
+        if r["cost"] is not None and r.get("cubic_cost") and r["cubic_cost"] > 0
+    ]
+    statuses: dict[str, int] = {}
+    for r in records:
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    return SummaryRow(
+        suite=suite,
+        method=method,
+        count=len(records),
+        success=sum(r["status"] in SUCCESS for r in records) / len(records),
+        median_ms=float(np.median(times)) if times else None,
+        p95_ms=float(np.percentile(times, 95)) if times else None,
+        cost_ratio=float(np.median(ratios)) if ratios else None,
+        statuses=statuses,
+    )
+
+
+def _fmt(value: float | None, pattern: str) -> str:
+    return "-" if value is None or not math.isfinite(value) else format(value, pattern)
+
+
+def summary_table(rows: Sequence[SummaryRow]) -> str:
+    """The summary as a Markdown table."""
+    lines = [
+        "| suite | method | scenarios | success | median ms | p95 ms | cost / cubic | statuses |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        statuses = ", ".join(f"{k} {v}" for k, v in sorted(row.statuses.items()))
+        lines.append(
+            f"| {row.suite} | {row.method} | {row.count} | {row.success:.0%} | "
+            f"{_fmt(row.median_ms, '.1f')} | {_fmt(row.p95_ms, '.1f')} | "
+            f"{_fmt(row.cost_ratio, '.3f')} | {statuses} |"
+        )
+    return "\n".join(lines)

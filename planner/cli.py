@@ -1,0 +1,474 @@
+"""The ``uniplan`` command (also ``python -m planner``).
+
+Subcommands: ``plan``, ``rollout``, ``serve``, ``bench`` (``generate``, ``run``,
+``summary``) and ``demo``; ``uniplan COMMAND --help`` describes each.
+
+Exit codes: 0 success; 1 a plan was made but is not safe (status ``infeasible``, ``timeout``
+or ``failed``; it is still written); 2 invalid input, with the bad field named on stderr;
+130 a batch stopped by Ctrl-C (what finished is kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from planner.batch import (
+    METHODS,
+    DaskBackend,
+    ProcessBackend,
+    RecordsMismatch,
+    ServiceBackend,
+    plan_of,
+    read_records,
+    run_batch,
+    summarise,
+    summary_table,
+    tasks_for,
+)
+from planner.errors import InvalidProblem
+from planner.export import FORMATS, render
+from planner.planning import plan
+from planner.problem import Problem
+from planner.suites import Scenario, SuiteFormatError, generate, read_suite
+from planner.tracking import RolloutRequest, rollout
+
+EXIT_UNSAFE = 1
+EXIT_INVALID = 2
+EXIT_INTERRUPTED = 130
+
+
+class UsageError(Exception):
+    """Bad input to the command line; the message names the field or flag."""
+
+
+def _fail(message: str) -> NoReturn:
+    raise UsageError(message)
+
+
+# --- input ---------------------------------------------------------------------------------
+
+
+def _read_json(source: str, what: str) -> Any:
+    """JSON from a file path, or from stdin for ``-``."""
+    try:
+        text = sys.stdin.read() if source == "-" else Path(source).read_text()
+    except OSError as exc:
+        _fail(f"{what}: cannot read {source}: {exc.strerror}")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        _fail(f"{what}: {source} is not JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})")
+
+
+def _numbers(text: str, flag: str, names: Sequence[str], required: int) -> dict[str, float]:
+    """``"1,2.5,0"`` -> ``{"x": 1.0, "y": 2.5, "theta": 0.0}`` for ``names``."""
+    parts = [p.strip() for p in text.split(",")]
+    if not required <= len(parts) <= len(names):
+        count = str(required) if required == len(names) else f"{required} to {len(names)}"
+        _fail(f"{flag}: expected {count} comma-separated numbers ({','.join(names)}), got {text!r}")
+    values: dict[str, float] = {}
+    for name, part in zip(names, parts, strict=False):
+        try:
+            value = float(part)
+        except ValueError:
+            _fail(f"{flag}: {name} must be a number, got {part!r}")
+        if not math.isfinite(value):
+            _fail(f"{flag}: {name} must be finite, got {part!r}")
+        values[name] = value
+    return values
+
+
+def _pose(text: str, flag: str) -> dict[str, float]:
+    return _numbers(text, flag, ("x", "y", "theta", "v"), 2)
+
+
+def _problem_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The Problem JSON of ``plan``: a file or stdin, with flags overriding its fields."""
+    flags_given = args.start is not None or args.goal is not None
+    if args.problem is not None:
+        data = _read_json(args.problem, "problem")
+    elif flags_given:
+        data = {}
+    elif not sys.stdin.isatty():
+        data = _read_json("-", "problem")
+    else:
+        _fail("problem: give PROBLEM.json, '-' for stdin, or --start and --goal")
+    if not isinstance(data, dict):
+        _fail("problem: the JSON must be an object")
+    if args.start is not None:
+        data["start"] = _pose(args.start, "--start")
+    if args.goal is not None:
+        data["goal"] = _pose(args.goal, "--goal")
+    if args.obstacle:
+        data["obstacles"] = [
+            *data.get("obstacles", []),
+            *(_numbers(o, "--obstacle", ("x", "y", "radius"), 3) for o in args.obstacle),
+        ]
+    for flag, key in (
+        ("method", "method"),
+        ("robot_radius", "robot_radius"),
+        ("final_time", "final_time"),
+        ("samples", "samples"),
+    ):
+        value = getattr(args, flag)
+        if value is not None:
+            data[key] = value
+    return data
+
+
+def _write(text: str, output: str | None) -> None:
+    if output is None or output == "-":
+        sys.stdout.write(text)
+    else:
+        Path(output).write_text(text)
+
+
+# --- plan ----------------------------------------------------------------------------------
+
+
+def _save_plan_figure(plan_json: dict[str, Any], problem_json: dict[str, Any], path: str) -> None:
+    from planner import plot
+
+    figure = plot.plan_figure(plan_json, problem_json)
+    figure.savefig(path, dpi=150)
+    plot.close(figure)
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    data = _problem_from_args(args)
+    problem = Problem.from_dict(data)
+    result = plan(problem)
+    document = result.to_dict()
+    _write(render(document, args.format, args.frame_id), args.output)
+    if args.plot:
+        _save_plan_figure(document, problem.to_dict(), args.plot)
+    if result.status in ("optimal", "feasible"):
+        return 0
+    violations = ", ".join(f"{v.constraint} by {v.amount:.3g}" for v in result.violations)
+    print(
+        f"uniplan: the plan is {result.status}" + (f": {violations}" if violations else ""),
+        file=sys.stderr,
+    )
+    return EXIT_UNSAFE
+
+
+# --- rollout -------------------------------------------------------------------------------
+
+
+def _rollout_request(args: argparse.Namespace) -> dict[str, Any]:
+    plan_json = _read_json(args.plan, "plan")
+    if not isinstance(plan_json, dict):
+        _fail("plan: the JSON must be an object (a Plan)")
+    request: dict[str, Any] = {
+        "plan": plan_json,
+        "controller": {"epsilon": args.epsilon, "gain": args.gain},
+        "initial_error": _numbers(args.initial_error, "--initial-error", ("x", "y", "theta"), 3),
+        "dt": args.dt,
+        "sample_time": args.sample_time,
+        "duration": args.duration,
+        "noise": {
+            "position_std": args.position_noise,
+            "heading_std": args.heading_noise,
+            "seed": args.seed,
+        },
+        "limits": {"v_max": args.v_max, "omega_max": args.omega_max},
+    }
+    if args.problem is not None:
+        problem = _read_json(args.problem, "problem")
+        if not isinstance(problem, dict):
+            _fail("problem: the JSON must be an object")
+        request["obstacles"] = problem.get("obstacles", [])
+        request["robot_radius"] = problem.get("robot_radius", 0.0)
+    return request
+
+
+def cmd_rollout(args: argparse.Namespace) -> int:
+    request = _rollout_request(args)
+    run = rollout(RolloutRequest.from_dict(request))
+    document = run.to_dict()
+    print(json.dumps(document["metrics"], indent=2))
+    if args.output:
+        _write(render(document, args.format), args.output)
+    if args.plot:
+        from planner import plot
+
+        figure = plot.rollout_figure(document, request)
+        figure.savefig(args.plot, dpi=150)
+        plot.close(figure)
+    return 0
+
+
+# --- serve ---------------------------------------------------------------------------------
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    for flag in ("host", "port", "workers"):
+        value = getattr(args, flag)
+        if value is not None:
+            os.environ[f"UNIPLAN_{flag.upper()}"] = str(value)
+    import uvicorn
+
+    from api.settings import get_settings
+
+    try:
+        settings = get_settings()
+    except ValueError as exc:  # pydantic's ValidationError names the variable
+        _fail(f"settings: {exc}")
+    uvicorn.run("api.main:app", host=settings.host, port=settings.port, log_level="info")
+    return 0
+
+
+# --- bench ---------------------------------------------------------------------------------
+
+
+def _suites_flag(value: str | None) -> list[str] | None:
+    return None if value is None else [s.strip() for s in value.split(",") if s.strip()]
+
+
+def _scenarios(args: argparse.Namespace) -> list[Scenario]:
+    if args.suite is not None:
+        try:
+            return read_suite(Path(args.suite))
+        except OSError as exc:
+            _fail(f"suite: cannot read {args.suite}: {exc.strerror}")
+        except SuiteFormatError as exc:
+            _fail(str(exc))
+    try:
+        return generate(_suites_flag(args.suites), args.seed, args.count)
+    except ValueError as exc:
+        _fail(f"--suites: {exc}")
+
+
+def cmd_bench_generate(args: argparse.Namespace) -> int:
+    try:
+        scenarios = generate(_suites_flag(args.suites), args.seed, args.count)
+    except ValueError as exc:
+        _fail(f"--suites: {exc}")
+    _write("".join(s.to_json() + "\n" for s in scenarios), args.output)
+    if args.output not in (None, "-"):
+        print(f"wrote {len(scenarios)} scenarios to {args.output}", file=sys.stderr)
+    return 0
+
+
+def _backend(args: argparse.Namespace) -> DaskBackend | ProcessBackend | ServiceBackend:
+    chosen = [flag for flag in ("scheduler", "url") if getattr(args, flag)]
+    if len(chosen) > 1:
+        _fail("--scheduler and --url: choose one backend")
+    if args.scheduler:
+        return DaskBackend(args.scheduler)
+    if args.url:
+        return ServiceBackend(args.url, jobs=args.jobs, api_key=args.api_key)
+    return ProcessBackend(args.workers)
+
+
+def _write_batch_plots(records: list[dict[str, Any]], folder: str) -> None:
+    from planner import plot
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    figure = plot.plot_distributions(records)
+    figure.savefig(out / "distributions.png", dpi=150)
+    plot.close(figure)
+    drawable = [r for r in records if r["method"] == "optimal" and r.get("flat_outputs")]
+    by_suite: dict[str, list[dict[str, Any]]] = {}
+    for record in drawable:
+        by_suite.setdefault(record["suite"], []).append(record)
+    # The first plan of every suite, then the rest: the grid shows each kind of scene.
+    chosen = [group[0] for group in by_suite.values()]
+    chosen += [r for r in drawable if r not in chosen]
+    figure = plot.plot_plan_grid([(r["problem"], plan_of(r)) for r in chosen[:12]])
+    figure.savefig(out / "plans.png", dpi=150)
+    plot.close(figure)
+    print(f"plots: {out / 'distributions.png'}, {out / 'plans.png'}", file=sys.stderr)
+
+
+def cmd_bench_run(args: argparse.Namespace) -> int:
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown or not methods:
+        _fail(
+            f"--methods: {unknown[0] if unknown else '(none)'!r} is not one of {', '.join(METHODS)}"
+        )
+    scenarios = _scenarios(args)
+    tasks = tasks_for(scenarios, methods)
+    output = Path(args.output)
+    try:
+        outcome = run_batch(tasks, output, _backend(args), progress=not args.no_progress)
+    except RecordsMismatch as exc:
+        _fail(f"--output: {exc}")
+    ids = {s.id for s in scenarios}
+    records = [r for r in read_records(output) if r["scenario"] in ids]
+    print(
+        f"{len(outcome.written)} plans run, {outcome.skipped} already in {output}"
+        + (" (interrupted; rerun to resume)" if outcome.interrupted else ""),
+        file=sys.stderr,
+    )
+    print(summary_table(summarise(records)))
+    if args.plots and records:
+        _write_batch_plots(records, args.plots)
+    return EXIT_INTERRUPTED if outcome.interrupted else 0
+
+
+def cmd_bench_summary(args: argparse.Namespace) -> int:
+    path = Path(args.records)
+    if not path.exists():
+        _fail(f"records: {path} does not exist")
+    records = read_records(path)
+    if not records:
+        _fail(f"records: {path} holds no records")
+    print(summary_table(summarise(records)))
+    if args.plots:
+        _write_batch_plots(records, args.plots)
+    return 0
+
+
+# --- demo ----------------------------------------------------------------------------------
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from planner.demo import run_demo
+
+    run_demo(args.output)
+    return 0
+
+
+# --- the parser ----------------------------------------------------------------------------
+
+
+def _add_problem_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "problem", nargs="?", help="Problem JSON file, or '-' for stdin (default: stdin if piped)"
+    )
+    parser.add_argument("--start", help="start pose x,y,theta[,v] (m, m, rad, m/s)")
+    parser.add_argument("--goal", help="goal pose x,y,theta[,v]; negative: --goal=-1,2,0")
+    parser.add_argument(
+        "--obstacle", action="append", metavar="X,Y,R", help="a disc (m); repeat for more"
+    )
+    parser.add_argument("--robot-radius", type=float, help="m, inflates every disc")
+    parser.add_argument("--final-time", type=float, help="fix T_f (s); the cubic needs it")
+    parser.add_argument("--samples", type=int, help="points of the returned trajectory")
+    parser.add_argument("--method", choices=("optimal", "cubic", "seed"))
+
+
+def _add_suite_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--suites", help="comma-separated suites to generate (default: all)")
+    parser.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
+    parser.add_argument("--count", type=int, default=8, help="scenarios per suite (default 8)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="uniplan",
+        description="Optimal, provably collision-free trajectories for unicycle robots.",
+        epilog="Exit codes: 0 ok; 1 plan not safe (still written); 2 invalid input; "
+        "130 interrupted batch.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = commands.add_parser("plan", help="plan one problem", description="Plan one problem.")
+    _add_problem_flags(p)
+    p.add_argument("--format", choices=FORMATS, default="json", help="output format")
+    p.add_argument("--output", "-o", help="write here instead of stdout")
+    p.add_argument("--frame-id", default="map", help="frame_id of the ros format (default map)")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the plan and its profiles")
+    p.set_defaults(handler=cmd_plan)
+
+    r = commands.add_parser(
+        "rollout", help="simulate tracking a plan", description="Simulate tracking a plan."
+    )
+    r.add_argument("plan", help="Plan JSON file (as `uniplan plan` prints), or '-'")
+    r.add_argument("--epsilon", type=float, default=0.1, help="point P ahead of the axle, m")
+    r.add_argument("--gain", type=float, default=2.0, help="error decay rate K, 1/s")
+    r.add_argument(
+        "--initial-error", default="0,0,0", metavar="X,Y,THETA", help="world-frame offset, m,m,rad"
+    )
+    r.add_argument("--dt", type=float, default=0.01, help="RK4 step, s")
+    r.add_argument("--sample-time", type=float, help="digital controller period, s")
+    r.add_argument("--duration", type=float, help="simulated time, s")
+    r.add_argument("--v-max", type=float, help="saturate |v|, m/s")
+    r.add_argument("--omega-max", type=float, help="saturate |omega|, rad/s")
+    r.add_argument("--position-noise", type=float, default=0.0, help="measurement std, m")
+    r.add_argument("--heading-noise", type=float, default=0.0, help="measurement std, rad")
+    r.add_argument("--seed", type=int, default=0, help="noise seed")
+    r.add_argument("--problem", help="Problem JSON whose discs the tracked path is checked against")
+    r.add_argument("--output", "-o", help="write the rollout here")
+    r.add_argument("--format", choices=("json", "csv"), default="json", help="of --output")
+    r.add_argument("--plot", metavar="FILE.png", help="draw the run over its reference")
+    r.set_defaults(handler=cmd_rollout)
+
+    s = commands.add_parser(
+        "serve",
+        help="start the HTTP service",
+        description="Start the HTTP service (flags override UNIPLAN_HOST/PORT/WORKERS).",
+    )
+    s.add_argument("--host")
+    s.add_argument("--port", type=int)
+    s.add_argument("--workers", type=int, help="solver processes")
+    s.set_defaults(handler=cmd_serve)
+
+    b = commands.add_parser("bench", help="batch studies", description="Batch studies.")
+    bench = b.add_subparsers(dest="bench_command", required=True, metavar="STEP")
+    g = bench.add_parser("generate", help="write a scenario suite (JSON Lines)")
+    _add_suite_flags(g)
+    g.add_argument("--output", "-o", help="suite file (default stdout)")
+    g.set_defaults(handler=cmd_bench_generate)
+
+    run = bench.add_parser(
+        "run",
+        help="run a suite, resumably",
+        description="Plan every scenario with every method; a record a line in --output. "
+        "A rerun with the same --output skips what is done.",
+    )
+    run.add_argument("suite", nargs="?", help="suite file (default: generate one)")
+    _add_suite_flags(run)
+    run.add_argument("--output", "-o", required=True, help="records file (JSON Lines)")
+    run.add_argument("--methods", default="optimal,seed", help="comma-separated (optimal,seed)")
+    run.add_argument("--workers", type=int, help="local processes (default: one per core)")
+    run.add_argument("--scheduler", help="Dask scheduler, tcp://host:port, or 'local'")
+    run.add_argument("--url", help="a running uniplan service")
+    run.add_argument("--jobs", type=int, default=2, help="concurrent requests with --url")
+    run.add_argument("--api-key", default=os.environ.get("UNIPLAN_API_KEY"), help="with --url")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--plots", metavar="DIR", help="write distributions.png and plans.png")
+    run.set_defaults(handler=cmd_bench_run)
+
+    summary = bench.add_parser("summary", help="summarise a records file")
+    summary.add_argument("records", help="records file (JSON Lines)")
+    summary.add_argument("--plots", metavar="DIR", help="write distributions.png and plans.png")
+    summary.set_defaults(handler=cmd_bench_summary)
+
+    d = commands.add_parser(
+        "demo", help="the exam's exercise end to end", description="The exam's exercise."
+    )
+    d.add_argument("--output", "-o", default="uniplan-demo.png", help="picture to write")
+    d.set_defaults(handler=cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except UsageError as exc:
+        print(f"uniplan: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except InvalidProblem as exc:
+        for error in exc.errors:
+            print(f"uniplan: {error.field}: {error.message}", file=sys.stderr)
+        return EXIT_INVALID
+    except ImportError as exc:
+        print(f"uniplan: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""``uniplan demo``: the exam's exercise end to end, with the numbers to compare against it.
+
+The cubic of Exercise 3.2, the seed's optimum of Exercise 3.3, the optimal plan without and
+with the exam's disc, and the robot tracking the plan with the controller of Exercise 4
+from an offset start; then one picture of it all.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from planner.planning import plan
+from planner.problem import Problem
+from planner.result import Plan
+from planner.suites import SEED_DISC, SEED_PROBLEM
+from planner.tracking import RolloutRequest, rollout
+
+INITIAL_ERROR = {"x": -0.3, "y": 0.3, "theta": 0.3}  # m, m, rad
+
+
+def _timed(data: dict[str, Any]) -> tuple[Plan, float]:
+    began = time.perf_counter()
+    result = plan(Problem.from_dict(data))
+    return result, 1e3 * (time.perf_counter() - began)
+
+
+def run_demo(picture: str | Path | None = "uniplan-demo.png") -> dict[str, Any]:
+    """Print the exercise's numbers and write the picture (skipped without matplotlib).
+
+    Returns the plans and the rollout, keyed ``cubic``, ``seed``, ``optimal``,
+    ``optimal_disc`` and ``rollout``.
+    """
+    print("Exercise 3.2: the cubic from (0, 0, 0) to (5, 5, 0), at rest at both ends, T_f = 1 s")
+    cubic, _ = _timed({**SEED_PROBLEM, "method": "cubic", "final_time": 1.0})
+    a, b = cubic.curve.x, cubic.curve.y
+    print(f"  x(t) = {a[2]:g} t^2 {a[3]:+g} t^3,  y(t) = {b[2]:g} t^2 {b[3]:+g} t^3")
+    print(
+        f"  heading error at the ends: {cubic.assessment.boundary_heading:.4f} rad "
+        f"(pi/4 = {math.pi / 4:.4f}): it drives the diagonal, not theta = 0; "
+        f"status {cubic.status}"
+    )
+
+    print("\nExercise 3.3: quartic x, cubic y, (a4, T_f) optimised; cost + 1.0 * T_f")
+    seed, _ = _timed({**SEED_PROBLEM, "method": "seed"})
+    print(
+        f"  a4 = {seed.options['a4']:.3e}, T_f = {seed.final_time:.4f} s "
+        f"(sqrt(60) = {math.sqrt(60):.4f}), cost {seed.cost:.4f} (2 sqrt(60) = "
+        f"{2 * math.sqrt(60):.4f})"
+    )
+    print(
+        f"  heading error {seed.assessment.boundary_heading:.4f} rad at rest: status {seed.status}"
+    )
+
+    print("\nOptimal planner: Bezier flat outputs, free T_f, heading held at rest")
+    plans: dict[str, Any] = {"cubic": cubic, "seed": seed}
+    with_disc = {**SEED_PROBLEM, "obstacles": [SEED_DISC]}
+    for key, label, data in (
+        ("optimal", "no obstacle", SEED_PROBLEM),
+        ("optimal_disc", "disc r = 1 m at (2.5, 2.5)", with_disc),
+    ):
+        result, ms = _timed(data)
+        plans[key] = result
+        check = result.assessment
+        print(
+            f"  {label}: status {result.status}, T_f = {result.final_time:.3f} s, cost "
+            f"{result.cost:.4f}, {result.solver.iterations if result.solver else 0} iterations, "
+            f"{ms:.0f} ms (a first call builds the solver)"
+        )
+        print(
+            f"    end errors: position {check.boundary_position:.1e} m, heading "
+            f"{check.boundary_heading:.1e} rad, speed {check.boundary_speed:.1e} m/s"
+        )
+        if check.certified_lower_bound is not None:
+            print(
+                f"    clearance: sampled min {check.min_sampled:.4f} m, proven lower bound "
+                f"{check.certified_lower_bound:.4f} m for all t"
+            )
+    print("  (a dense multiple-shooting solve of the same problems gives 14.555 and 15.205)")
+
+    request = {
+        "plan": plans["optimal_disc"].to_dict(),
+        "initial_error": INITIAL_ERROR,
+        "obstacles": [SEED_DISC],
+    }
+    run = rollout(RolloutRequest.from_dict(request))
+    plans["rollout"] = run
+    m = run.metrics
+    print(
+        "\nTracking (Exercise 4, epsilon 0.1 m, gain 2 /s) from an offset of "
+        f"({INITIAL_ERROR['x']}, {INITIAL_ERROR['y']}) m, {INITIAL_ERROR['theta']} rad:"
+    )
+    print(
+        f"  P error max {m['max_position_error']:.3f} m, rms {m['rms_position_error']:.3f} m, "
+        f"final {m['final_position_error']:.1e} m; tracked path's clearance "
+        f"{m['min_clearance']:.3f} m"
+    )
+
+    if picture is not None:
+        try:
+            from planner import plot
+        except ImportError as exc:
+            print(f"\nno picture: {exc}")
+        else:
+            figure = plot.demo_figure(plans, with_disc, run.to_dict())
+            figure.savefig(picture, dpi=150)
+            plot.close(figure)
+            print(f"\npicture: {picture}")
+    return plans
