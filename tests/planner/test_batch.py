@@ -1,0 +1,304 @@
+"""The batch runner: identical records on every backend, resumable, failures recorded."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import planner
+from api.loopback import LoopbackServer
+from planner.batch import (
+    DaskBackend,
+    ProcessBackend,
+    RecordsMismatch,
+    ServiceBackend,
+    Task,
+    read_records,
+    run_batch,
+    run_task,
+    summarise,
+    summary_table,
+    tasks_for,
+)
+from planner.suites import (
+    SuiteFormatError,
+    generate,
+    parse_suite,
+    read_suite,
+    write_suite,
+)
+
+ROOT = Path(__file__).resolve().parents[2]
+UNIPLAN = Path(sys.executable).parent / "uniplan"
+INSIDE = {
+    "start": {"x": 0, "y": 0},
+    "goal": {"x": 4, "y": 0},
+    "obstacles": [{"x": 0, "y": 0, "radius": 1}],
+}
+
+
+@pytest.fixture(scope="module")
+def small_suite(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Four scenarios of the standard generator, and one whose start is inside a disc."""
+    scenarios = generate(["seed", "narrow", "turnaround"], seed=5, count=1)
+    scenarios = [s for s in scenarios if s.id in ("seed/001", "narrow/000", "turnaround/000")]
+    path = tmp_path_factory.mktemp("suite") / "small.jsonl"
+    write_suite(path, scenarios)
+    with path.open("a") as handle:
+        header = {"format": 1, "suite": "broken", "id": "broken/000"}
+        handle.write(json.dumps({"scenario": header, **INSIDE}) + "\n")
+    return path
+
+
+def _by_key(records: list[dict]) -> dict[tuple[str, str], dict]:
+    keys = [(r["scenario"], r["method"]) for r in records]
+    assert len(keys) == len(set(keys)), "a task was recorded twice"
+    return dict(zip(keys, records, strict=True))
+
+
+@pytest.fixture(scope="module")
+def process_records(small_suite: Path, tmp_path_factory: pytest.TempPathFactory) -> list[dict]:
+    out = tmp_path_factory.mktemp("process") / "records.jsonl"
+    tasks = tasks_for(read_suite(small_suite), ["optimal", "seed"])
+    outcome = run_batch(tasks, out, ProcessBackend(2), progress=False)
+    assert not outcome.interrupted and outcome.skipped == 0
+    records = read_records(out)
+    assert len(records) == len(tasks) == 8
+    return records
+
+
+def test_records_hold_what_the_issue_names(process_records: list[dict]) -> None:
+    by_key = _by_key(process_records)
+    seed = by_key["seed/001", "optimal"]
+    # The exam's problem with its disc, planned here in-process for comparison.
+    direct = planner.plan(planner.Problem.from_dict(read_problem("seed/001")))
+    assert seed["status"] == "optimal" == direct.status
+    assert seed["cost"] == pytest.approx(direct.cost, rel=1e-9)
+    assert seed["final_time"] == pytest.approx(direct.final_time, rel=1e-9)
+    assert seed["certified_clearance"] == pytest.approx(direct.assessment.certified_lower_bound)
+    assert seed["iterations"] == direct.solver.iterations
+    assert seed["wall_time_ms"] > 0 and seed["worker"].count(":") == 1
+    cubic = planner.plan(
+        planner.Problem.from_dict(
+            {**read_problem("seed/001"), "method": "cubic", "final_time": direct.final_time}
+        )
+    )
+    assert seed["cubic_cost"] == pytest.approx(cubic.cost, rel=1e-12)
+    assert by_key["seed/001", "seed"]["status"] == "infeasible"  # no heading at rest
+
+
+def read_problem(scenario: str) -> dict:
+    return next(s.problem for s in generate(["seed"], seed=5) if s.id == scenario)
+
+
+def test_a_failing_scenario_is_recorded_and_the_batch_goes_on(process_records: list[dict]) -> None:
+    by_key = _by_key(process_records)
+    broken = by_key["broken/000", "optimal"]
+    assert broken["status"] == "invalid"
+    assert broken["error"].startswith("start: lies inside obstacle 0")
+    assert broken["cost"] is None and broken["flat_outputs"] is None
+    others = [r for r in process_records if r["suite"] != "broken" and r["method"] == "optimal"]
+    assert {r["status"] for r in others} == {"optimal"}
+
+
+def test_a_planner_crash_is_recorded_as_an_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    def broken(problem: object) -> None:
+        raise RuntimeError("solver exploded")
+
+    monkeypatch.setattr(planner, "plan", broken)
+    record = run_task(
+        Task("s", "s/0", "optimal", {"start": {"x": 0, "y": 0}, "goal": {"x": 1, "y": 0}})
+    )
+    assert record["status"] == "error"
+    assert record["error"] == "RuntimeError: solver exploded"
+    assert record["cost"] is None
+
+
+def _assert_same_results(expected: list[dict], actual: list[dict]) -> None:
+    ours, theirs = _by_key(expected), _by_key(actual)
+    assert ours.keys() == theirs.keys()
+    for key, record in ours.items():
+        other = theirs[key]
+        assert other["status"] == record["status"], key
+        for field in ("cost", "final_time", "cubic_cost"):
+            if record[field] is None:
+                assert other[field] is None, (key, field)
+            else:
+                assert other[field] == pytest.approx(record[field], rel=0, abs=1e-6), (key, field)
+
+
+def test_dask_local_cluster_gives_the_same_records(
+    small_suite: Path, process_records: list[dict], tmp_path: Path
+) -> None:
+    from distributed import LocalCluster
+
+    out = tmp_path / "dask.jsonl"
+    tasks = tasks_for(read_suite(small_suite), ["optimal", "seed"])
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        run_batch(tasks, out, DaskBackend(cluster.scheduler_address), progress=False)
+        workers = {w.worker_address for w in cluster.workers.values()}
+    records = read_records(out)
+    _assert_same_results(process_records, records)
+    assert {r["worker"] for r in records} <= workers
+
+
+def test_service_gives_the_same_records(
+    small_suite: Path, process_records: list[dict], tmp_path: Path
+) -> None:
+    out = tmp_path / "service.jsonl"
+    tasks = tasks_for(read_suite(small_suite), ["optimal", "seed"])
+    with LoopbackServer() as server:
+        run_batch(tasks, out, ServiceBackend(server.url, jobs=2), progress=False)
+    records = read_records(out)
+    _assert_same_results(process_records, records)
+    assert {r["worker"] for r in records} == {server.url}
+    broken = _by_key(records)["broken/000", "optimal"]
+    assert broken["status"] == "invalid" and "start" in broken["error"]
+
+
+def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
+    suite, out = tmp_path / "suite.jsonl", tmp_path / "records.jsonl"
+    write_suite(suite, generate(["random-dense"], seed=1, count=16))
+    command = [str(UNIPLAN), "bench", "run", str(suite), "-o", str(out), "--workers", "1",
+               "--methods", "optimal", "--no-progress"]  # fmt: skip
+    first = subprocess.Popen(
+        command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (out.exists() and out.read_text().count("\n") >= 2):
+        time.sleep(0.02)
+    first.send_signal(signal.SIGINT)  # what Ctrl-C sends
+    _, stderr = first.communicate(timeout=120)
+    assert first.returncode == 130, stderr
+    assert "interrupted; rerun to resume" in stderr
+    kept = read_records(out)
+    assert 2 <= len(kept) < 16
+    _by_key(kept)
+
+    # A torn write at the end (as if killed mid-line) is dropped, not read or kept.
+    with out.open("a") as handle:
+        handle.write('{"suite": "random-dense", "scenario": "random-de')
+    second = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0, second.stderr
+    assert f"{16 - len(kept)} plans run, {len(kept)} already in" in second.stderr
+    records = read_records(out)
+    assert len(records) == 16
+    assert _by_key(records).keys() == {(f"random-dense/{k:03d}", "optimal") for k in range(16)}
+    assert [r["scenario"] for r in records[: len(kept)]] == [r["scenario"] for r in kept]
+    assert "| random-dense | optimal | 16 |" in second.stdout
+
+
+def test_resume_refuses_another_problem_under_the_same_id(tmp_path: Path) -> None:
+    out = tmp_path / "records.jsonl"
+    scenarios = generate(["seed"], count=1)[:1]
+    tasks = tasks_for(scenarios, ["cubic"])
+    changed = [
+        Task(t.suite, t.scenario, t.method, {**t.problem, "robot_radius": 0.3}) for t in tasks
+    ]
+    run_batch(tasks, out, _InProcess(), progress=False)
+    with pytest.raises(RecordsMismatch, match="seed/000"):
+        run_batch(changed, out, _InProcess(), progress=False)
+
+
+class _InProcess:
+    """A backend that runs tasks in the test's own process (for file-handling tests)."""
+
+    def __init__(self) -> None:
+        self.finished_after_stop: list[dict] = []
+
+    def run(self, tasks: list[Task]) -> Iterator[dict]:
+        for task in tasks:
+            yield run_task(task)
+
+
+def test_summary_statistics_by_hand() -> None:
+    def record(suite: str, status: str, ms: float, cost: float | None, cubic: float | None) -> dict:
+        return {"suite": suite, "scenario": f"{suite}/{ms}", "method": "optimal", "status": status,
+                "wall_time_ms": ms, "cost": cost, "cubic_cost": cubic}  # fmt: skip
+
+    records = [
+        record("narrow", "optimal", 10.0, 9.0, 10.0),
+        record("narrow", "feasible", 20.0, 8.0, 10.0),
+        record("narrow", "infeasible", 30.0, 12.0, 10.0),
+        record("narrow", "invalid", 1.0, None, None),
+        record("seed", "optimal", 5.0, 14.0, 15.0),
+    ]
+    rows = {row.suite: row for row in summarise(records)}
+    narrow = rows["narrow"]
+    assert narrow.count == 4 and narrow.success == 0.5
+    assert narrow.median_ms == 20.0  # invalid records never reached the planner
+    assert narrow.p95_ms == pytest.approx(np.percentile([10.0, 20.0, 30.0], 95))
+    assert narrow.cost_ratio == pytest.approx(0.9)  # median of 0.9, 0.8, 1.2
+    assert narrow.statuses == {"optimal": 1, "feasible": 1, "infeasible": 1, "invalid": 1}
+    assert rows["all"].count == 5 and rows["all"].success == pytest.approx(3 / 5)
+    table = summary_table(summarise(records)).splitlines()
+    assert table[0].startswith("| suite | method | scenarios | success | median ms | p95 ms |")
+    assert table[3] == (
+        "| narrow | optimal | 4 | 50% | 20.0 | 29.0 | 0.900 | "
+        "feasible 1, infeasible 1, invalid 1, optimal 1 |"
+    )
+    assert [line.split(" | ")[0] for line in table[2:]] == [
+        "| seed",
+        "| narrow",
+        "| all",
+    ]  # SUITES order
+
+
+def test_suite_files_round_trip_and_refuse_unknown_formats(tmp_path: Path) -> None:
+    scenarios = generate(seed=7, count=2)
+    path = tmp_path / "suite.jsonl"
+    write_suite(path, scenarios)
+    assert read_suite(path) == scenarios
+    assert generate(seed=7, count=2) == scenarios  # reproducible
+    # Each suite has its own random stream: generating one alone gives the same scenarios.
+    assert generate(["narrow"], seed=7, count=2) == [s for s in scenarios if s.suite == "narrow"]
+    line = json.loads(scenarios[0].to_json())
+    for bad, message in (  # messages are regular expressions
+        ({**line, "scenario": {**line["scenario"], "format": 2}}, "scenario.format: 2"),
+        ({k: v for k, v in line.items() if k != "scenario"}, "scenario: field required"),
+        ({**line, "scenario": {**line["scenario"], "id": ""}}, "scenario.id"),
+    ):
+        with pytest.raises(SuiteFormatError, match=message):
+            parse_suite(json.dumps(bad), "x.jsonl")
+    with pytest.raises(
+        SuiteFormatError, match=re.escape("x.jsonl:2: scenario.id: 'seed/000' repeats")
+    ):
+        parse_suite(scenarios[0].to_json() + "\n" + scenarios[0].to_json(), "x.jsonl")
+    with pytest.raises(SuiteFormatError, match=re.escape("x.jsonl:1: not JSON")):
+        parse_suite("{oops", "x.jsonl")
+
+
+def test_generated_scenes_are_what_their_suite_says() -> None:
+    scenarios = generate(seed=0, count=8)
+    for s in scenarios:
+        problem = planner.Problem.from_dict(s.problem)  # every generated problem is valid
+        if s.suite.startswith("random-"):
+            expected = {"random-sparse": 4, "random-medium": 8, "random-dense": 14}[s.suite]
+            assert len(problem.obstacles) == expected
+        if s.suite == "narrow":
+            # The free gap between inflated discs is 0.5 to 1.2 m wide somewhere near x = 5.
+            centres = np.array([[d.x, d.y] for d in problem.obstacles])
+            radii = np.array(problem.inflated_radii)
+            column = np.abs(centres[:, 0] - 5.0) < 1e-9
+            ys, rs = centres[column, 1], radii[column]
+            order = np.argsort(ys)
+            gap = (ys[order][1] - rs[order][1]) - (ys[order][0] + rs[order][0])
+            assert 0.5 - 1e-9 <= gap <= 1.2 + 1e-9
+        if s.suite == "turnaround":
+            goal, start = problem.goal, problem.start
+            if start.v == 0:  # the goal lies behind the start, facing back
+                assert goal.x < start.x and goal.theta == pytest.approx(np.pi)
+            else:  # moving away from the goal direction by 0.5 to 2.1 rad
+                away = abs(start.theta - np.arctan2(goal.y - start.y, goal.x - start.x))
+                assert 0.5 - 1e-9 <= away <= 2.1 + 1e-9

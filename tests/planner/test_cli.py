@@ -1,0 +1,253 @@
+"""The ``uniplan`` command, run as a subprocess like a user would."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+
+from api.loopback import free_port
+from planner import Problem, plan
+from planner.flat import wrap_angle
+
+ROOT = Path(__file__).resolve().parents[2]
+UNIPLAN = Path(sys.executable).parent / "uniplan"
+QUICK = ["--start", "0,0,0", "--goal", "5,5,0", "--obstacle", "2.5,2.5,1", "--samples", "21"]
+
+
+def run(*args: str, stdin: str | None = None, module: bool = False) -> subprocess.CompletedProcess:
+    command = [sys.executable, "-m", "planner"] if module else [str(UNIPLAN)]
+    return subprocess.run(
+        [*command, *args], input=stdin, capture_output=True, text=True, cwd=ROOT, timeout=300
+    )
+
+
+@pytest.fixture(scope="module")
+def plan_json() -> dict:
+    done = run("plan", *QUICK)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+def test_plan_from_flags_is_the_library_plan(plan_json: dict) -> None:
+    expected = plan(
+        Problem.from_dict(
+            {
+                "start": {"x": 0, "y": 0, "theta": 0},
+                "goal": {"x": 5, "y": 5, "theta": 0},
+                "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1}],
+                "samples": 21,
+            }
+        )
+    )
+    assert plan_json["status"] == "optimal"
+    assert plan_json["cost"]["total"] == pytest.approx(expected.cost, rel=1e-9)
+    assert plan_json["final_time"] == pytest.approx(expected.final_time, rel=1e-9)
+    assert plan_json["clearance"]["certified_lower_bound"] >= 0
+    traj = plan_json["trajectory"]
+    assert len(traj["t"]) == 21
+    assert (traj["x"][-1], traj["y"][-1]) == pytest.approx((5, 5), abs=1e-9)
+
+
+def test_python_m_planner_and_stdin_give_the_same_plan(plan_json: dict) -> None:
+    problem = {
+        "start": {"x": 0, "y": 0, "theta": 0},
+        "goal": {"x": 5, "y": 5, "theta": 0},
+        "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1}],
+        "samples": 21,
+    }
+    done = run("plan", stdin=json.dumps(problem), module=True)
+    assert done.returncode == 0, done.stderr
+    again = json.loads(done.stdout)
+    assert again["cost"] == pytest.approx(plan_json["cost"], rel=1e-12)
+    # A file, with flags overriding it: the method switches to the cubic.
+    done = run("plan", "-", "--method", "cubic", "--final-time", "8", stdin=json.dumps(problem))
+    cubic = json.loads(done.stdout)
+    assert cubic["method"] == "cubic" and cubic["final_time"] == 8.0
+
+
+def test_csv_reads_back_as_the_plan_trajectory(tmp_path: Path, plan_json: dict) -> None:
+    out = tmp_path / "plan.csv"
+    done = run("plan", *QUICK, "--format", "csv", "--output", str(out))
+    assert done.returncode == 0, done.stderr
+    rows = list(csv.reader(io.StringIO(out.read_text())))
+    assert rows[0] == ["t", "x", "y", "theta", "v", "omega"]
+    table = np.array(rows[1:], dtype=float)
+    traj = plan_json["trajectory"]
+    for column, name in enumerate(rows[0]):
+        # 17 significant digits: the numbers read back exactly.
+        np.testing.assert_array_equal(table[:, column], traj[name])
+
+
+def test_tum_reads_back_with_the_yaw_as_a_quaternion(plan_json: dict) -> None:
+    done = run("plan", *QUICK, "--format", "tum")
+    lines = [line for line in done.stdout.splitlines() if not line.startswith("#")]
+    table = np.array([line.split(" ") for line in lines], dtype=float)
+    assert table.shape == (21, 8)
+    traj = plan_json["trajectory"]
+    np.testing.assert_array_equal(table[:, 0], traj["t"])
+    np.testing.assert_array_equal(table[:, 1], traj["x"])
+    np.testing.assert_array_equal(table[:, 2], traj["y"])
+    assert np.all(table[:, 3] == 0) and np.all(table[:, 4:6] == 0)
+    np.testing.assert_allclose(np.linalg.norm(table[:, 4:], axis=1), 1.0, atol=1e-15)
+    yaw = 2 * np.arctan2(table[:, 6], table[:, 7])
+    np.testing.assert_allclose(wrap_angle(yaw - np.array(traj["theta"])), 0.0, atol=1e-12)
+
+
+def test_ros_is_shaped_like_a_trajectory_message(plan_json: dict) -> None:
+    done = run("plan", *QUICK, "--format", "ros", "--frame-id", "odom")
+    message = json.loads(done.stdout)
+    assert message["header"]["frame_id"] == "odom"
+    traj = plan_json["trajectory"]
+    assert len(message["points"]) == len(traj["t"])
+    for k, point in enumerate(message["points"]):
+        stamp = point["time_from_start"]
+        assert 0 <= stamp["nanosec"] < 1_000_000_000
+        assert stamp["sec"] + 1e-9 * stamp["nanosec"] == pytest.approx(traj["t"][k], abs=1e-9)
+        assert point["pose"]["position"] == {"x": traj["x"][k], "y": traj["y"][k], "z": 0.0}
+        q = point["pose"]["orientation"]
+        assert q["x"] == q["y"] == 0.0
+        yaw = 2 * math.atan2(q["z"], q["w"])
+        assert wrap_angle(yaw - traj["theta"][k]) == pytest.approx(0, abs=1e-12)
+        assert point["twist"]["linear"] == {"x": traj["v"][k], "y": 0.0, "z": 0.0}
+        assert point["twist"]["angular"] == {"x": 0.0, "y": 0.0, "z": traj["omega"][k]}
+
+
+@pytest.mark.parametrize(
+    ("args", "stdin", "field"),
+    [
+        (["--start", "0,0,0", "--goal", "5,5,0", "--obstacle", "0,0,1"], None, "start:"),
+        (["--start", "0,x,0", "--goal", "5,5,0"], None, "--start: y must be a number"),
+        (["--start", "0,0,0", "--goal", "5"], None, "--goal: expected 2 to 4"),
+        (["--start", "0,0,0", "--goal", "0,0,0"], None, "goal:"),
+        (
+            ["--start", "0,0,0", "--goal", "5,5,0", "--obstacle", "2,2,-1"],
+            None,
+            "obstacles.0.radius",
+        ),
+        (["--start", "0,0,0", "--goal", "5,5,0", "--method", "cubic"], None, "final_time"),
+        (["-"], '{"start": {"x": NaN, "y": 0}, "goal": {"x": 5, "y": 5}}', "start.x"),
+        (["-"], '{"start": {"x": 0, "y": 0}, "goal": {"x": 5, "y": 5}, "colour": 1}', "colour"),
+        (["-"], "{not json", "problem: - is not JSON"),
+        (["/nonexistent/problem.json"], None, "problem: cannot read"),
+    ],
+)
+def test_invalid_input_exits_2_naming_the_field(
+    args: list[str], stdin: str | None, field: str
+) -> None:
+    done = run("plan", *args, stdin=stdin)
+    assert done.returncode == 2, (done.stdout, done.stderr)
+    assert field in done.stderr
+    assert "Traceback" not in done.stderr
+    assert done.stdout == ""
+
+
+def test_an_unsafe_plan_is_written_and_exits_1() -> None:
+    # The cubic cannot hold heading at rest: it says so, and the exit code tells scripts.
+    done = run(
+        "plan", "--start", "0,0,0", "--goal", "5,5,0", "--method", "cubic", "--final-time", "1"
+    )
+    assert done.returncode == 1
+    assert json.loads(done.stdout)["status"] == "infeasible"
+    assert "infeasible" in done.stderr and "start.theta" in done.stderr
+
+
+def test_rollout_prints_metrics_and_writes_the_run(tmp_path: Path, plan_json: dict) -> None:
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(json.dumps(plan_json))
+    problem_file = tmp_path / "problem.json"
+    problem_file.write_text(json.dumps({"obstacles": [{"x": 2.5, "y": 2.5, "radius": 1}]}))
+    out = tmp_path / "run.csv"
+    done = run(
+        "rollout", str(plan_file), "--initial-error", "0.2,0,0", "--gain", "3",
+        "--problem", str(problem_file), "--output", str(out), "--format", "csv",
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    metrics = json.loads(done.stdout)
+    assert metrics["max_position_error"] == pytest.approx(0.2, abs=1e-9)
+    assert metrics["final_position_error"] < 1e-4
+    assert metrics["min_clearance"] is not None
+    rows = list(csv.reader(io.StringIO(out.read_text())))
+    assert rows[0] == ["t", "x", "y", "theta", "v", "omega"]
+    table = np.array(rows[1:], dtype=float)
+    assert table[0, 1] == pytest.approx(0.2) and table[0, 2] == pytest.approx(0.0)
+    # Default duration: the plan's T_f plus 5 / gain.
+    assert table[-1, 0] == pytest.approx(plan_json["final_time"] + 5 / 3, abs=0.011)
+    # The robot ends at the goal.
+    assert table[-1, 1:3] == pytest.approx((5.0, 5.0), abs=1e-3)
+
+
+def test_rollout_errors_name_the_field(tmp_path: Path, plan_json: dict) -> None:
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(json.dumps(plan_json))
+    done = run("rollout", str(plan_file), "--gain=-1")
+    assert done.returncode == 2 and "controller.gain" in done.stderr
+    done = run("rollout", str(plan_file), "--initial-error", "1,2")
+    assert done.returncode == 2 and "--initial-error" in done.stderr
+    plan_file.write_text(json.dumps({"final_time": 1.0}))
+    done = run("rollout", str(plan_file))
+    assert done.returncode == 2 and "plan.flat_outputs" in done.stderr
+
+
+def test_serve_answers_on_the_given_port() -> None:
+    port = free_port()
+    env = {**os.environ, "UNIPLAN_WARM_SLOTS": "0"}
+    server = subprocess.Popen(
+        [str(UNIPLAN), "serve", "--port", str(port), "--workers", "1"],
+        cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(f"http://127.0.0.1:{port}/readyz").status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            time.sleep(0.2)
+        else:
+            pytest.fail("uniplan serve never became ready")
+        body = {"start": {"x": 0, "y": 0}, "goal": {"x": 2, "y": 1}}
+        answer = httpx.post(f"http://127.0.0.1:{port}/v1/plans", json=body, timeout=30)
+        assert answer.status_code == 200 and answer.json()["status"] == "optimal"
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+
+
+def test_bench_generate_is_reproducible(tmp_path: Path) -> None:
+    first, second, other = (tmp_path / n for n in ("a.jsonl", "b.jsonl", "c.jsonl"))
+    for path, seed in ((first, "3"), (second, "3"), (other, "4")):
+        done = run("bench", "generate", "--count", "2", "--seed", seed, "--output", str(path))
+        assert done.returncode == 0, done.stderr
+    assert first.read_bytes() == second.read_bytes()
+    assert first.read_bytes() != other.read_bytes()
+    lines = [json.loads(line) for line in first.read_text().splitlines()]
+    assert {line["scenario"]["suite"] for line in lines} == {
+        "seed", "random-sparse", "random-medium", "random-dense", "narrow", "turnaround",
+    }  # fmt: skip
+    for line in lines:
+        assert line["scenario"]["format"] == 1
+        Problem.from_dict({k: v for k, v in line.items() if k != "scenario"})
+    done = run("bench", "generate", "--suites", "seed,mars")
+    assert done.returncode == 2 and "mars" in done.stderr
+
+
+def test_help_everywhere() -> None:
+    for args in (
+        [], ["plan"], ["rollout"], ["serve"], ["bench"], ["bench", "generate"],
+        ["bench", "run"], ["bench", "summary"], ["demo"],
+    ):  # fmt: skip
+        done = run(*args, "--help")
+        assert done.returncode == 0, args
+        assert "usage: uniplan" in done.stdout
