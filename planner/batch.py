@@ -15,6 +15,8 @@ written as a line of the output file as soon as the task finishes:
 ``iterations``              Ipopt iterations (null for the closed-form cubic)
 ``wall_time_ms``            the task's wall time as the runner saw it, ms
 ``solve_ms``                the planner's own ``solver.wall_time_ms``, ms
+``build_ms``                of which building a solver (the first plan of its shape in
+                            each worker process), ms
 ``cubic_cost``              the closed-form cubic's cost at the plan's final time
 ``worker``                  where it ran (``host:pid``, Dask worker address, or the URL)
 ``error``                   the message, for ``invalid`` and ``error``
@@ -105,6 +107,7 @@ def _record(
         "iterations": None if not solver else solver["iterations"],
         "wall_time_ms": wall_time_ms,
         "solve_ms": None if not solver else solver["wall_time_ms"],
+        "build_ms": None if not solver else solver.get("build_time_ms"),
         "cubic_cost": None if cubic is None else cubic["cost"]["total"],
         "worker": worker,
         "error": error,
