@@ -333,6 +333,7 @@ class _Attempt:
     shape: SolverShape
     limit_scale: dict[str, float]
     refinements: int = 0
+    deficit: float = math.inf  # the smallest total clearance deficit of its solves so far, m
 
 
 def _starting_points(problem: Problem, base: SolverShape, warm_start: Plan | None) -> Iterator[Any]:
@@ -388,9 +389,14 @@ def plan_optimal(
     solves = iterations = 0
     build_ms = 0.0
 
+    def spent() -> float:
+        """Seconds of the budget used: solver builds do not count, so a plan does not depend
+        on whether its solver was already in the cache."""
+        return time.perf_counter() - began - 1e-3 * build_ms
+
     def may_solve() -> bool:
         """Within the attempt count and, after the first solve, the time budget."""
-        in_time = solves == 0 or time.perf_counter() - began < o.max_wall_time
+        in_time = solves == 0 or spent() < o.max_wall_time
         return solves < o.max_attempts and in_time
 
     for guess_index, start in enumerate(_starting_points(problem, base, warm_start)):
@@ -484,13 +490,18 @@ def plan_optimal(
                 continue
             if return_status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
                 break  # the solver did not converge from this guess: try the next one
+            # Sum of the discs' certified deficits: sum_i max(0, -bound_i), m.
+            deficit = float(np.sum(np.maximum(0.0, -assessment.per_disc_certified)))
+            if deficit > 0.0 and deficit >= attempt.deficit:
+                break  # refining made the curve cross discs no better: try the next route
+            attempt.deficit = min(attempt.deficit, deficit)
             if not _tighten(problem, assessment, pts, attempt):
                 break
             attempt.x0, attempt.lam = x, (state.lam_x, state.lam_g)
         if best is not None and best.status == "optimal":
             break
     assert best is not None and best.solver is not None
-    if best.status in ("infeasible", "failed") and time.perf_counter() - began >= o.max_wall_time:
+    if best.status in ("infeasible", "failed") and spent() >= o.max_wall_time:
         best.status = "timeout"  # the budget ran out before anything was proven
     # Report the work of the whole call, whichever attempt won.
     best.solver = replace(

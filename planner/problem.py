@@ -138,7 +138,8 @@ class PlannerOptions:
     max_wall_time : float
         Time budget of one plan, s: no new solve starts after it (each solve is also capped
         by Ipopt at ``planner.optimal.IPOPT_WALL_TIME``). A plan cut short this way that
-        proved nothing has status ``timeout``.
+        proved nothing has status ``timeout``. Building a solver (the first plan of a shape
+        in a process) does not count against it, so a plan does not depend on the cache.
     """
 
     degree: int = 11
