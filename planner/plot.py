@@ -1,0 +1,883 @@
+"""Figures of plans, rollouts and batch runs, drawn with matplotlib (an optional extra).
+
+``pip install 'uniplan[plot]'``. ``import planner`` never imports matplotlib; this module
+does, and raises :class:`ImportError` naming the extra when it is missing.
+
+Every function takes either the library's objects (:class:`planner.Plan`,
+:class:`planner.Problem`, :class:`planner.Rollout`) or the contract's JSON dicts, draws on
+the axes it is given or on a new pyplot figure, and returns what it drew on. Paths are drawn
+from the exact flat outputs, densely, not from the returned samples. Quantities are SI
+(m, s, rad) and every axis says its unit.
+
+Figures are made with pyplot, so ``plt.show()`` displays them; pyplot picks a headless
+backend (Agg) by itself when there is no display, and this module never chooses a backend.
+:func:`save` writes a figure at ``figsize * dpi`` pixels (no tight cropping), then the caller
+may ``plt.close(fig)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+try:
+    from matplotlib import pyplot as plt
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure, SubFigure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle, Patch
+    from matplotlib.transforms import offset_copy
+except ImportError as exc:  # pragma: no cover - exercised in a subprocess by the tests
+    raise ImportError(
+        "planner.plot needs matplotlib, an optional extra: pip install 'uniplan[plot]'"
+    ) from exc
+
+from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample_normalised
+from planner.problem import Problem
+from planner.result import Plan
+from planner.tracking import Rollout
+
+FloatArray = NDArray[np.float64]
+PlanLike = Plan | Mapping[str, Any]
+ProblemLike = Problem | Mapping[str, Any]
+RolloutLike = Rollout | Mapping[str, Any]
+
+__all__ = [
+    "plot_distributions",
+    "plot_plan",
+    "plot_plan_grid",
+    "plot_profiles",
+    "plot_rollout",
+    "save",
+]
+
+#: Points of the dense grid the path and the profiles are drawn on.
+DENSE_POINTS = 1001
+#: Heading arrows drawn along a path, evenly spaced in arc length.
+HEADING_ARROWS = 9
+
+# Colour-blind safe (Okabe-Ito) colours.
+PATH = "#0072B2"
+START = "#009E73"
+GOAL = "#D55E00"
+TRACKED = "#0072B2"
+REFERENCE = "0.35"
+DISC_FACE = "0.82"
+DISC_EDGE = "0.45"
+LIMIT = "#CC79A7"
+STATUS_COLOURS = {
+    "optimal": "#009E73",
+    "feasible": "#56B4E9",
+    "infeasible": "#D55E00",
+    "timeout": "#E69F00",
+    "failed": "#000000",
+}
+OTHER_STATUS = "0.5"
+
+
+# --- inputs: objects or contract dicts -----------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _PlanView:
+    """What a figure needs of a plan, from a Plan or its JSON."""
+
+    curve: BezierCurve | MonomialCurve
+    method: str | None
+    status: str | None
+    cost: float | None
+    certified: float | None
+    min_sampled: float | None
+
+
+@dataclass(frozen=True)
+class _Scene:
+    """What a figure needs of a problem: discs (x, y, r in m), robot radius, poses, limits."""
+
+    discs: tuple[tuple[float, float, float], ...] = ()
+    robot_radius: float = 0.0
+    start: tuple[float, float, float] | None = None
+    goal: tuple[float, float, float] | None = None
+    limits: Mapping[str, float | None] | None = None
+
+
+def _number(value: Any) -> float | None:
+    """A finite float, or None for anything else (None, missing, NaN, a string)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    return float(value) if math.isfinite(value) else None
+
+
+def _as_mapping(data: Any) -> Any:
+    """Pydantic models (``api.models``, the client's answers) as their JSON dict."""
+    dump = getattr(data, "model_dump", None)
+    return dump(mode="json") if callable(dump) else data
+
+
+def _plan_view(plan: PlanLike) -> _PlanView:
+    if isinstance(plan, Plan):
+        a = plan.assessment
+        return _PlanView(
+            plan.curve, plan.method, plan.status, plan.cost, a.certified_lower_bound, a.min_sampled
+        )
+    plan = _as_mapping(plan)
+    if not isinstance(plan, Mapping) or not isinstance(plan.get("flat_outputs"), Mapping):
+        raise TypeError("plan: a planner.Plan or a Plan JSON dict with 'flat_outputs'")
+    curve = curve_from_dict({"final_time": plan.get("final_time"), **plan["flat_outputs"]})
+    cost = plan.get("cost")
+    clearance = plan.get("clearance")
+    clearance = clearance if isinstance(clearance, Mapping) else {}
+    return _PlanView(
+        curve,
+        plan.get("method"),
+        plan.get("status"),
+        _number(cost.get("total") if isinstance(cost, Mapping) else cost),
+        _number(clearance.get("certified_lower_bound")),
+        _number(clearance.get("min_sampled")),
+    )
+
+
+def _pose(data: Any) -> tuple[float, float, float] | None:
+    if not isinstance(data, Mapping):
+        return None
+    x, y = _number(data.get("x")), _number(data.get("y"))
+    if x is None or y is None:
+        return None
+    return x, y, _number(data.get("theta")) or 0.0
+
+
+def _scene(problem: ProblemLike | None) -> _Scene:
+    """Read a problem leniently: a Problem, a Problem JSON dict, or any dict with discs.
+
+    A Rollout request dict (``obstacles``, ``robot_radius``) works too: a figure needs no
+    start or goal.
+    """
+    if problem is None:
+        return _Scene()
+    if isinstance(problem, Problem):
+        lim = problem.limits
+        return _Scene(
+            tuple((d.x, d.y, d.radius) for d in problem.obstacles),
+            problem.robot_radius,
+            (problem.start.x, problem.start.y, problem.start.theta),
+            (problem.goal.x, problem.goal.y, problem.goal.theta),
+            {"v_max": lim.v_max, "omega_max": lim.omega_max, "a_max": lim.a_max},
+        )
+    problem = _as_mapping(problem)
+    if not isinstance(problem, Mapping):
+        raise TypeError("problem: a planner.Problem, a Problem JSON dict or None")
+    discs = []
+    for item in problem.get("obstacles") or []:
+        if isinstance(item, Mapping):
+            x, y, r = (_number(item.get(k)) for k in ("x", "y", "radius"))
+            if x is not None and y is not None and r is not None and r > 0:
+                discs.append((x, y, r))
+    limits = problem.get("limits")
+    limits = limits if isinstance(limits, Mapping) else {}
+    return _Scene(
+        tuple(discs),
+        _number(problem.get("robot_radius")) or 0.0,
+        _pose(problem.get("start")),
+        _pose(problem.get("goal")),
+        {k: _number(limits.get(k)) for k in ("v_max", "omega_max", "a_max")},
+    )
+
+
+# --- the plan in the plane -----------------------------------------------------------------
+
+
+def _new_axes(figsize: tuple[float, float]) -> Axes:
+    fig = plt.figure(figsize=figsize, layout="constrained")
+    return fig.add_subplot()
+
+
+def _style(ax: Axes, *, grid: bool = True) -> None:
+    ax.tick_params(labelsize=9)
+    if grid:
+        ax.grid(True, color="0.9", linewidth=0.6)
+        ax.set_axisbelow(True)
+
+
+def _draw_discs(ax: Axes, scene: _Scene, *, labels: bool = True) -> None:
+    """True discs filled, inflated discs (r + robot radius) as dashed outlines."""
+    for i, (x, y, r) in enumerate(scene.discs):
+        first = labels and i == 0
+        ax.add_patch(
+            Circle(
+                (x, y),
+                r,
+                facecolor=DISC_FACE,
+                edgecolor=DISC_EDGE,
+                linewidth=0.8,
+                zorder=1,
+                gid=f"disc-{i}",
+                label="obstacle" if first else None,
+            )
+        )
+        if scene.robot_radius > 0:
+            ax.add_patch(
+                Circle(
+                    (x, y),
+                    r + scene.robot_radius,
+                    fill=False,
+                    edgecolor=DISC_EDGE,
+                    linestyle=(0, (4, 2.5)),
+                    linewidth=0.9,
+                    zorder=1,
+                    gid=f"inflated-disc-{i}",
+                    label=f"inflated by robot radius {scene.robot_radius:g} m" if first else None,
+                )
+            )
+
+
+def _pose_arrow(
+    ax: Axes, pose: tuple[float, float, float], length: float, colour: str, marker: str, label: str
+) -> None:
+    x, y, theta = pose
+    ax.plot(
+        [x],
+        [y],
+        marker=marker,
+        color=colour,
+        markersize=7,
+        linestyle="none",
+        zorder=5,
+        label=label,
+        gid=label,
+    )
+    ax.annotate(
+        "",
+        xy=(x + length * math.cos(theta), y + length * math.sin(theta)),
+        xytext=(x, y),
+        arrowprops={
+            "arrowstyle": "-|>",
+            "color": colour,
+            "linewidth": 1.6,
+            "mutation_scale": 12,
+            "shrinkA": 0,
+            "shrinkB": 0,
+        },
+        zorder=5,
+    )
+
+
+def _heading_arrows(ax: Axes, x: FloatArray, y: FloatArray, theta: FloatArray, size: float) -> None:
+    """Small arrows along the path, evenly spaced in arc length, ends left to the poses."""
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
+    if arc[-1] <= 0:
+        return
+    where = np.linspace(0.0, arc[-1], HEADING_ARROWS + 2)[1:-1]
+    k = np.minimum(np.searchsorted(arc, where), x.size - 1)
+    ax.quiver(
+        x[k],
+        y[k],
+        np.cos(theta[k]) * size,
+        np.sin(theta[k]) * size,
+        angles="xy",
+        scale_units="xy",
+        scale=1.0,
+        color=PATH,
+        width=0.006,
+        headwidth=4.5,
+        headlength=5,
+        headaxislength=4.5,
+        pivot="middle",
+        zorder=4,
+        gid="heading-arrows",
+    )
+
+
+def _bounds(xs: Iterable[float], ys: Iterable[float], scene: _Scene) -> tuple[float, ...]:
+    xs, ys = list(xs), list(ys)
+    for x, y, r in scene.discs:
+        reach = r + scene.robot_radius
+        xs += [x - reach, x + reach]
+        ys += [y - reach, y + reach]
+    return min(xs), max(xs), min(ys), max(ys)
+
+
+def _set_limits(ax: Axes, bounds: tuple[float, ...], pad: float = 0.08) -> None:
+    x0, x1, y0, y1 = bounds
+    span = max(x1 - x0, y1 - y0, 1e-6)
+    ax.set_xlim(x0 - pad * span, x1 + pad * span)
+    ax.set_ylim(y0 - pad * span, y1 + pad * span)
+    ax.set_aspect("equal", adjustable="box")
+
+
+def _emptiest_corner(ax: Axes, xs: FloatArray, ys: FloatArray, scene: _Scene) -> str:
+    """The axes corner (``upper left``, ...) with the fewest drawn points, for a text box."""
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    angles = np.linspace(0, 2 * np.pi, 60)
+    px, py = [xs], [ys]
+    for x, y, r in scene.discs:
+        reach = r + scene.robot_radius
+        for rr in np.linspace(0, reach, 6):  # the disc's area, not only its rim
+            px.append(x + rr * np.cos(angles))
+            py.append(y + rr * np.sin(angles))
+    u = (np.concatenate(px) - x0) / (x1 - x0)
+    v = (np.concatenate(py) - y0) / (y1 - y0)
+    corners = {
+        "upper left": (u < 0.5) & (v > 0.72),
+        "upper right": (u > 0.5) & (v > 0.72),
+        "lower right": (u > 0.5) & (v < 0.28),
+        "lower left": (u < 0.5) & (v < 0.28),
+    }
+    return min(corners, key=lambda name: int(corners[name].sum()))
+
+
+def _summary(view: _PlanView) -> str:
+    """Status, T_f, cost and clearance of a plan, in a few short lines."""
+    facts = [f"{k}: {v}" for k, v in (("method", view.method), ("status", view.status)) if v]
+    lines = [", ".join(facts) or "plan", f"$T_f$ = {view.curve.final_time:.2f} s"]
+    if view.cost is not None:
+        lines[-1] += f",  $J$ = {view.cost:.3f}"
+    if view.certified is not None:
+        lines.append(f"clearance $\\geq$ {view.certified:.3f} m (certified)")
+    if view.min_sampled is not None:
+        lines.append(f"min sampled clearance {view.min_sampled:.3f} m")
+    return "\n".join(lines)
+
+
+def _legend_below(ax: Axes, ncols: int) -> None:
+    """A frameless legend under the x label, where it covers nothing."""
+    anchor = offset_copy(ax.transAxes, fig=ax.figure, y=-36, units="points")
+    ax.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, 0.0),
+        bbox_transform=anchor,
+        ncols=ncols,
+        fontsize=8.5,
+        frameon=False,
+        handlelength=1.8,
+        columnspacing=1.4,
+    )
+
+
+def _draw_plan(ax: Axes, view: _PlanView, scene: _Scene, *, full: bool) -> None:
+    """The plan in the plane; ``full`` adds the legend and the annotation box."""
+    traj = sample_normalised(view.curve, np.linspace(0.0, 1.0, DENSE_POINTS))
+    start = scene.start or (float(traj.x[0]), float(traj.y[0]), float(traj.theta[0]))
+    goal = scene.goal or (float(traj.x[-1]), float(traj.y[-1]), float(traj.theta[-1]))
+    _draw_discs(ax, scene, labels=full)
+    bounds = _bounds([*traj.x, start[0], goal[0]], [*traj.y, start[1], goal[1]], scene)
+    size = max(bounds[1] - bounds[0], bounds[3] - bounds[2], 1e-6)
+    ax.plot(traj.x, traj.y, color=PATH, linewidth=1.8, zorder=3, label="path", gid="path")
+    _heading_arrows(ax, traj.x, traj.y, traj.theta, 0.045 * size)
+    _pose_arrow(ax, start, 0.1 * size, START, "o", "start")
+    _pose_arrow(ax, goal, 0.1 * size, GOAL, "s", "goal")
+    # Room for the pose arrows' tips.
+    tips = [
+        (p[0] + 0.1 * size * math.cos(p[2]), p[1] + 0.1 * size * math.sin(p[2]))
+        for p in (start, goal)
+    ]
+    bounds = (
+        min(bounds[0], *(t[0] for t in tips)),
+        max(bounds[1], *(t[0] for t in tips)),
+        min(bounds[2], *(t[1] for t in tips)),
+        max(bounds[3], *(t[1] for t in tips)),
+    )
+    if not full:  # square panels, so that a grid of them lines up
+        half = 0.5 * max(bounds[1] - bounds[0], bounds[3] - bounds[2])
+        cx, cy = 0.5 * (bounds[0] + bounds[1]), 0.5 * (bounds[2] + bounds[3])
+        bounds = (cx - half, cx + half, cy - half, cy + half)
+    _set_limits(ax, bounds)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    _style(ax)
+    if full:
+        corner = _emptiest_corner(ax, traj.x, traj.y, scene)
+        u = 0.03 if "left" in corner else 0.97
+        v = 0.97 if "upper" in corner else 0.03
+        ax.text(
+            u,
+            v,
+            _summary(view),
+            transform=ax.transAxes,
+            ha="left" if "left" in corner else "right",
+            va="top" if "upper" in corner else "bottom",
+            fontsize=8.5,
+            linespacing=1.35,
+            multialignment="left",
+            bbox={"boxstyle": "round,pad=0.35", "facecolor": "white", "edgecolor": "0.8"},
+            zorder=6,
+            gid="summary",
+        )
+        _legend_below(ax, 3)
+
+
+def plot_plan(
+    plan: PlanLike,
+    problem: ProblemLike | None = None,
+    ax: Axes | None = None,
+    *,
+    title: str | None = None,
+) -> Axes:
+    """Draw a plan in the plane: path, headings, end poses, discs and a summary.
+
+    The path is the exact flat output curve on a dense grid, with heading arrows along it;
+    start and goal are drawn as pose arrows. True discs are filled and, when the robot has a
+    radius, the inflated discs (r + robot radius, what the plan's clearance refers to) are
+    dashed outlines. A box in the emptiest corner states the method, status, final time,
+    cost and clearance (certified for all t, and the minimum on the dense grid).
+
+    Parameters
+    ----------
+    plan : Plan or dict
+        A :class:`planner.Plan` or its contract JSON (``Plan.to_dict()``; ``flat_outputs``
+        and ``final_time`` are read, the rest is used for the summary when present).
+    problem : Problem or dict, optional
+        The problem, for discs, robot radius and end poses. Without it only the plan is drawn,
+        with end poses taken from its trajectory.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw; by default a new 5 x 5 in figure.
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    ax = _new_axes((5.0, 5.0)) if ax is None else ax
+    _draw_plan(ax, _plan_view(plan), _scene(problem), full=True)
+    if title:
+        ax.set_title(title, fontsize=10)
+    return ax
+
+
+# --- profiles against time -----------------------------------------------------------------
+
+
+def plot_profiles(
+    plan: PlanLike,
+    axes: Sequence[Axes] | None = None,
+    *,
+    problem: ProblemLike | None = None,
+) -> list[Axes]:
+    """Draw v(t), omega(t) and dv/dt(t) of a plan, from its exact flat outputs.
+
+    Parameters
+    ----------
+    plan : Plan or dict
+        A :class:`planner.Plan` or its contract JSON.
+    axes : sequence of three matplotlib.axes.Axes, optional
+        Where to draw v [m/s], omega [rad/s] and dv/dt [m/s^2]; by default a new figure of
+        three stacked axes sharing t [s].
+    problem : Problem or dict, optional
+        When it sets ``limits`` (``v_max``, ``omega_max``, ``a_max``), they are drawn as
+        dashed lines (+-limit for omega and dv/dt).
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+        The v, omega and dv/dt axes.
+    """
+    view = _plan_view(plan)
+    if axes is None:
+        fig = plt.figure(figsize=(5.0, 5.0), layout="constrained")
+        axes = list(fig.subplots(3, 1, sharex=True))
+    else:
+        axes = list(axes)
+        if len(axes) != 3:
+            raise ValueError("axes: need three axes (v, omega, dv/dt)")
+    final_time = view.curve.final_time
+    tau = np.linspace(0.0, 1.0, DENSE_POINTS)
+    traj = sample_normalised(view.curve, tau)
+    t = tau * final_time
+    limits = _scene(problem).limits or {}
+    rows = (
+        (traj.v, "$v$ [m/s]", limits.get("v_max"), False),
+        (traj.omega, "$\\omega$ [rad/s]", limits.get("omega_max"), True),
+        (traj.accel, "$\\dot v$ [m/s$^2$]", limits.get("a_max"), True),
+    )
+    names = ("v", "omega", "accel")
+    for ax, (values, label, bound, symmetric), name in zip(axes, rows, names, strict=True):
+        ax.axhline(0.0, color="0.6", linewidth=0.6, zorder=1)
+        ax.plot(t, values, color=PATH, linewidth=1.6, zorder=3, gid=name)
+        if bound is not None:
+            for level in (bound, -bound) if symmetric else (bound,):
+                ax.axhline(
+                    level, color=LIMIT, linestyle="--", linewidth=1.0, zorder=2, gid=f"{name}-limit"
+                )
+        ax.set_ylabel(label)
+        ax.set_xlim(0.0, final_time)
+        ax.spines[["top", "right"]].set_visible(False)
+        _style(ax)
+    axes[-1].set_xlabel("$t$ [s]")
+    if any(limits.get(k) is not None for k in ("v_max", "omega_max", "a_max")):
+        axes[0].legend(
+            [Line2D([], [], color=LIMIT, linestyle="--")], ["limit"], fontsize=8.5, loc="best"
+        )
+    return axes
+
+
+# --- a rollout over its reference ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _RolloutView:
+    t: FloatArray
+    state: FloatArray  # x, y, theta of the robot (wheel point)
+    reference: FloatArray  # x, y, theta of the plan
+
+
+def _rollout_view(rollout: RolloutLike) -> tuple[_RolloutView, FloatArray | None]:
+    """The run, and its P error when the object carries it."""
+    if isinstance(rollout, Rollout):
+        view = _RolloutView(rollout.t, rollout.state[:3], rollout.reference[:3])
+        return view, rollout.p_error
+    rollout = _as_mapping(rollout)
+    if not isinstance(rollout, Mapping):
+        raise TypeError("rollout: a planner.Rollout or a Rollout JSON dict")
+    run, ref = rollout.get("trajectory"), rollout.get("reference")
+    if not isinstance(run, Mapping) or not isinstance(ref, Mapping):
+        raise TypeError("rollout: the Rollout JSON needs 'trajectory' and 'reference'")
+    keys = ("x", "y", "theta")
+    return (
+        _RolloutView(
+            np.asarray(run["t"], dtype=float),
+            np.array([run[k] for k in keys], dtype=float),
+            np.array([ref[k] for k in keys], dtype=float),
+        ),
+        None,
+    )
+
+
+def plot_rollout(
+    rollout: RolloutLike,
+    ax: Axes | Sequence[Axes] | None = None,
+    *,
+    problem: ProblemLike | None = None,
+    epsilon: float | None = None,
+) -> list[Axes]:
+    """Draw a tracked run over its reference in the plane, and its position error against time.
+
+    The error panel shows the error of point P (the controlled point, ``epsilon`` ahead of
+    the wheel axle) when it is known, that is for a :class:`planner.Rollout` or when
+    ``epsilon`` is given, and always the error of the wheel point itself, each labelled.
+
+    Parameters
+    ----------
+    rollout : Rollout or dict
+        A :class:`planner.Rollout` or the contract's Rollout response JSON.
+    ax : matplotlib.axes.Axes or pair of Axes, optional
+        A pair (plane, error) to draw both; a single Axes to draw only the plane; by default
+        a new figure with both side by side.
+    problem : Problem or dict, optional
+        For the discs (a Problem, Problem JSON, or the Rollout request with ``obstacles`` and
+        ``robot_radius``).
+    epsilon : float, optional
+        Distance of P ahead of the wheel point, m. A Rollout object's own P error is used
+        when None; for a dict without it, only the wheel-point error is drawn.
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+        The plane axes, then the error axes if drawn.
+    """
+    view, p_error = _rollout_view(rollout)
+    if ax is None:
+        fig = plt.figure(figsize=(9.0, 4.0), layout="constrained")
+        axes = list(fig.subplots(1, 2, width_ratios=[1.0, 1.15]))
+    elif isinstance(ax, Axes):
+        axes = [ax]
+    else:
+        axes = list(ax)
+        if len(axes) != 2:
+            raise ValueError("ax: one Axes (the plane) or a pair (plane, error)")
+    scene = _scene(problem)
+    plane = axes[0]
+    _draw_discs(plane, scene)
+    (x, y, theta), (rx, ry, rtheta) = view.state, view.reference
+    plane.plot(
+        rx,
+        ry,
+        color=REFERENCE,
+        linestyle="--",
+        linewidth=1.4,
+        zorder=3,
+        label="reference (plan)",
+        gid="reference",
+    )
+    plane.plot(
+        x, y, color=TRACKED, linewidth=1.6, zorder=4, label="tracked (wheel point)", gid="tracked"
+    )
+    plane.plot([x[0]], [y[0]], "o", color=TRACKED, markersize=6, zorder=5, label="robot start")
+    plane.plot(
+        [rx[0]],
+        [ry[0]],
+        "o",
+        color=REFERENCE,
+        markersize=5,
+        zorder=5,
+        markerfacecolor="white",
+        label="reference start",
+    )
+    _set_limits(plane, _bounds([*x, *rx], [*y, *ry], scene))
+    plane.set_xlabel("x [m]")
+    plane.set_ylabel("y [m]")
+    _style(plane)
+    _legend_below(plane, 2)
+    if len(axes) == 2:
+        err = axes[1]
+        wheel = np.hypot(x - rx, y - ry)
+        if epsilon is not None:
+            p_error = np.hypot(
+                rx + epsilon * np.cos(rtheta) - x - epsilon * np.cos(theta),
+                ry + epsilon * np.sin(rtheta) - y - epsilon * np.sin(theta),
+            )
+        if p_error is not None:
+            lab = "point P" + (f" ($\\varepsilon$ = {epsilon:g} m)" if epsilon is not None else "")
+            err.plot(view.t, p_error, color=TRACKED, linewidth=1.6, label=lab, gid="p-error")
+        err.plot(
+            view.t,
+            wheel,
+            color=REFERENCE,
+            linestyle="--",
+            linewidth=1.3,
+            label="wheel point",
+            gid="wheel-error",
+        )
+        err.set_xlim(view.t[0], view.t[-1])
+        err.set_ylim(bottom=0.0)
+        err.set_xlabel("$t$ [s]")
+        err.set_ylabel("position error [m]")
+        err.spines[["top", "right"]].set_visible(False)
+        _style(err)
+        err.legend(loc="best", fontsize=8.5, frameon=False)
+    return axes
+
+
+# --- batch runs ------------------------------------------------------------------------------
+
+
+def _status_colour(status: Any) -> str:
+    return STATUS_COLOURS.get(status, OTHER_STATUS) if isinstance(status, str) else OTHER_STATUS
+
+
+def _strip(ax: Axes, groups: list[list[tuple[float, Any]]], rng: np.random.Generator) -> None:
+    """Box plots of each group's values, with the values themselves jittered over them."""
+    filled = [i for i, g in enumerate(groups) if g]
+    if filled:
+        ax.boxplot(
+            [[v for v, _ in groups[i]] for i in filled],
+            positions=filled,
+            widths=0.55,
+            showfliers=False,
+            medianprops={"color": "black", "linewidth": 1.2},
+            boxprops={"color": "0.4"},
+            whiskerprops={"color": "0.4"},
+            capprops={"color": "0.4"},
+        )
+    for i, group in enumerate(groups):
+        if group:
+            values = np.array([v for v, _ in group])
+            ax.scatter(
+                i + rng.uniform(-0.18, 0.18, values.size),
+                values,
+                s=11,
+                c=[_status_colour(s) for _, s in group],
+                alpha=0.8,
+                linewidths=0,
+                zorder=3,
+            )
+
+
+def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
+    """Wall time and cost against the cubic baseline of batch records, per suite and method.
+
+    Two panels of box plots with every record drawn over them, coloured by status: the
+    wall time of each record (ms, log scale when it spans more than a decade and a half), and
+    ``cost / cubic_cost``, the cost ratio to the cubic baseline at the same final time, for
+    plans with status optimal or feasible (the cost of a plan that breaks a constraint is no
+    comparison). Records missing a value, or with None, are left out of that panel only.
+
+    Parameters
+    ----------
+    records : iterable of dict
+        Batch records with keys ``suite``, ``method``, ``status``, ``wall_time_ms``, ``cost``
+        and, optionally, ``cubic_cost``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    records = [r for r in records if isinstance(r, Mapping)]
+    keys: list[tuple[str, str]] = []
+    for r in records:
+        key = (str(r.get("suite", "?")), str(r.get("method", "?")))
+        if key not in keys:
+            keys.append(key)
+    times: list[list[tuple[float, Any]]] = [[] for _ in keys]
+    ratios: list[list[tuple[float, Any]]] = [[] for _ in keys]
+    for r in records:
+        i = keys.index((str(r.get("suite", "?")), str(r.get("method", "?"))))
+        status = r.get("status")
+        wall = _number(r.get("wall_time_ms"))
+        if wall is not None and wall > 0:
+            times[i].append((wall, status))
+        cost, cubic = _number(r.get("cost")), _number(r.get("cubic_cost"))
+        feasible = status in ("optimal", "feasible")
+        if feasible and cost is not None and cubic is not None and cubic > 0:
+            ratios[i].append((cost / cubic, status))
+    width = min(16.0, max(7.0, 2.0 + 1.5 * len(keys)))
+    fig = plt.figure(figsize=(width, 4.0), layout="constrained")
+    ax_time, ax_cost = fig.subplots(1, 2)
+    rng = np.random.default_rng(0)
+    for ax, groups, label in (
+        (ax_time, times, "wall time [ms]"),
+        (ax_cost, ratios, "cost / cubic cost (optimal, feasible)"),
+    ):
+        _strip(ax, groups, rng)
+        ax.set_xticks(
+            range(len(keys)),
+            [f"{s}\n{m}\nn = {len(g)}" for (s, m), g in zip(keys, groups, strict=True)],
+            fontsize=8.5,
+        )
+        ax.set_xlim(-0.6, max(len(keys), 1) - 0.4)
+        ax.set_ylabel(label)
+        ax.spines[["top", "right"]].set_visible(False)
+        _style(ax)
+        ax.grid(False, axis="x")
+        if not any(groups):
+            ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", color="0.5")
+    values = [v for g in times for v, _ in g]
+    if values and max(values) > 30 * min(values):
+        ax_time.set_yscale("log")
+    if any(ratios):
+        ax_cost.axhline(1.0, color="0.5", linestyle=":", linewidth=1.0, zorder=1)
+    present = sorted({_status_colour(r.get("status")) for r in records} - {OTHER_STATUS})
+    handles = [
+        Line2D([], [], marker="o", linestyle="none", color=c, markersize=5, label=s)
+        for s, c in STATUS_COLOURS.items()
+        if c in present
+    ]
+    if any(_status_colour(r.get("status")) == OTHER_STATUS for r in records):
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="o",
+                linestyle="none",
+                color=OTHER_STATUS,
+                markersize=5,
+                label="other",
+            )
+        )
+    if handles:
+        fig.legend(
+            handles=handles,
+            loc="outside upper center",
+            ncols=len(handles),
+            fontsize=8.5,
+            frameon=False,
+        )
+    return fig
+
+
+def plot_plan_grid(
+    pairs: Sequence[tuple[ProblemLike | None, PlanLike]],
+    columns: int = 4,
+    *,
+    titles: Sequence[str] | None = None,
+) -> Figure:
+    """A grid of plans drawn over their obstacles, one small panel each.
+
+    Parameters
+    ----------
+    pairs : sequence of (problem, plan)
+        Problem JSON (or Problem, or None) and Plan JSON (or Plan) of each panel.
+    columns : int
+        Panels per row.
+    titles : sequence of str, optional
+        A title per panel (a scenario id, say); the panel's status, cost and certified
+        clearance are written under it.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    pairs = list(pairs)
+    columns = max(1, min(int(columns), max(len(pairs), 1)))
+    rows = max(1, math.ceil(len(pairs) / columns))
+    fig = plt.figure(figsize=(2.7 * columns, 2.7 * rows + 0.35), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, columns, squeeze=False)).ravel()
+    for i, ax in enumerate(axes):
+        if i >= len(pairs):
+            ax.set_axis_off()
+            continue
+        problem, plan = pairs[i]
+        view = _plan_view(plan)
+        _draw_plan(ax, view, _scene(problem), full=False)
+        ax.xaxis.label.set_fontsize(8)
+        ax.yaxis.label.set_fontsize(8)
+        ax.tick_params(labelsize=7.5)
+        facts = [view.status or "?"]
+        if view.cost is not None:
+            facts.append(f"J {view.cost:.2f}")
+        if view.certified is not None:
+            facts.append(f"clr {view.certified:.3f} m")
+        head = titles[i] if titles is not None and i < len(titles) else None
+        text = ", ".join(facts) if head is None else f"{head}\n{', '.join(facts)}"
+        ax.set_title(
+            text,
+            fontsize=8,
+            color=_status_colour(view.status)
+            if view.status not in ("optimal", "feasible")
+            else "black",
+        )
+    if not pairs:
+        axes[0].text(0.5, 0.5, "no plans", ha="center", va="center", color="0.5")
+    else:
+        handles = [
+            Line2D([], [], color=PATH, linewidth=1.8, label="path"),
+            Line2D([], [], marker="o", color=START, linestyle="none", label="start"),
+            Line2D([], [], marker="s", color=GOAL, linestyle="none", label="goal"),
+            Patch(facecolor=DISC_FACE, edgecolor=DISC_EDGE, label="obstacle"),
+            Patch(fill=False, edgecolor=DISC_EDGE, linestyle="--", label="inflated"),
+        ]
+        fig.legend(
+            handles=handles,
+            loc="outside lower center",
+            ncols=len(handles),
+            fontsize=8,
+            frameon=False,
+        )
+    return fig
+
+
+# --- saving --------------------------------------------------------------------------------
+
+
+def save(fig_or_ax: Figure | Axes | Sequence[Axes], path: str | Path, dpi: int = 150) -> Path:
+    """Write a figure to ``path`` (format from the suffix: .png, .pdf, .svg, ...).
+
+    The image is ``figsize * dpi`` pixels: the figures are laid out by matplotlib's
+    constrained layout, so nothing is cropped. Parent directories are created.
+
+    Parameters
+    ----------
+    fig_or_ax : Figure, Axes or sequence of Axes
+        The figure, or any axes of it (what the plot functions return).
+    path : str or Path
+    dpi : int
+        Dots per inch (for raster formats).
+
+    Returns
+    -------
+    Path
+        The path written.
+    """
+    target: Any = fig_or_ax
+    if not isinstance(target, (Figure, Axes, SubFigure)):
+        target = next(iter(target))
+    while not isinstance(target, Figure):
+        target = target.figure
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    target.savefig(path, dpi=dpi)
+    return path
