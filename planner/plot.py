@@ -344,10 +344,29 @@ def _summary(view: _PlanView) -> str:
     return "\n".join(lines)
 
 
-def _legend_below(ax: Axes, ncols: int) -> None:
-    """A frameless legend under the x label, where it covers nothing."""
+def _legend_below(ax: Axes, ncols: int, order: Sequence[str]) -> None:
+    """A frameless legend under the x label, where it covers nothing, read row by row.
+
+    ``order`` lists label prefixes in reading order; matplotlib fills columns first, so the
+    entries are permuted to read left to right.
+    """
+    handles, labels = ax.get_legend_handles_labels()
+
+    def rank(label: str) -> int:
+        return next((i for i, p in enumerate(order) if label.startswith(p)), len(order))
+
+    entries = sorted(zip(handles, labels, strict=True), key=lambda e: rank(e[1]))
+    rows = math.ceil(len(entries) / ncols)
+    entries = [
+        entries[i * ncols + j]
+        for j in range(ncols)
+        for i in range(rows)
+        if i * ncols + j < len(entries)
+    ]
     anchor = offset_copy(ax.transAxes, fig=ax.figure, y=-36, units="points")
     ax.legend(
+        [e[0] for e in entries],
+        [e[1] for e in entries],
         loc="upper center",
         bbox_to_anchor=(0.5, 0.0),
         bbox_transform=anchor,
@@ -408,7 +427,7 @@ def _draw_plan(ax: Axes, view: _PlanView, scene: _Scene, *, full: bool) -> None:
             zorder=6,
             gid="summary",
         )
-        _legend_below(ax, 3)
+        _legend_below(ax, 3, ("path", "obstacle", "inflated", "start", "goal"))
 
 
 def plot_plan(
@@ -508,6 +527,10 @@ def plot_profiles(
         ax.spines[["top", "right"]].set_visible(False)
         _style(ax)
     axes[-1].set_xlabel("$t$ [s]")
+    axes[-1].figure.align_ylabels(axes)
+    for ax in axes[:-1]:
+        if ax.get_shared_x_axes().joined(ax, axes[-1]):
+            ax.tick_params(labelbottom=False)  # t is read off the bottom axes
     if any(limits.get(k) is not None for k in ("v_max", "omega_max", "a_max")):
         axes[0].legend(
             [Line2D([], [], color=LIMIT, linestyle="--")], ["limit"], fontsize=8.5, loc="best"
@@ -621,7 +644,8 @@ def plot_rollout(
     plane.set_xlabel("x [m]")
     plane.set_ylabel("y [m]")
     _style(plane)
-    _legend_below(plane, 2)
+    order = ("reference (", "tracked", "reference start", "robot start", "obstacle", "inflated")
+    _legend_below(plane, 2, order)
     if len(axes) == 2:
         err = axes[1]
         wheel = np.hypot(x - rx, y - ry)

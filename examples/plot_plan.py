@@ -1,0 +1,37 @@
+"""Plan around a disc and draw it: the plan in the plane, and v, omega, dv/dt against time.
+
+Run: ``python examples/plot_plan.py [output.png]`` (needs ``pip install -e '.[plot]'``);
+it writes ``docs/plan.png`` by default, the figure of the README.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+
+from planner import Problem, plan
+from planner.plot import plot_plan, plot_profiles, save
+
+PROBLEM = {
+    "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+    "goal": {"x": 5.0, "y": 5.0, "theta": 0.0},
+    "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1.0}],
+    "robot_radius": 0.2,
+}
+
+
+def main(output: Path) -> None:
+    problem = Problem.from_dict(PROBLEM)
+    result = plan(problem)
+    fig = plt.figure(figsize=(10.0, 4.8), layout="constrained")
+    left, right = fig.subfigures(1, 2, width_ratios=[1.0, 1.1])
+    plot_plan(result, problem, left.add_subplot())
+    plot_profiles(result, right.subplots(3, 1, sharex=True), problem=problem)
+    print(f"{result.status}, T_f = {result.final_time:.2f} s, cost {result.cost:.3f}")
+    print(f"wrote {save(fig, output)}")
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parents[1] / "docs/plan.png")
