@@ -94,6 +94,7 @@ class _PlanView:
     cost: float | None
     certified: float | None
     min_sampled: float | None
+    violations: tuple[tuple[str, float | None], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -124,7 +125,13 @@ def _plan_view(plan: PlanLike) -> _PlanView:
     if isinstance(plan, Plan):
         a = plan.assessment
         return _PlanView(
-            plan.curve, plan.method, plan.status, plan.cost, a.certified_lower_bound, a.min_sampled
+            plan.curve,
+            plan.method,
+            plan.status,
+            plan.cost,
+            a.certified_lower_bound,
+            a.min_sampled,
+            tuple((v.constraint, v.amount) for v in a.violations),
         )
     plan = _as_mapping(plan)
     if not isinstance(plan, Mapping) or not isinstance(plan.get("flat_outputs"), Mapping):
@@ -133,6 +140,11 @@ def _plan_view(plan: PlanLike) -> _PlanView:
     cost = plan.get("cost")
     clearance = plan.get("clearance")
     clearance = clearance if isinstance(clearance, Mapping) else {}
+    violations = tuple(
+        (str(v.get("constraint")), _number(v.get("amount")))
+        for v in plan.get("violations") or []
+        if isinstance(v, Mapping)
+    )
     return _PlanView(
         curve,
         plan.get("method"),
@@ -140,6 +152,7 @@ def _plan_view(plan: PlanLike) -> _PlanView:
         _number(cost.get("total") if isinstance(cost, Mapping) else cost),
         _number(clearance.get("certified_lower_bound")),
         _number(clearance.get("min_sampled")),
+        violations,
     )
 
 
@@ -341,6 +354,16 @@ def _summary(view: _PlanView) -> str:
         lines.append(f"clearance $\\geq$ {view.certified:.3f} m (certified)")
     if view.min_sampled is not None:
         lines.append(f"min sampled clearance {view.min_sampled:.3f} m")
+    if view.violations:
+        shown = [
+            name if amount is None else f"{name} by {amount:.3g}"
+            for name, amount in view.violations[:3]
+        ]
+        more = len(view.violations) - len(shown)
+        lines.append("violates " + shown[0])
+        lines += [f"         {v}" for v in shown[1:]]  # aligned under the first
+        if more:
+            lines.append(f"         and {more} more")
     return "\n".join(lines)
 
 
@@ -442,8 +465,9 @@ def plot_plan(
     The path is the exact flat output curve on a dense grid, with heading arrows along it;
     start and goal are drawn as pose arrows. True discs are filled and, when the robot has a
     radius, the inflated discs (r + robot radius, what the plan's clearance refers to) are
-    dashed outlines. A box in the emptiest corner states the method, status, final time,
-    cost and clearance (certified for all t, and the minimum on the dense grid).
+    dashed outlines. A box in the emptiest corner states the method, status, final time (s),
+    total cost, clearance (certified for all t, and the minimum on the dense grid, both in m)
+    and the violations of a plan that has any.
 
     Parameters
     ----------
@@ -454,8 +478,10 @@ def plot_plan(
         The problem, for discs, robot radius and end poses. Without it only the plan is drawn,
         with end poses taken from its trajectory.
     ax : matplotlib.axes.Axes, optional
-        Where to draw; by default a new 5 x 5 in figure.
+        Where to draw; by default a new 5 x 5 in figure. The legend sits under the x label,
+        outside the axes: a figure with ``layout="constrained"`` keeps it in view.
     title : str, optional
+        Axes title.
 
     Returns
     -------

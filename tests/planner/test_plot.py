@@ -77,10 +77,16 @@ def check_png(path: Path, figsize: tuple[float, float], dpi: int = DPI) -> None:
 
 
 def write(fig_or_ax, tmp_path: Path, name: str) -> tuple[Path, tuple[float, float]]:
+    """Save, and check that every axes with its labels and legend lies inside the figure."""
     path = P.save(fig_or_ax, tmp_path / "sub" / f"{name}.png", dpi=DPI)
     assert path.is_file() and path.stat().st_size > 0
     axes = fig_or_ax if not isinstance(fig_or_ax, list) else fig_or_ax[0]
     figure = axes if isinstance(axes, matplotlib.figure.Figure) else axes.figure
+    renderer = figure.canvas.get_renderer()
+    for ax in figure.axes:
+        box, frame = ax.get_tightbbox(renderer), figure.bbox
+        assert box.x0 >= -1 and box.y0 >= -1, f"{name}: cut off at the left or bottom"
+        assert box.x1 <= frame.x1 + 1 and box.y1 <= frame.y1 + 1, f"{name}: cut off"
     return path, tuple(figure.get_size_inches())
 
 
@@ -129,6 +135,16 @@ def test_discs_are_drawn_true_and_inflated(planned):
     assert true.center == inflated.center == (2.5, 2.5)
     assert true.get_fill() and not inflated.get_fill()
     assert inflated.get_linestyle() != "solid"
+
+
+def test_an_infeasible_plan_says_what_it_violates(planned, tmp_path):
+    cubic_problem = {**PROBLEM, "method": "cubic", "final_time": planned.final_time}
+    cubic = plan(Problem.from_dict(cubic_problem))
+    assert cubic.status == "infeasible"
+    ax = P.plot_plan(cubic.to_dict(), cubic_problem, title="cubic")
+    (summary,) = [t for t in ax.texts if t.get_gid() == "summary"]
+    assert "infeasible" in summary.get_text() and "obstacles.0" in summary.get_text()
+    check_png(*write(ax, tmp_path, "cubic"))
 
 
 def test_plot_plan_without_a_problem_draws_the_plan_alone(planned, tmp_path):
