@@ -9,10 +9,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import matplotlib.pyplot as plt
-
 from planner import Problem, plan
-from planner.plot import plot_plan, plot_profiles, save
+from planner.plot import plan_figure, save
 
 PROBLEM = {
     "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
@@ -25,10 +23,7 @@ PROBLEM = {
 def main(output: Path) -> None:
     problem = Problem.from_dict(PROBLEM)
     result = plan(problem)
-    fig = plt.figure(figsize=(10.0, 4.8), layout="constrained")
-    left, right = fig.subfigures(1, 2, width_ratios=[1.0, 1.1])
-    plot_plan(result, problem, left.add_subplot())
-    plot_profiles(result, right.subplots(3, 1, sharex=True), problem=problem)
+    fig = plan_figure(result, problem)  # plot_plan on the left, plot_profiles on the right
     print(f"{result.status}, T_f = {result.final_time:.2f} s, cost {result.cost:.3f}")
     print(f"wrote {save(fig, output)}")
 

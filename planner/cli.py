@@ -133,12 +133,14 @@ def _write(text: str, output: str | None) -> None:
 # --- plan ----------------------------------------------------------------------------------
 
 
-def _save_plan_figure(plan_json: dict[str, Any], problem_json: dict[str, Any], path: str) -> None:
+def _save(figure: Any, path: str | Path) -> None:
+    """Write a figure made by :mod:`planner.plot` and free it."""
+    from matplotlib import pyplot
+
     from planner import plot
 
-    figure = plot.plan_figure(plan_json, problem_json)
-    figure.savefig(path, dpi=150)
-    plot.close(figure)
+    plot.save(figure, path)
+    pyplot.close(figure)
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -148,7 +150,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
     document = result.to_dict()
     _write(render(document, args.format, args.frame_id), args.output)
     if args.plot:
-        _save_plan_figure(document, problem.to_dict(), args.plot)
+        from planner import plot
+
+        _save(plot.plan_figure(document, problem), args.plot)
     if result.status in ("optimal", "feasible"):
         return 0
     violations = ", ".join(f"{v.constraint} by {v.amount:.3g}" for v in result.violations)
@@ -199,9 +203,8 @@ def cmd_rollout(args: argparse.Namespace) -> int:
     if args.plot:
         from planner import plot
 
-        figure = plot.rollout_figure(document, request)
-        figure.savefig(args.plot, dpi=150)
-        plot.close(figure)
+        epsilon = request["controller"]["epsilon"]
+        _save(plot.plot_rollout(run, problem=request, epsilon=epsilon)[0].figure, args.plot)
     return 0
 
 
@@ -273,9 +276,7 @@ def _write_batch_plots(records: list[dict[str, Any]], folder: str) -> None:
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    figure = plot.plot_distributions(records)
-    figure.savefig(out / "distributions.png", dpi=150)
-    plot.close(figure)
+    _save(plot.plot_distributions(records), out / "distributions.png")
     drawable = [r for r in records if r["method"] == "optimal" and r.get("flat_outputs")]
     by_suite: dict[str, list[dict[str, Any]]] = {}
     for record in drawable:
@@ -283,9 +284,9 @@ def _write_batch_plots(records: list[dict[str, Any]], folder: str) -> None:
     # The first plan of every suite, then the rest: the grid shows each kind of scene.
     chosen = [group[0] for group in by_suite.values()]
     chosen += [r for r in drawable if r not in chosen]
-    figure = plot.plot_plan_grid([(r["problem"], plan_of(r)) for r in chosen[:12]])
-    figure.savefig(out / "plans.png", dpi=150)
-    plot.close(figure)
+    chosen = chosen[:12]
+    pairs = [(r["problem"], plan_of(r)) for r in chosen]
+    _save(plot.plot_plan_grid(pairs, titles=[r["scenario"] for r in chosen]), out / "plans.png")
     print(f"plots: {out / 'distributions.png'}, {out / 'plans.png'}", file=sys.stderr)
 
 

@@ -104,8 +104,28 @@ def run_demo(picture: str | Path | None = "uniplan-demo.png") -> dict[str, Any]:
         except ImportError as exc:
             print(f"\nno picture: {exc}")
         else:
-            figure = plot.demo_figure(plans, with_disc, run.to_dict())
-            figure.savefig(picture, dpi=150)
-            plot.close(figure)
+            from matplotlib import pyplot
+
+            figure = demo_figure(plans["optimal_disc"], with_disc, run)
+            plot.save(figure, picture)
+            pyplot.close(figure)
             print(f"\npicture: {picture}")
     return plans
+
+
+def demo_figure(optimal: Plan, problem: dict[str, Any], run: Any) -> Any:
+    """The plan around the disc, its profiles, and the robot tracking it, side by side."""
+    from matplotlib import pyplot
+
+    from planner import plot
+
+    figure = pyplot.figure(figsize=(15.0, 5.6), layout="constrained")
+    left, middle, right = figure.subfigures(1, 3, width_ratios=[1.0, 1.0, 0.9])
+    plot.plot_plan(optimal, problem, left.add_subplot(), title="Optimal plan around the disc")
+    axes = middle.subplots(3, 1, sharex=True)
+    plot.plot_profiles(optimal, axes, problem=problem)
+    axes[0].set_title("Profiles", fontsize=10)
+    rows = right.subplots(2, 1, height_ratios=[2.0, 1.0])
+    plane, _ = plot.plot_rollout(run, rows, problem=problem)
+    plane.set_title("Tracking from an offset start", fontsize=10)
+    return figure

@@ -49,6 +49,7 @@ ProblemLike = Problem | Mapping[str, Any]
 RolloutLike = Rollout | Mapping[str, Any]
 
 __all__ = [
+    "plan_figure",
     "plot_distributions",
     "plot_plan",
     "plot_plan_grid",
@@ -494,6 +495,21 @@ def plot_plan(
     return ax
 
 
+def plan_figure(plan: PlanLike, problem: ProblemLike | None = None) -> Figure:
+    """A figure of a plan in the plane (left) and its v, omega and dv/dt profiles (right).
+
+    What ``uniplan plan --plot`` writes. Parameters as for :func:`plot_plan`; the problem's
+    limits, if any, are drawn on the profiles.
+    """
+    fig = plt.figure(figsize=(10.0, 4.8), layout="constrained")
+    # Subfigures: constrained layout would clip the legend of an equal-aspect plan axes
+    # sharing a grid with three stacked profile axes.
+    left, right = fig.subfigures(1, 2, width_ratios=[1.0, 1.1])
+    plot_plan(plan, problem, left.add_subplot())
+    plot_profiles(plan, right.subplots(3, 1, sharex=True), problem=problem)
+    return fig
+
+
 # --- profiles against time -----------------------------------------------------------------
 
 
@@ -743,8 +759,9 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
     Two panels of box plots with every record drawn over them, coloured by status: the
     wall time of each record (ms, log scale when it spans more than a decade and a half), and
     ``cost / cubic_cost``, the cost ratio to the cubic baseline at the same final time, for
-    plans with status optimal or feasible (the cost of a plan that breaks a constraint is no
-    comparison). Records missing a value, or with None, are left out of that panel only.
+    every plan with a cost, as in :func:`planner.batch.summarise` (the colour tells a plan
+    that breaks a constraint). Records missing a value, or with None, are left out of that
+    panel only.
 
     Parameters
     ----------
@@ -771,8 +788,7 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
         if wall is not None and wall > 0:
             times[i].append((wall, status))
         cost, cubic = _number(r.get("cost")), _number(r.get("cubic_cost"))
-        feasible = status in ("optimal", "feasible")
-        if feasible and cost is not None and cubic is not None and cubic > 0:
+        if cost is not None and cubic is not None and cubic > 0:
             ratios[i].append((cost / cubic, status))
     width = min(16.0, max(7.0, 2.0 + 1.5 * len(keys)))
     fig = plt.figure(figsize=(width, 4.0), layout="constrained")
@@ -780,7 +796,7 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
     rng = np.random.default_rng(0)
     for ax, groups, label in (
         (ax_time, times, "wall time [ms]"),
-        (ax_cost, ratios, "cost / cubic cost (optimal, feasible)"),
+        (ax_cost, ratios, "cost / cubic cost (every plan)"),
     ):
         _strip(ax, groups, rng)
         ax.set_xticks(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import warnings
 from math import comb
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -104,3 +105,23 @@ def independent_effort(curve: BezierCurve | MonomialCurve, omega_weight: float) 
 def seed_problem_dict() -> dict:
     """The exam's problem: (0, 0, 0) at rest to (5, 5, 0) at rest."""
     return {"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": {"x": 5.0, "y": 5.0, "theta": 0.0}}
+
+
+def check_png(path: Path, figsize: tuple[float, float], dpi: int) -> None:
+    """The PNG has figsize * dpi pixels, a good share of them drawn on, some in colour."""
+    import matplotlib.image as mpimg
+
+    image = mpimg.imread(path)
+    height, width = image.shape[:2]
+    # matplotlib truncates a fractional pixel count
+    assert abs(width - figsize[0] * dpi) < 1 and abs(height - figsize[1] * dpi) < 1
+    rgb = np.round(image[..., :3] * 255).astype(np.uint8)
+    background = rgb[0, 0]
+    drawn = np.any(rgb != background, axis=-1).mean()
+    # Empty axes alone cover 2.5% of such a figure; the figures here cover 6-14%.
+    assert drawn > 0.04, f"only {drawn:.1%} of the pixels differ from the background"
+    colours = np.unique(rgb.reshape(-1, 3), axis=0)
+    assert len(colours) >= 8, f"only {len(colours)} distinct colours"
+    # Data is drawn in colour, axes and text in greys: some pixels must be coloured.
+    coloured = (rgb.max(axis=-1).astype(int) - rgb.min(axis=-1) > 60).mean()
+    assert coloured > 0.002, f"only {coloured:.2%} of the pixels are in colour"

@@ -36,6 +36,7 @@ from planner.suites import (
     read_suite,
     write_suite,
 )
+from tests.conftest import check_png
 
 ROOT = Path(__file__).resolve().parents[2]
 UNIPLAN = Path(sys.executable).parent / "uniplan"
@@ -189,7 +190,10 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
     # A torn write at the end (as if killed mid-line) is dropped, not read or kept.
     with out.open("a") as handle:
         handle.write('{"suite": "random-dense", "scenario": "random-de')
-    second = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    plots = tmp_path / "plots"
+    second = subprocess.run(
+        [*command, "--plots", str(plots)], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
     assert second.returncode == 0, second.stderr
     assert f"{16 - len(kept)} plans run, {len(kept)} already in" in second.stderr
     records = read_records(out)
@@ -197,6 +201,9 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
     assert _by_key(records).keys() == {(f"random-dense/{k:03d}", "optimal") for k in range(16)}
     assert [r["scenario"] for r in records[: len(kept)]] == [r["scenario"] for r in kept]
     assert "| random-dense | optimal | 16 |" in second.stdout
+    # Time and cost distributions, and 12 of the plans drawn over their discs (4 x 3).
+    check_png(plots / "distributions.png", (7.0, 4.0), 150)
+    check_png(plots / "plans.png", (4 * 2.7, 3 * 2.7 + 0.35), 150)
 
 
 def test_resume_refuses_another_problem_under_the_same_id(tmp_path: Path) -> None:

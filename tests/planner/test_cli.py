@@ -19,6 +19,7 @@ import pytest
 from api.loopback import free_port
 from planner import Problem, plan
 from planner.flat import wrap_angle
+from tests.conftest import check_png
 
 ROOT = Path(__file__).resolve().parents[2]
 UNIPLAN = Path(sys.executable).parent / "uniplan"
@@ -251,3 +252,29 @@ def test_help_everywhere() -> None:
         done = run(*args, "--help")
         assert done.returncode == 0, args
         assert "usage: uniplan" in done.stdout
+
+
+def test_plot_flags_write_figures(tmp_path: Path, plan_json: dict) -> None:
+    picture = tmp_path / "plan.png"
+    done = run("plan", *QUICK, "--plot", str(picture))
+    assert done.returncode == 0, done.stderr
+    check_png(picture, (10.0, 4.8), 150)  # the plan and its profiles
+    plan_file = tmp_path / "plan.json"
+    plan_file.write_text(json.dumps(plan_json))
+    picture = tmp_path / "rollout.png"
+    done = run("rollout", str(plan_file), "--initial-error", "0.2,0,0", "--plot", str(picture))
+    assert done.returncode == 0, done.stderr
+    check_png(picture, (9.0, 4.0), 150)
+
+
+def test_demo_prints_the_exercise_and_draws_it(tmp_path: Path) -> None:
+    picture = tmp_path / "demo.png"
+    done = run("demo", "--output", str(picture))
+    assert done.returncode == 0, done.stderr
+    out = done.stdout
+    assert "x(t) = 15 t^2 -10 t^3,  y(t) = 15 t^2 -10 t^3" in out
+    assert "heading error at the ends: 0.7854 rad" in out
+    assert "T_f = 7.7460 s (sqrt(60) = 7.7460), cost 15.4919 (2 sqrt(60) = 15.4919)" in out
+    assert out.count("status optimal") == 2
+    assert "proven lower bound" in out and "P error max" in out
+    check_png(picture, (15.0, 5.6), 150)

@@ -13,13 +13,13 @@ import pytest
 
 matplotlib.use("Agg")  # headless, whatever the machine's default
 
-import matplotlib.image as mpimg
 import matplotlib.pyplot as plt
 from matplotlib.patches import Circle
 
 from planner import Problem, RolloutRequest, curve_from_dict, plan, rollout
 from planner import plot as P
 from planner.curve import sample_normalised
+from tests.conftest import check_png
 
 ROOT = Path(__file__).resolve().parents[2]
 PROBLEM = {
@@ -59,23 +59,6 @@ def _close_figures():
     plt.close("all")
 
 
-def check_png(path: Path, figsize: tuple[float, float], dpi: int = DPI) -> None:
-    """The PNG has figsize * dpi pixels, a good share of them drawn on, some in colour."""
-    image = mpimg.imread(path)
-    height, width = image.shape[:2]
-    assert (width, height) == (round(figsize[0] * dpi), round(figsize[1] * dpi))
-    rgb = np.round(image[..., :3] * 255).astype(np.uint8)
-    background = rgb[0, 0]
-    drawn = np.any(rgb != background, axis=-1).mean()
-    # Empty axes alone cover 2.5% of such a figure; the figures here cover 6-14%.
-    assert drawn > 0.04, f"only {drawn:.1%} of the pixels differ from the background"
-    colours = np.unique(rgb.reshape(-1, 3), axis=0)
-    assert len(colours) >= 8, f"only {len(colours)} distinct colours"
-    # Data is drawn in colour, axes and text in greys: some pixels must be coloured.
-    coloured = (rgb.max(axis=-1).astype(int) - rgb.min(axis=-1) > 60).mean()
-    assert coloured > 0.002, f"only {coloured:.2%} of the pixels are in colour"
-
-
 def write(fig_or_ax, tmp_path: Path, name: str) -> tuple[Path, tuple[float, float]]:
     """Save, and check that every axes with its labels and legend lies inside the figure."""
     path = P.save(fig_or_ax, tmp_path / "sub" / f"{name}.png", dpi=DPI)
@@ -101,7 +84,7 @@ def test_plot_plan_writes_a_png(planned, tmp_path, inputs):
         ax = P.plot_plan(planned, Problem.from_dict(PROBLEM), title="seed + disc")
     else:
         ax = P.plot_plan(planned.to_dict(), PROBLEM)
-    check_png(*write(ax, tmp_path, "plan"))
+    check_png(*write(ax, tmp_path, "plan"), DPI)
     assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
     assert ax.get_aspect() == 1.0
     (summary,) = [t for t in ax.texts if t.get_gid() == "summary"]
@@ -144,7 +127,7 @@ def test_an_infeasible_plan_says_what_it_violates(planned, tmp_path):
     ax = P.plot_plan(cubic.to_dict(), cubic_problem, title="cubic")
     (summary,) = [t for t in ax.texts if t.get_gid() == "summary"]
     assert "infeasible" in summary.get_text() and "obstacles.0" in summary.get_text()
-    check_png(*write(ax, tmp_path, "cubic"))
+    check_png(*write(ax, tmp_path, "cubic"), DPI)
 
 
 def test_plot_plan_without_a_problem_draws_the_plan_alone(planned, tmp_path):
@@ -152,7 +135,7 @@ def test_plot_plan_without_a_problem_draws_the_plan_alone(planned, tmp_path):
     assert not [p for p in ax.patches if isinstance(p, Circle)]
     start = next(line for line in ax.lines if line.get_gid() == "start").get_xydata()
     np.testing.assert_allclose(start[0], [0.0, 0.0], atol=1e-9)
-    check_png(*write(ax, tmp_path, "plan-alone"))
+    check_png(*write(ax, tmp_path, "plan-alone"), DPI)
 
 
 def test_plot_profiles(planned, tmp_path):
@@ -171,7 +154,7 @@ def test_plot_profiles(planned, tmp_path):
     assert speed[0] == pytest.approx(0.0, abs=1e-9) and speed[-1] == pytest.approx(0.0, abs=1e-9)
     limits = [line for ax in axes for line in ax.lines if (line.get_gid() or "").endswith("limit")]
     assert len(limits) == 1 + 2 + 2  # v_max, +-omega_max, +-a_max
-    check_png(*write(axes, tmp_path, "profiles"))
+    check_png(*write(axes, tmp_path, "profiles"), DPI)
     assert len(P.plot_profiles(planned)) == 3  # a Plan object, no limits
 
 
@@ -182,7 +165,7 @@ def test_plot_rollout_object_draws_the_p_error(run, tmp_path):
     np.testing.assert_array_equal(p_error.get_ydata(), run.p_error)
     assert p_error.get_ydata()[0] > 0.3  # the initial error is there
     assert any(isinstance(p, Circle) for p in axes[0].patches)
-    check_png(*write(axes, tmp_path, "rollout"))
+    check_png(*write(axes, tmp_path, "rollout"), DPI)
 
 
 def test_plot_rollout_dict_labels_what_it_knows(run, tmp_path):
@@ -193,7 +176,7 @@ def test_plot_rollout_dict_labels_what_it_knows(run, tmp_path):
     (wheel,) = [line for line in axes[1].lines if line.get_gid() == "wheel-error"]
     expected = np.hypot(run.state[0] - run.reference[0], run.state[1] - run.reference[1])
     np.testing.assert_allclose(wheel.get_ydata(), expected, atol=1e-12)
-    check_png(*write(axes, tmp_path, "rollout-dict"))
+    check_png(*write(axes, tmp_path, "rollout-dict"), DPI)
     axes = P.plot_rollout(data, problem={"obstacles": PROBLEM["obstacles"]}, epsilon=0.1)
     (p_error,) = [line for line in axes[1].lines if line.get_gid() == "p-error"]
     np.testing.assert_allclose(p_error.get_ydata(), run.p_error, atol=1e-9)
@@ -231,7 +214,7 @@ def records() -> list[dict]:
 
 def test_plot_distributions(tmp_path):
     fig = P.plot_distributions(records())
-    check_png(*write(fig, tmp_path, "distributions"))
+    check_png(*write(fig, tmp_path, "distributions"), DPI)
     assert len(fig.axes) == 2
     empty = P.plot_distributions([])
     write(empty, tmp_path, "distributions-empty")
@@ -243,7 +226,7 @@ def test_plot_plan_grid(planned, tmp_path):
     pairs = [(PROBLEM, planned.to_dict()), (cubic_problem, cubic.to_dict()), (None, planned)]
     fig = P.plot_plan_grid(pairs, columns=2, titles=["seed + disc", "cubic"])
     path, figsize = write(fig, tmp_path, "grid")
-    check_png(path, figsize)
+    check_png(path, figsize, DPI)
     assert len(fig.axes) == 4 and not fig.axes[3].axison  # 3 plans on a 2 x 2 grid
     assert figsize == pytest.approx((2 * 2.7, 2 * 2.7 + 0.35))
     write(P.plot_plan_grid([]), tmp_path, "grid-empty")
