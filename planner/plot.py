@@ -790,9 +790,10 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
         cost, cubic = _number(r.get("cost")), _number(r.get("cubic_cost"))
         if cost is not None and cubic is not None and cubic > 0:
             ratios[i].append((cost / cubic, status))
-    width = min(16.0, max(7.0, 2.0 + 1.5 * len(keys)))
-    fig = plt.figure(figsize=(width, 4.0), layout="constrained")
-    ax_time, ax_cost = fig.subplots(1, 2)
+    # One panel above the other, so that each group's label has room under it.
+    width = min(16.0, max(7.0, 2.0 + 1.2 * len(keys)))
+    fig = plt.figure(figsize=(width, 7.0), layout="constrained")
+    ax_time, ax_cost = fig.subplots(2, 1)
     rng = np.random.default_rng(0)
     for ax, groups, label in (
         (ax_time, times, "wall time [ms]"),
