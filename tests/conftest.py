@@ -107,7 +107,9 @@ def seed_problem_dict() -> dict:
     return {"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": {"x": 5.0, "y": 5.0, "theta": 0.0}}
 
 
-def check_png(path: Path, figsize: tuple[float, float], dpi: int) -> None:
+def check_png(
+    path: Path, figsize: tuple[float, float], dpi: int, min_coloured: float = 0.002
+) -> None:
     """The PNG has figsize * dpi pixels, a good share of them drawn on, some in colour."""
     import matplotlib.image as mpimg
 
@@ -124,4 +126,4 @@ def check_png(path: Path, figsize: tuple[float, float], dpi: int) -> None:
     assert len(colours) >= 8, f"only {len(colours)} distinct colours"
     # Data is drawn in colour, axes and text in greys: some pixels must be coloured.
     coloured = (rgb.max(axis=-1).astype(int) - rgb.min(axis=-1) > 60).mean()
-    assert coloured > 0.002, f"only {coloured:.2%} of the pixels are in colour"
+    assert coloured > min_coloured, f"only {coloured:.2%} of the pixels are in colour"

@@ -202,7 +202,7 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
     assert [r["scenario"] for r in records[: len(kept)]] == [r["scenario"] for r in kept]
     assert "| random-dense | optimal | 16 |" in second.stdout
     # Time and cost distributions, and 12 of the plans drawn over their discs (4 x 3).
-    check_png(plots / "distributions.png", (7.0, 7.0), 150)
+    check_png(plots / "distributions.png", (7.0, 7.0), 150, min_coloured=0.0005)  # 16 dots
     check_png(plots / "plans.png", (4 * 2.7, 3 * 2.7 + 0.35), 150)
 
 
