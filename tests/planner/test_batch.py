@@ -204,6 +204,58 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
     # Time and cost distributions, and 12 of the plans drawn over their discs (4 x 3).
     check_png(plots / "distributions.png", (7.0, 7.0), 150, min_coloured=0.0005)  # 16 dots
     check_png(plots / "plans.png", (4 * 2.7, 3 * 2.7 + 0.35), 150)
+    # The summary of a records file alone is the table the run printed.
+    summary = subprocess.run(
+        [str(UNIPLAN), "bench", "summary", str(out)], capture_output=True, text=True, timeout=60
+    )
+    assert summary.returncode == 0 and summary.stdout == second.stdout
+
+
+def test_bench_run_refuses_bad_flags_naming_them(tmp_path: Path) -> None:
+    suite = tmp_path / "suite.jsonl"
+    write_suite(suite, generate(["seed"])[:1])
+    out = str(tmp_path / "records.jsonl")
+    for args, message in (
+        (["--methods", "optimal,rrt"], "--methods: 'rrt' is not one of optimal, seed, cubic"),
+        (["--scheduler", "local", "--url", "http://127.0.0.1:1"], "--scheduler and --url"),
+        (["--suites", "mars"], "--suites: unknown suite 'mars'"),
+    ):
+        target = [] if args[0] == "--suites" else [str(suite)]
+        done = subprocess.run(
+            [str(UNIPLAN), "bench", "run", *target, "-o", out, "--no-progress", *args],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert done.returncode == 2, (args, done.stderr)
+        assert message in done.stderr
+    suite.write_text('{"scenario": {"format": 9, "suite": "s", "id": "s/0"}}\n')
+    done = subprocess.run(
+        [str(UNIPLAN), "bench", "run", str(suite), "-o", out], capture_output=True, text=True
+    )
+    assert done.returncode == 2 and "suite.jsonl:1: scenario.format: 9" in done.stderr
+
+
+def test_service_deadline_is_recorded_as_timeout(tmp_path: Path) -> None:
+    # A walled-off goal with heavy options: every attempt runs to Ipopt's iteration cap, far
+    # past the server's 1 s deadline, so the service answers 504 and the record says timeout.
+    ring = [
+        {"x": 5 + 1.6 * np.cos(a), "y": 5 + 1.6 * np.sin(a), "radius": 0.75}
+        for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    ]
+    heavy = {"max_attempts": 20, "degree": 20, "disc_samples": 40, "max_wall_time": 600}
+    walled = {**read_problem("seed/000"), "obstacles": ring, "options": heavy}
+    tasks = [
+        *tasks_for(generate(["seed"])[:1], ["optimal"]),
+        Task("walled", "walled/000", "optimal", walled),
+    ]
+    out = tmp_path / "records.jsonl"
+    with LoopbackServer(deadline_s="1", workers="1") as server:
+        run_batch(tasks, out, ServiceBackend(server.url, jobs=1), progress=False)
+    by_key = _by_key(read_records(out))
+    assert by_key["seed/000", "optimal"]["status"] == "optimal"
+    late = by_key["walled/000", "optimal"]
+    assert late["status"] == "timeout" and late["cost"] is None
+    assert "1 s" in late["error"]
+    assert 900 < late["wall_time_ms"] < 5000
 
 
 def test_resume_refuses_another_problem_under_the_same_id(tmp_path: Path) -> None:
