@@ -1,0 +1,223 @@
+"""The planning page in headless Chromium against a real server on 127.0.0.1.
+
+The tests act through the UI (real clicks on the scene, keys in the panel, the file picker)
+and judge what the page drew: the path's SVG points, the error next to its field, the robot
+moving. ``window.uniplan`` is read only to wait for outcomes (a new plan, the end of the
+animation) instead of sleeping.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from selenium import webdriver
+from selenium.webdriver.common.actions.action_builder import ActionBuilder
+from selenium.webdriver.common.by import By
+from selenium.webdriver.common.keys import Keys
+
+from tests.web.conftest import API_KEY, console_errors, wait_for
+
+Page = Callable[..., webdriver.Chrome]
+SEED_WITH_DISC = {
+    "start": {"x": 0, "y": 0, "theta": 0},
+    "goal": {"x": 5, "y": 5, "theta": 0},
+    "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1.0}],
+    "robot_radius": 0.2,
+}
+
+
+def wait_for_plan(browser: webdriver.Chrome, after: int = 0) -> dict:
+    """Wait for a plan newer than plan number ``after``, with nothing pending; return it."""
+    wait_for(
+        browser,
+        "window.uniplan && uniplan.planCount > arguments[0] && uniplan.state === 'idle'",
+        20.0,
+        after,
+    )
+    return browser.execute_script("return uniplan.plan;")
+
+
+def drawn_path(browser: webdriver.Chrome) -> list[tuple[float, float]]:
+    """The points of the plan's polyline, in metres (the SVG's world group is in metres)."""
+    points = browser.find_element(By.ID, "plan-path").get_attribute("points")
+    return [tuple(float(v) for v in pair.split(",")) for pair in points.split()]
+
+
+def click_scene(browser: webdriver.Chrome, x: float, y: float) -> None:
+    """A real mouse click at world point (x, y) of the scene."""
+    where = browser.execute_script(
+        "return uniplan.worldToClient(arguments[0], arguments[1]);", x, y
+    )
+    actions = ActionBuilder(browser)
+    actions.pointer_action.move_to_location(round(where["x"]), round(where["y"]))
+    actions.pointer_action.click()
+    actions.perform()
+
+
+def type_into(browser: webdriver.Chrome, field: str, text: str) -> None:
+    """Focus a panel field by keyboard, replace its value, and leave it with Tab."""
+    box = browser.find_element(By.CSS_SELECTOR, f'#panel [data-field="{field}"]')
+    box.click()
+    box.send_keys(Keys.CONTROL, "a")
+    box.send_keys(text, Keys.TAB)
+
+
+def test_page_loads_and_plans_with_no_console_errors(page: Page):
+    browser = page()
+    plan = wait_for_plan(browser)
+    assert plan["status"] == "optimal"
+    assert len(drawn_path(browser)) == len(plan["trajectory"]["x"])
+    summary = browser.find_element(By.ID, "summary").text
+    assert "optimal" in summary and "final time" in summary and "solve" in summary
+    assert browser.find_elements(By.CSS_SELECTOR, "#profile-v polyline.curve")
+    assert browser.find_elements(By.CSS_SELECTOR, "#profile-omega polyline.curve")
+    assert console_errors(browser) == []
+
+
+def test_a_disc_clicked_between_start_and_goal_is_planned_around(page: Page):
+    browser = page()
+    wait_for_plan(browser)
+    before = drawn_path(browser)
+    count = browser.execute_script("return uniplan.planCount;")
+
+    click_scene(browser, 2.5, 2.5)  # between (0, 0) and (5, 5)
+
+    plan = wait_for_plan(browser, count)
+    scene = browser.execute_script("return uniplan.scene;")
+    assert len(scene["obstacles"]) == 1, "the click did not add a disc"
+    inflated = browser.find_element(By.CSS_SELECTOR, "#discs circle.inflated")
+    cx, cy, r = (float(inflated.get_attribute(a)) for a in ("cx", "cy", "r"))
+    assert math.hypot(cx - 2.5, cy - 2.5) < 0.05
+    assert r == scene["obstacles"][0]["radius"] + scene["robot_radius"]
+    # The path drawn before the disc ran through where the disc now is; the new one keeps out.
+    assert min(math.hypot(x - cx, y - cy) for x, y in before) < r
+    after = drawn_path(browser)
+    assert len(after) == len(plan["trajectory"]["x"])
+    assert min(math.hypot(x - cx, y - cy) for x, y in after) >= r - 1e-6
+    # ... by going around it: well off the straight line from start to goal.
+    assert max(abs(x - y) / math.sqrt(2) for x, y in after) > 0.5 * r
+    assert plan["status"] in ("optimal", "feasible")
+    assert plan["clearance"]["certified_lower_bound"] >= 0
+    assert console_errors(browser) == []
+
+
+def test_an_invalid_scene_shows_the_error_at_its_field_and_keeps_the_last_plan(page: Page):
+    browser = page()
+    wait_for_plan(browser)
+    count = browser.execute_script("return uniplan.planCount;")
+    browser.find_element(By.ID, "add-disc").click()  # a disc at the midpoint (2.5, 2.5)
+    wait_for_plan(browser, count)
+    count = browser.execute_script("return uniplan.planCount;")
+    good = drawn_path(browser)
+
+    type_into(browser, "start.x", "2.4")
+    type_into(browser, "start.y", "2.3")  # inside the disc
+
+    wait_for(browser, "uniplan.state === 'error'")
+    message = browser.find_element(By.CSS_SELECTOR, '[data-error-for="start"]')
+    assert "inside obstacle 0" in message.text
+    # Shown next to the field it names: inside the Start fieldset.
+    fieldset = browser.find_element(By.CSS_SELECTOR, 'fieldset[data-field="start"]')
+    assert message.find_element(By.XPATH, "./ancestor::fieldset") == fieldset
+    assert "invalid" in fieldset.get_attribute("class")
+    assert "bad" in browser.find_element(By.ID, "pose-start").get_attribute("class")
+    # The page does not go blank: the last good plan stays drawn, dimmed.
+    path = browser.find_element(By.ID, "plan-path")
+    assert "stale" in path.get_attribute("class")
+    assert drawn_path(browser) == good
+
+    type_into(browser, "start.y", "0")
+    wait_for_plan(browser, count)
+    assert browser.find_elements(By.CSS_SELECTOR, ".field-error") == []
+    assert "stale" not in browser.find_element(By.ID, "plan-path").get_attribute("class")
+
+
+def test_the_api_key_field_is_sent_and_a_wrong_key_is_shown_there(page: Page):
+    browser = page(api_key=None)
+    wait_for(browser, "uniplan.state === 'error'")
+    message = browser.find_element(By.CSS_SELECTOR, '[data-error-for="api_key"]')
+    assert "X-API-Key" in message.text
+    browser.find_element(By.ID, "api-key").send_keys(API_KEY)
+    wait_for_plan(browser)
+    assert browser.find_elements(By.CSS_SELECTOR, ".field-error") == []
+    stored = browser.execute_script("return localStorage.getItem('uniplan.apiKey');")
+    assert stored == API_KEY
+
+
+def test_the_rollout_animates_the_robot_and_shows_the_metrics(page: Page):
+    browser = page()
+    wait_for_plan(browser)
+    type_into(browser, "initial_error.x", "-0.4")
+    browser.find_element(By.ID, "run-rollout").click()
+
+    wait_for(browser, "uniplan.animation.running && uniplan.animation.progress > 0")
+    robot = browser.find_element(By.ID, "robot")
+    first = robot.get_attribute("transform")
+    positions = {first}
+    deadline = time.monotonic() + 10
+    while browser.execute_script("return uniplan.animation.running;"):
+        positions.add(robot.get_attribute("transform"))
+        assert time.monotonic() < deadline, "the animation did not end"
+        time.sleep(0.1)
+    assert len(positions) >= 5, "the robot did not move"
+    assert browser.find_element(By.ID, "scene").get_attribute("data-anim-progress") == "1.000"
+    # It ends near the goal, and the drawn track has many points.
+    end = browser.execute_script("return uniplan.animation;")
+    assert math.hypot(end["x"] - 5, end["y"] - 5) < 0.1
+    tracked = browser.find_element(By.ID, "tracked-path").get_attribute("points").split()
+    assert len(tracked) > 50
+    max_error = browser.find_element(By.CSS_SELECTOR, '[data-metric="max_position_error"]')
+    value = float(max_error.text.split()[0])
+    rollout = browser.execute_script("return uniplan.rollout;")
+    assert value == round(rollout["metrics"]["max_position_error"], 3) and value >= 0.3
+    assert console_errors(browser) == []
+
+
+def test_problem_loaded_from_json_and_exports_and_screenshot(
+    page: Page, tmp_path: Path, downloads: Path, artifacts: Path
+):
+    browser = page()
+    wait_for_plan(browser)
+    count = browser.execute_script("return uniplan.planCount;")
+    problem_file = tmp_path / "seed.json"
+    problem_file.write_text(json.dumps(SEED_WITH_DISC))
+    browser.find_element(By.ID, "load-problem").send_keys(str(problem_file))
+    plan = wait_for_plan(browser, count)
+    scene = browser.execute_script("return uniplan.scene;")
+    assert scene["obstacles"] == SEED_WITH_DISC["obstacles"]
+    assert plan["status"] == "optimal"
+    cubic = wait_for(browser, "uniplan.cubicPlan")
+    assert cubic["final_time"] == plan["final_time"]
+    cubic_text = browser.find_element(By.ID, "cubic-numbers").text
+    assert "heading error 45.0°" in cubic_text
+
+    for button in ("download-problem", "download-plan-json", "download-plan-csv"):
+        browser.find_element(By.ID, button).click()
+    files = {
+        name: downloads / name
+        for name in ("uniplan-problem.json", "uniplan-plan.json", "uniplan-plan.csv")
+    }
+    deadline = time.monotonic() + 10
+    while not all(f.exists() for f in files.values()):
+        assert time.monotonic() < deadline, f"downloads missing: {list(downloads.iterdir())}"
+        time.sleep(0.1)
+    time.sleep(0.2)  # the browser renames the file when complete
+    assert json.loads(files["uniplan-problem.json"].read_text()) == scene
+    assert json.loads(files["uniplan-plan.json"].read_text())["final_time"] == plan["final_time"]
+    csv_lines = files["uniplan-plan.csv"].read_text().splitlines()
+    assert csv_lines[0] == "t,x,y,theta,v,omega"
+    assert len(csv_lines) == 1 + len(plan["trajectory"]["t"])
+
+    browser.find_element(By.ID, "run-rollout").click()
+    wait_for(browser, "uniplan.animation.progress === 1", 15.0)
+    browser.execute_script("document.getElementById('panel').scrollTop = 0;")
+    shot = tmp_path / "page.png"
+    assert browser.save_screenshot(str(shot))
+    assert shot.stat().st_size > 20_000
+    shutil.copy(shot, artifacts / "page.png")
+    assert console_errors(browser) == []
