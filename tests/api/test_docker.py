@@ -34,7 +34,12 @@ def test_dockerfile_install_step_gives_a_working_service(tmp_path: Path):
     # The image's HEALTHCHECK and CMD rely on these imports working from the install alone.
     check = (
         "import api.main, api.__main__, planner, fastapi, uvicorn, pydantic_settings;"
-        "import importlib.util as u; assert u.find_spec('pytest') is None; print('ok')"
+        "import importlib.util as u; assert u.find_spec('pytest') is None;"
+        # The planning page's files are package data: they must land in the install.
+        "from api.routers.page import STATIC_DIR as s;"
+        "assert 'site-packages' in str(s), s;"
+        "assert all((s / f).is_file() for f in ('index.html', 'app.js', 'style.css')), s;"
+        "print('ok')"
     )
     result = subprocess.run(
         [str(python), "-c", check],
