@@ -59,6 +59,30 @@ def click_scene(browser: webdriver.Chrome, x: float, y: float) -> None:
     actions.perform()
 
 
+def drag_on_scene(
+    browser: webdriver.Chrome, start: tuple[float, float], end: tuple[float, float]
+) -> None:
+    """Press the mouse at client point ``start``, move in steps to ``end``, release."""
+    actions = ActionBuilder(browser)
+    pointer = actions.pointer_action
+    pointer.move_to_location(round(start[0]), round(start[1]))
+    pointer.pointer_down()
+    for k in range(1, 6):
+        f = k / 5
+        pointer.move_to_location(
+            round(start[0] + f * (end[0] - start[0])), round(start[1] + f * (end[1] - start[1]))
+        )
+    pointer.pointer_up()
+    actions.perform()
+
+
+def client_point(browser: webdriver.Chrome, x: float, y: float) -> tuple[float, float]:
+    where = browser.execute_script(
+        "return uniplan.worldToClient(arguments[0], arguments[1]);", x, y
+    )
+    return where["x"], where["y"]
+
+
 def type_into(browser: webdriver.Chrome, field: str, text: str) -> None:
     """Focus a panel field by keyboard, replace its value, and leave it with Tab."""
     box = browser.find_element(By.CSS_SELECTOR, f'#panel [data-field="{field}"]')
@@ -106,14 +130,52 @@ def test_a_disc_clicked_between_start_and_goal_is_planned_around(page: Page):
     assert console_errors(browser) == []
 
 
+def test_discs_and_poses_are_edited_by_dragging_and_deleted_by_key(page: Page):
+    browser = page()
+    wait_for_plan(browser)
+    click_scene(browser, 3.5, 1.0)
+    wait_for(browser, "uniplan.scene.obstacles.length === 1")
+    disc = browser.execute_script("return uniplan.scene.obstacles[0];")
+    assert math.hypot(disc["x"] - 3.5, disc["y"] - 1.0) < 0.05
+
+    drag_on_scene(browser, client_point(browser, 3.5, 1.0), client_point(browser, 1.0, 3.0))
+    moved = browser.execute_script("return uniplan.scene.obstacles[0];")
+    assert (
+        math.hypot(moved["x"] - 1.0 - (disc["x"] - 3.5), moved["y"] - 3.0 - (disc["y"] - 1.0))
+        < 0.05
+    )
+    assert moved["radius"] == disc["radius"]
+
+    rim = (moved["x"] + moved["radius"], moved["y"])
+    drag_on_scene(browser, client_point(browser, *rim), client_point(browser, rim[0] + 0.5, rim[1]))
+    resized = browser.execute_script("return uniplan.scene.obstacles[0];")
+    assert abs(resized["radius"] - (moved["radius"] + 0.5)) < 0.05
+    assert browser.find_element(By.CSS_SELECTOR, '[data-field="obstacles.0.radius"]').get_attribute(
+        "value"
+    ) == str(resized["radius"])
+
+    sx, sy = client_point(browser, 0.0, 0.0)  # the start's heading knob is 42 px ahead of it
+    drag_on_scene(browser, (sx + 42, sy), (sx, sy - 42))  # up the screen: +y, 90 degrees
+    theta = browser.execute_script("return uniplan.scene.start.theta;")
+    assert abs(theta - math.pi / 2) < 0.05
+    drag_on_scene(browser, (sx, sy), client_point(browser, -1.0, 0.5))
+    start = browser.execute_script("return uniplan.scene.start;")
+    assert math.hypot(start["x"] + 1.0, start["y"] - 0.5) < 0.05
+
+    count = browser.execute_script("return uniplan.planCount;")
+    browser.find_element(By.TAG_NAME, "body").send_keys(Keys.DELETE)  # the disc is selected
+    wait_for(browser, "uniplan.scene.obstacles.length === 0")
+    plan = wait_for_plan(browser, count)
+    assert (plan["trajectory"]["x"][0], plan["trajectory"]["y"][0]) == (start["x"], start["y"])
+    assert console_errors(browser) == []
+
+
 def test_an_invalid_scene_shows_the_error_at_its_field_and_keeps_the_last_plan(page: Page):
     browser = page()
     wait_for_plan(browser)
     count = browser.execute_script("return uniplan.planCount;")
     browser.find_element(By.ID, "add-disc").click()  # a disc at the midpoint (2.5, 2.5)
     wait_for_plan(browser, count)
-    count = browser.execute_script("return uniplan.planCount;")
-    good = drawn_path(browser)
 
     type_into(browser, "start.x", "2.4")
     type_into(browser, "start.y", "2.3")  # inside the disc
@@ -129,10 +191,17 @@ def test_an_invalid_scene_shows_the_error_at_its_field_and_keeps_the_last_plan(p
     # The page does not go blank: the last good plan stays drawn, dimmed.
     path = browser.find_element(By.ID, "plan-path")
     assert "stale" in path.get_attribute("class")
-    assert drawn_path(browser) == good
+    last = browser.execute_script("return uniplan.plan.trajectory;")
+    assert drawn_path(browser) == list(zip(last["x"], last["y"], strict=True))
+    assert (last["x"][0], last["y"][0]) != (2.4, 2.3)
+    assert browser.execute_script("return uniplan.scene.obstacles;") == [
+        {"x": 2.5, "y": 2.5, "radius": 0.6}
+    ]
 
+    count = browser.execute_script("return uniplan.planCount;")
     type_into(browser, "start.y", "0")
-    wait_for_plan(browser, count)
+    plan = wait_for_plan(browser, count)
+    assert (plan["trajectory"]["x"][0], plan["trajectory"]["y"][0]) == (2.4, 0.0)
     assert browser.find_elements(By.CSS_SELECTOR, ".field-error") == []
     assert "stale" not in browser.find_element(By.ID, "plan-path").get_attribute("class")
 
