@@ -19,3 +19,9 @@ router = APIRouter(tags=["page"])
 @router.get("/", include_in_schema=False)
 async def index() -> FileResponse:
     return FileResponse(STATIC_DIR / "index.html", media_type="text/html")
+
+
+@router.get("/favicon.ico", include_in_schema=False)
+async def favicon() -> FileResponse:
+    """Browsers ask for it on any page, the page's own icon link notwithstanding."""
+    return FileResponse(STATIC_DIR / "favicon.svg", media_type="image/svg+xml")

@@ -36,6 +36,7 @@ def test_root_is_the_page_and_needs_no_key(client: TestClient):
         ("/static/style.css", ("text/css",)),
         ("/static/favicon.svg", ("image/svg+xml",)),
         ("/static/index.html", ("text/html",)),
+        ("/favicon.ico", ("image/svg+xml",)),
     ],
 )
 def test_static_files_are_served_with_their_types(
@@ -61,4 +62,5 @@ def test_plans_still_need_the_key(client: TestClient):
 
 
 def test_page_is_not_in_the_openapi_schema(client: TestClient):
-    assert "/" not in client.get("/openapi.json").json()["paths"]
+    paths = client.get("/openapi.json").json()["paths"]
+    assert "/" not in paths and "/favicon.ico" not in paths
