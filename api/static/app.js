@@ -644,6 +644,7 @@
     setState("idle");
     rollout = answer.body;
     showMetrics(rollout.metrics);
+    drawScene(); // undims the plan if an error had dimmed it
     drawProfiles();
     animate();
   }

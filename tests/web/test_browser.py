@@ -221,6 +221,13 @@ def test_the_api_key_field_is_sent_and_a_wrong_key_is_shown_there(page: Page):
 def test_the_rollout_animates_the_robot_and_shows_the_metrics(page: Page):
     browser = page()
     wait_for_plan(browser)
+    type_into(browser, "controller.epsilon", "0")
+    browser.find_element(By.ID, "run-rollout").click()
+    message = wait_for(browser, "document.querySelector('[data-error-for=\"controller.epsilon\"]')")
+    assert "greater than 0" in message.text
+    assert message.find_element(By.XPATH, "..").text.startswith("ε (m)")  # at its field
+
+    type_into(browser, "controller.epsilon", "0.1")
     type_into(browser, "initial_error.x", "-0.4")
     browser.find_element(By.ID, "run-rollout").click()
 
@@ -234,6 +241,8 @@ def test_the_rollout_animates_the_robot_and_shows_the_metrics(page: Page):
         assert time.monotonic() < deadline, "the animation did not end"
         time.sleep(0.1)
     assert len(positions) >= 5, "the robot did not move"
+    assert browser.find_elements(By.CSS_SELECTOR, ".field-error") == []
+    assert "stale" not in browser.find_element(By.ID, "plan-path").get_attribute("class")
     assert browser.find_element(By.ID, "scene").get_attribute("data-anim-progress") == "1.000"
     # It ends near the goal, and the drawn track has many points.
     end = browser.execute_script("return uniplan.animation;")
@@ -244,7 +253,6 @@ def test_the_rollout_animates_the_robot_and_shows_the_metrics(page: Page):
     value = float(max_error.text.split()[0])
     rollout = browser.execute_script("return uniplan.rollout;")
     assert value == round(rollout["metrics"]["max_position_error"], 3) and value >= 0.3
-    assert console_errors(browser) == []
 
 
 def test_problem_loaded_from_json_and_exports_and_screenshot(
