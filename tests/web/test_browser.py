@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from selenium import webdriver
+from selenium.webdriver.common.action_chains import ActionChains
 from selenium.webdriver.common.actions.action_builder import ActionBuilder
 from selenium.webdriver.common.by import By
 from selenium.webdriver.common.keys import Keys
@@ -204,6 +205,25 @@ def test_an_invalid_scene_shows_the_error_at_its_field_and_keeps_the_last_plan(p
     assert (plan["trajectory"]["x"][0], plan["trajectory"]["y"][0]) == (2.4, 0.0)
     assert browser.find_elements(By.CSS_SELECTOR, ".field-error") == []
     assert "stale" not in browser.find_element(By.ID, "plan-path").get_attribute("class")
+
+
+def test_the_method_is_chosen_by_keyboard_and_the_cubic_needs_a_final_time(page: Page):
+    browser = page()
+    wait_for_plan(browser)
+    method = browser.find_element(By.CSS_SELECTOR, 'select[data-field="method"]')
+    browser.find_element(By.CSS_SELECTOR, '[data-field="robot_radius"]').click()
+    ActionChains(browser).send_keys(Keys.TAB).perform()  # robot radius -> method
+    assert browser.switch_to.active_element == method
+    ActionChains(browser).send_keys(Keys.ARROW_DOWN).perform()  # optimal -> cubic
+    wait_for(browser, "uniplan.state === 'error'")
+    message = browser.find_element(By.CSS_SELECTOR, '[data-error-for="final_time"]')
+    assert "needs a final_time" in message.text
+
+    count = browser.execute_script("return uniplan.planCount;")
+    type_into(browser, "final_time", "8")
+    plan = wait_for_plan(browser, count)
+    assert plan["method"] == "cubic" and plan["final_time"] == 8
+    assert browser.find_elements(By.CSS_SELECTOR, ".field-error") == []
 
 
 def test_the_api_key_field_is_sent_and_a_wrong_key_is_shown_there(page: Page):
