@@ -341,9 +341,11 @@
       status.className = `status ${state}`;
       return;
     }
-    status.textContent = state === "planning" ? `${plan.status} (planning…)` : plan.status;
+    const note = { planning: " (planning…)", error: " (last good plan)", idle: "" }[state];
+    status.textContent = `${plan.status}${note}`;
     status.className = `status ${state === "planning" ? "planning" : plan.status}`;
-    const clearance = plan.clearance ? `${fmt(plan.clearance.certified_lower_bound)} m` : "no discs";
+    numbers.classList.toggle("stale", state === "error");
+    const clearance = plan.clearance ? `${fmt(plan.clearance.certified_lower_bound)} m` : "– (no discs)";
     const solve = plan.solver ? `${fmt(plan.solver.wall_time_ms, 1)} ms (${plan.solver.iterations} iterations)` : "closed form";
     numbers.textContent =
       `method ${plan.method} · cost ${fmt(plan.cost.total)} (effort ${fmt(plan.cost.effort)} + time ${fmt(plan.cost.time)})` +
