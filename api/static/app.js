@@ -49,6 +49,17 @@
     if (typeof problem.start !== "object" || typeof problem.goal !== "object") {
       throw new Error("a problem needs start and goal");
     }
+    const isNumber = (value) => typeof value === "number" && Number.isFinite(value);
+    for (const which of ["start", "goal"]) {
+      if (!isNumber(problem[which].x) || !isNumber(problem[which].y)) {
+        throw new Error(`${which} needs numbers x and y`);
+      }
+    }
+    (Array.isArray(problem.obstacles) ? problem.obstacles : []).forEach((d, index) => {
+      if (!d || !isNumber(d.x) || !isNumber(d.y) || !isNumber(d.radius)) {
+        throw new Error(`obstacles.${index} needs numbers x, y and radius`);
+      }
+    });
     const base = defaultScene();
     return {
       ...base,
@@ -829,9 +840,18 @@
   });
   $("#run-rollout").addEventListener("click", requestRollout);
 
-  apiKeyInput.value = localStorage.getItem(KEY_STORAGE) || "";
+  // localStorage may be unavailable (privacy settings): the key then lasts for the visit.
+  try {
+    apiKeyInput.value = localStorage.getItem(KEY_STORAGE) || "";
+  } catch {
+    apiKeyInput.value = "";
+  }
   apiKeyInput.addEventListener("input", () => {
-    localStorage.setItem(KEY_STORAGE, apiKeyInput.value.trim());
+    try {
+      localStorage.setItem(KEY_STORAGE, apiKeyInput.value.trim());
+    } catch {
+      // not stored; still sent with every request
+    }
     schedulePlan();
   });
 

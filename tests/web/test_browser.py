@@ -280,6 +280,13 @@ def test_problem_loaded_from_json_and_exports_and_screenshot(
 ):
     browser = page()
     wait_for_plan(browser)
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"start": {"x": 0, "y": 0}, "goal": {"x": 5}}')
+    browser.find_element(By.ID, "load-problem").send_keys(str(broken))
+    message = wait_for(browser, "document.querySelector('[data-error-for=\"load\"]')")
+    assert "goal needs numbers x and y" in message.text
+    assert browser.find_element(By.ID, "plan-path").get_attribute("points")  # still drawn
+
     count = browser.execute_script("return uniplan.planCount;")
     problem_file = tmp_path / "seed.json"
     problem_file.write_text(json.dumps(SEED_WITH_DISC))
