@@ -195,12 +195,18 @@
     return errors.some((e) => e.field === prefix || e.field.startsWith(`${prefix}.`));
   }
 
+  /** A disc is marked when an error names it, or names an end pose lying inside it. */
+  function discHasError(index) {
+    const inside = new RegExp(`\\bobstacle ${index}\\b`);
+    return fieldHasError(`obstacles.${index}`) || errors.some((e) => inside.test(e.message));
+  }
+
   function drawDiscs() {
     clear(discLayer);
     const knobRadius = metresPerPixel() * 6;
     const inflation = Number(scene.robot_radius) || 0;
     scene.obstacles.forEach((d, index) => {
-      const group = el("g", { "data-index": index, class: fieldHasError(`obstacles.${index}`) ? "bad" : "" }, discLayer);
+      const group = el("g", { "data-index": index, class: discHasError(index) ? "bad" : "" }, discLayer);
       el("circle", { cx: d.x, cy: d.y, r: Math.max(d.radius + inflation, 0), class: "inflated" }, group);
       el("circle", {
         cx: d.x, cy: d.y, r: Math.max(d.radius, 1e-3),
@@ -839,6 +845,10 @@
     addDisc((scene.start.x + scene.goal.x) / 2, (scene.start.y + scene.goal.y) / 2);
   });
   $("#run-rollout").addEventListener("click", requestRollout);
+  $("#fit-view").addEventListener("click", () => {
+    view = fitView(scene);
+    drawScene();
+  });
 
   // localStorage may be unavailable (privacy settings): the key then lasts for the visit.
   try {

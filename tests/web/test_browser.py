@@ -189,6 +189,8 @@ def test_an_invalid_scene_shows_the_error_at_its_field_and_keeps_the_last_plan(p
     assert message.find_element(By.XPATH, "./ancestor::fieldset") == fieldset
     assert "invalid" in fieldset.get_attribute("class")
     assert "bad" in browser.find_element(By.ID, "pose-start").get_attribute("class")
+    disc = browser.find_element(By.CSS_SELECTOR, '#discs g[data-index="0"]')
+    assert "bad" in disc.get_attribute("class")  # the disc the message names, on the scene
     # The page does not go blank: the last good plan stays drawn, dimmed.
     path = browser.find_element(By.ID, "plan-path")
     assert "stale" in path.get_attribute("class")
