@@ -15,6 +15,8 @@ import json
 import math
 import os
 import sys
+import threading
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -224,8 +226,29 @@ def cmd_serve(args: argparse.Namespace) -> int:
         settings = get_settings()
     except ValueError as exc:  # pydantic's ValidationError names the variable
         _fail(f"settings: {exc}")
+    if args.open:
+        threading.Thread(
+            target=_open_when_ready, args=(f"http://{settings.host}:{settings.port}/",), daemon=True
+        ).start()
     uvicorn.run("api.main:app", host=settings.host, port=settings.port, log_level="info")
     return 0
+
+
+def _open_when_ready(url: str, timeout: float = 300.0) -> None:
+    """Open the planning page in a browser once ``/readyz`` answers 200."""
+    import urllib.request
+    import webbrowser
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with urllib.request.urlopen(url + "readyz", timeout=2) as response:
+                if response.status == 200:
+                    webbrowser.open(url)
+                    return
+        except OSError:  # refused while starting, or 503 until the solvers are warm
+            pass
+        time.sleep(0.5)
 
 
 # --- bench ---------------------------------------------------------------------------------
@@ -412,6 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--host")
     s.add_argument("--port", type=int)
     s.add_argument("--workers", type=int, help="solver processes")
+    s.add_argument("--open", action="store_true", help="open the planning page once ready")
     s.set_defaults(handler=cmd_serve)
 
     b = commands.add_parser("bench", help="batch studies", description="Batch studies.")

@@ -200,11 +200,16 @@ def test_rollout_errors_name_the_field(tmp_path: Path, plan_json: dict) -> None:
     assert done.returncode == 2 and "plan.flat_outputs" in done.stderr
 
 
-def test_serve_answers_on_the_given_port() -> None:
+def test_serve_answers_on_the_given_port_and_opens_the_page(tmp_path: Path) -> None:
     port = free_port()
-    env = {**os.environ, "UNIPLAN_WARM_SLOTS": "0"}
+    opened = tmp_path / "opened.txt"
+    # webbrowser runs $BROWSER with the URL for %s: a stand-in that writes it down.
+    browser = (
+        f"{sys.executable} -c \"import sys; open({str(opened)!r}, 'w').write(sys.argv[1])\" %s"
+    )
+    env = {**os.environ, "UNIPLAN_WARM_SLOTS": "0", "BROWSER": browser}
     server = subprocess.Popen(
-        [str(UNIPLAN), "serve", "--port", str(port), "--workers", "1"],
+        [str(UNIPLAN), "serve", "--port", str(port), "--workers", "1", "--open"],
         cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     try:
@@ -221,6 +226,9 @@ def test_serve_answers_on_the_given_port() -> None:
         body = {"start": {"x": 0, "y": 0}, "goal": {"x": 2, "y": 1}}
         answer = httpx.post(f"http://127.0.0.1:{port}/v1/plans", json=body, timeout=30)
         assert answer.status_code == 200 and answer.json()["status"] == "optimal"
+        while time.monotonic() < deadline and not opened.exists():
+            time.sleep(0.1)
+        assert opened.read_text() == f"http://127.0.0.1:{port}/"
     finally:
         server.terminate()
         server.wait(timeout=30)
