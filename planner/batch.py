@@ -384,8 +384,8 @@ def run_batch(
     todo = pending_tasks(tasks, done)
     written: list[Record] = []
     interrupted = False
-    bar = _progress(len(todo), progress)
     with output.open("a") as handle:
+        bar = _progress(len(todo), progress)
 
         def keep(record: Record) -> None:
             handle.write(json.dumps(record, separators=(",", ":")) + "\n")

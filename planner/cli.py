@@ -87,6 +87,17 @@ def _numbers(text: str, flag: str, names: Sequence[str], required: int) -> dict[
     return values
 
 
+def _positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
 def _pose(text: str, flag: str) -> dict[str, float]:
     return _numbers(text, flag, ("x", "y", "theta", "v"), 2)
 
@@ -128,8 +139,11 @@ def _problem_from_args(args: argparse.Namespace) -> dict[str, Any]:
 def _write(text: str, output: str | None) -> None:
     if output is None or output == "-":
         sys.stdout.write(text)
-    else:
+        return
+    try:
         Path(output).write_text(text)
+    except OSError as exc:
+        _fail(f"--output: cannot write {output}: {exc.strerror or exc}")
 
 
 # --- plan ----------------------------------------------------------------------------------
@@ -323,10 +337,20 @@ def cmd_bench_run(args: argparse.Namespace) -> int:
     scenarios = _scenarios(args)
     tasks = tasks_for(scenarios, methods)
     output = Path(args.output)
+    backend = _backend(args)
     try:
-        outcome = run_batch(tasks, output, _backend(args), progress=not args.no_progress)
+        outcome = run_batch(tasks, output, backend, progress=not args.no_progress)
     except RecordsMismatch as exc:
         _fail(f"--output: {exc}")
+    except OSError as exc:
+        _fail(f"--output: cannot write {output}: {exc.strerror or exc}")
+    except Exception as exc:  # a backend broke down (a worker died, the cluster went away)
+        print(
+            f"uniplan: the batch stopped: {type(exc).__name__}: {exc}; the finished records "
+            f"are kept in {output}, rerun to resume",
+            file=sys.stderr,
+        )
+        return EXIT_UNSAFE
     ids = {s.id for s in scenarios}
     records = [r for r in read_records(output) if r["scenario"] in ids]
     print(
@@ -384,7 +408,9 @@ def _add_problem_flags(parser: argparse.ArgumentParser) -> None:
 def _add_suite_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--suites", help="comma-separated suites to generate (default: all)")
     parser.add_argument("--seed", type=int, default=0, help="generator seed (default 0)")
-    parser.add_argument("--count", type=int, default=8, help="scenarios per suite (default 8)")
+    parser.add_argument(
+        "--count", type=_positive_int, default=8, help="scenarios per suite (default 8)"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -434,7 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--host")
     s.add_argument("--port", type=int)
-    s.add_argument("--workers", type=int, help="solver processes")
+    s.add_argument("--workers", type=_positive_int, help="solver processes")
     s.add_argument("--open", action="store_true", help="open the planning page once ready")
     s.set_defaults(handler=cmd_serve)
 
@@ -455,10 +481,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_suite_flags(run)
     run.add_argument("--output", "-o", required=True, help="records file (JSON Lines)")
     run.add_argument("--methods", default="optimal,seed", help="comma-separated (optimal,seed)")
-    run.add_argument("--workers", type=int, help="local processes (default: one per core)")
+    run.add_argument(
+        "--workers", type=_positive_int, help="local processes (default: one per core)"
+    )
     run.add_argument("--scheduler", help="Dask scheduler, tcp://host:port, or 'local'")
     run.add_argument("--url", help="a running uniplan service")
-    run.add_argument("--jobs", type=int, default=2, help="concurrent requests with --url")
+    run.add_argument("--jobs", type=_positive_int, default=2, help="concurrent requests with --url")
     run.add_argument("--api-key", default=os.environ.get("UNIPLAN_API_KEY"), help="with --url")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--plots", metavar="DIR", help="write distributions.png and plans.png")

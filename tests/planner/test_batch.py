@@ -219,6 +219,8 @@ def test_bench_run_refuses_bad_flags_naming_them(tmp_path: Path) -> None:
         (["--methods", "optimal,rrt"], "--methods: 'rrt' is not one of optimal, seed, cubic"),
         (["--scheduler", "local", "--url", "http://127.0.0.1:1"], "--scheduler and --url"),
         (["--suites", "mars"], "--suites: unknown suite 'mars'"),
+        (["--workers", "0"], "--workers: must be >= 1, got 0"),
+        (["-o", "/nonexistent/records.jsonl"], "--output: cannot write /nonexistent/records.jsonl"),
     ):
         target = [] if args[0] == "--suites" else [str(suite)]
         done = subprocess.run(

@@ -141,6 +141,7 @@ def test_ros_is_shaped_like_a_trajectory_message(plan_json: dict) -> None:
         (["-"], '{"start": {"x": 0, "y": 0}, "goal": {"x": 5, "y": 5}, "colour": 1}', "colour"),
         (["-"], "{not json", "problem: - is not JSON"),
         (["/nonexistent/problem.json"], None, "problem: cannot read"),
+        (["--start", "0,0,0", "--goal", "1,1,0", "-o", "/nonexistent/p.json"], None, "--output"),
     ],
 )
 def test_invalid_input_exits_2_naming_the_field(
