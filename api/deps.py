@@ -14,11 +14,15 @@ from api.settings import Settings
 _api_key_header = APIKeyHeader(name="X-API-Key", auto_error=False)
 
 
-def get_settings(request: Request) -> Settings:
+# The dependencies are ``async def``: FastAPI runs a plain ``def`` dependency in a thread
+# pool, a hop that costs more than the dependency itself.
+
+
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_pool(request: Request) -> SolverPool:
+async def get_pool(request: Request) -> SolverPool:
     return request.app.state.pool
 
 
@@ -26,7 +30,7 @@ SettingsDep = Annotated[Settings, Depends(get_settings)]
 PoolDep = Annotated[SolverPool, Depends(get_pool)]
 
 
-def require_api_key(
+async def require_api_key(
     settings: SettingsDep, given: Annotated[str | None, Depends(_api_key_header)]
 ) -> None:
     """401 unless the configured key (if any) came in ``X-API-Key``."""
