@@ -38,6 +38,7 @@ from __future__ import annotations
 import concurrent.futures
 import hashlib
 import json
+import logging
 import math
 import multiprocessing
 import os
@@ -246,18 +247,32 @@ class DaskBackend:
 
         cluster = None
         if self.scheduler == "local":
-            cluster = LocalCluster(
-                n_workers=os.cpu_count() or 1,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-            )
+            # Worker processes inherit an ignored SIGINT, so Ctrl-C reaches only this process,
+            # which stops the batch cleanly, instead of every worker raising in its threads.
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            try:
+                cluster = LocalCluster(
+                    n_workers=os.cpu_count() or 1,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,  # not a warning per task cancelled by Ctrl-C
+                )
+            finally:
+                signal.signal(signal.SIGINT, previous)
         client = Client(cluster if cluster is not None else self.scheduler)
         futures = client.map(_run_on_dask_worker, list(tasks), pure=False)
+        yielded = set()
         try:
             for future in as_completed(futures):
+                yielded.add(future.key)
                 yield future.result()
         except (KeyboardInterrupt, GeneratorExit):
+            # Keep what already finished; the rest is cancelled (running tasks included: Dask
+            # does not report which are running) and runs again on resume.
+            self.finished_after_stop.extend(
+                f.result() for f in futures if f.key not in yielded and f.status == "finished"
+            )
             client.cancel(futures)
             raise
         finally:
@@ -445,6 +460,18 @@ class SummaryRow:
     statuses: dict[str, int]
 
 
+def _group_order(suite: str, method: str) -> tuple[bool, int, str, int]:
+    known = list(SUITES)
+    rank = known.index(suite) if suite in known else len(known)
+    return suite == "all", rank, suite, METHODS.index(method) if method in METHODS else 9
+
+
+def record_order(record: Record) -> tuple[tuple[bool, int, str, int], str]:
+    """Sort key of records: suites in :data:`~planner.suites.SUITES` order, methods in
+    :data:`METHODS` order, then scenario id."""
+    return _group_order(record["suite"], record["method"]), record["scenario"]
+
+
 def summarise(records: Iterable[Record]) -> list[SummaryRow]:
     """One row per (suite, method), suites in :data:`~planner.suites.SUITES` order, then one
     ``all`` row per method."""
@@ -452,14 +479,7 @@ def summarise(records: Iterable[Record]) -> list[SummaryRow]:
     for record in records:
         groups.setdefault((record["suite"], record["method"]), []).append(record)
         groups.setdefault(("all", record["method"]), []).append(record)
-    known = list(SUITES)
-
-    def order(key: tuple[str, str]) -> tuple[bool, int, str, int]:
-        suite, method = key
-        rank = known.index(suite) if suite in known else len(known)
-        return suite == "all", rank, suite, METHODS.index(method) if method in METHODS else 9
-
-    ordered = sorted(groups.items(), key=lambda item: order(item[0]))
+    ordered = sorted(groups.items(), key=lambda item: _group_order(*item[0]))
     return [_row(suite, method, group) for (suite, method), group in ordered]
 
 

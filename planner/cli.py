@@ -29,6 +29,7 @@ from planner.batch import (
     ServiceBackend,
     plan_of,
     read_records,
+    record_order,
     run_batch,
     summarise,
     summary_table,
@@ -258,7 +259,8 @@ def _open_when_ready(url: str, timeout: float = 300.0) -> None:
         try:
             with urllib.request.urlopen(url + "readyz", timeout=2) as response:
                 if response.status == 200:
-                    webbrowser.open(url)
+                    if not webbrowser.open(url):
+                        print(f"uniplan: no browser to open; the page is at {url}", file=sys.stderr)
                     return
         except OSError:  # refused while starting, or 503 until the solvers are warm
             pass
@@ -313,6 +315,7 @@ def _write_batch_plots(records: list[dict[str, Any]], folder: str) -> None:
 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
+    records = sorted(records, key=record_order)  # suites and methods in a fixed order
     _save(plot.plot_distributions(records), out / "distributions.png")
     drawable = [r for r in records if r["method"] == "optimal" and r.get("flat_outputs")]
     by_suite: dict[str, list[dict[str, Any]]] = {}
@@ -505,8 +508,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Flags whose value may start with a minus sign (``--goal -1,0,0``).
+NUMBER_LIST_FLAGS = ("--start", "--goal", "--obstacle", "--initial-error")
+
+
+def _join_negative_values(argv: Sequence[str]) -> list[str]:
+    """``--goal -1,0,0`` -> ``--goal=-1,0,0``: argparse would take ``-1,0,0`` for a flag."""
+    joined: list[str] = []
+    items = list(argv)
+    k = 0
+    while k < len(items):
+        item = items[k]
+        following = items[k + 1] if k + 1 < len(items) else ""
+        if item in NUMBER_LIST_FLAGS and following[:2] in {f"-{d}" for d in "0123456789."}:
+            joined.append(f"{item}={following}")
+            k += 2
+        else:
+            joined.append(item)
+            k += 1
+    return joined
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser().parse_args(_join_negative_values(argv))
     try:
         return int(args.handler(args))
     except UsageError as exc:

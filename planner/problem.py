@@ -377,7 +377,11 @@ def _parse(data: Any) -> Problem:
         for key, value in fields.items():
             object.__setattr__(unchecked, key, value)
         seen = {e.field for e in r.errors}
-        extra = [e for e in _check(unchecked) if e.field not in seen]
+
+        def reported(field: str) -> bool:  # the field, or one that contains it (start.x)
+            return any(field == f or field.startswith(f + ".") for f in seen)
+
+        extra = [e for e in _check(unchecked) if not reported(e.field)]
         raise InvalidProblem(r.errors + extra)
     return Problem(**fields)
 

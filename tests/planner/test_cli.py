@@ -287,3 +287,15 @@ def test_demo_prints_the_exercise_and_draws_it(tmp_path: Path) -> None:
     assert out.count("status optimal") == 2
     assert "proven lower bound" in out and "P error max" in out
     check_png(picture, (15.0, 5.6), 150)
+
+
+def test_negative_values_need_no_equals_sign_and_theta_defaults_to_zero() -> None:
+    done = run("plan", "--start", "-1,0", "--goal", "-4,2,3", "--obstacle", "-2,1,0.5",
+               "--samples", "3")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    plan = json.loads(done.stdout)
+    traj = plan["trajectory"]
+    assert (traj["x"][0], traj["y"][0], traj["theta"][0]) == (-1.0, 0.0, 0.0)
+    assert (traj["x"][-1], traj["y"][-1]) == pytest.approx((-4.0, 2.0), abs=1e-9)
+    assert traj["theta"][-1] == pytest.approx(3.0, abs=1e-6)
+    assert plan["clearance"]["certified_lower_bound"] >= 0

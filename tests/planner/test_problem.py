@@ -104,3 +104,13 @@ def test_round_trip_through_dict():
     data = _with(obstacles=[{"x": 2, "y": 3, "radius": 0.5}], limits={"v_max": 1.5}, final_time=8.0)
     p = Problem.from_dict(data)
     assert Problem.from_dict({k: v for k, v in p.to_dict().items()}) == p
+
+
+def test_a_missing_pose_is_one_error_not_three():
+    with pytest.raises(InvalidProblem) as caught:
+        Problem.from_dict({"goal": {"x": 5, "y": 5}, "obstacles": [{"x": 1, "y": 1, "radius": 0}]})
+    # No "start.x: must be finite" for the placeholder; the other field's error still comes.
+    assert [(e.field, e.message) for e in caught.value.errors] == [
+        ("start", "field required"),
+        ("obstacles.0.radius", "must be > 0"),
+    ]
