@@ -177,7 +177,7 @@
       const label = el("text", { x: x0 + font * 0.3, y: -gy - font * 0.3, "font-size": font }, gridLayer);
       label.textContent = `${round(gy)}`;
     }
-    const unit = el("text", { x: x0 + w - font * 4, y: -(y0 + font * 0.5), "font-size": font }, gridLayer);
+    const unit = el("text", { x: x0 + w - font * 0.5, y: -(y0 + font * 0.5), "font-size": font, "text-anchor": "end" }, gridLayer);
     unit.textContent = "x, y in m";
   }
 
