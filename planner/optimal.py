@@ -236,6 +236,9 @@ class CompiledSolver:
     constraint_count: int
     build_time: float
     leases: int = 0
+    #: The objective as numpy matrices for the Newton fast path (:mod:`planner.newton`),
+    #: present when the NLP has no constraint function.
+    newton: Any = None
 
 
 #: CasADi's symbolic core is not thread-safe: two threads building at once crash the process.
@@ -369,7 +372,14 @@ def _build(shape: SolverShape) -> CompiledSolver:
         )
     solver = ca.nlpsol("planner", "ipopt", {"x": x, "p": p, "f": objective, "g": g}, options)
     points_fn = ca.Function("points", [x, p], [points])
-    return CompiledSolver(shape, solver, points_fn, int(g.shape[0]), time.perf_counter() - began)
+    newton = None
+    if g.shape[0] == 0:
+        from planner.newton import newton_objective  # it builds on this module
+
+        newton = newton_objective(shape)
+    return CompiledSolver(
+        shape, solver, points_fn, int(g.shape[0]), time.perf_counter() - began, newton=newton
+    )
 
 
 @dataclass

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from planner import bezier, guess
 from planner.cubic import plan_cubic
 from planner.curve import BezierCurve
+from planner.newton import minimise
 from planner.optimal import (
     DEFAULT_CACHE,
     SolverCache,
@@ -39,7 +40,15 @@ from planner.optimal import (
     slots_for,
 )
 from planner.problem import Problem
-from planner.result import Plan, SolverStats, assess, make_plan, solver_status
+from planner.result import (
+    CONVERGED,
+    NEWTON_CONVERGED,
+    Plan,
+    SolverStats,
+    assess,
+    make_plan,
+    solver_status,
+)
 from planner.seed import plan_seed
 
 FloatArray = NDArray[np.float64]
@@ -411,23 +420,35 @@ def plan_optimal(
             with cache.lease(shape) as compiled:
                 if compiled.leases == 1:  # built for this call
                     build_ms += 1e3 * compiled.build_time
-                kwargs: dict[str, Any] = {
-                    "x0": attempt.x0,
-                    "p": params,
-                    "lbx": lbx,
-                    "ubx": ubx,
-                    "lbg": 0.0,
-                    "ubg": np.inf,
-                }
-                if attempt.lam is not None and attempt.lam[1].size == compiled.constraint_count:
-                    kwargs["lam_x0"], kwargs["lam_g0"] = attempt.lam
-                result = compiled.solver(**kwargs)
-                stats = compiled.solver.stats()
-                x = np.asarray(result["x"], dtype=float).ravel()
-                broke = not np.all(np.isfinite(x))
-                if broke:  # a NaN from the solver: judge the starting point instead
-                    x = attempt.x0
-                pts = np.asarray(compiled.points(x, params), dtype=float)
+                fast = _newton_solve(compiled, attempt.x0, params, lbx, ubx)
+                if fast is not None:
+                    x, value, steps = fast
+                    result = {"f": value, "lam_x": np.zeros_like(x), "lam_g": np.zeros(0)}
+                    stats = {
+                        "iter_count": steps,
+                        "return_status": NEWTON_CONVERGED,
+                        "success": True,
+                    }
+                    broke = False
+                    pts = _points_of(problem, shape, x)
+                else:
+                    kwargs: dict[str, Any] = {
+                        "x0": attempt.x0,
+                        "p": params,
+                        "lbx": lbx,
+                        "ubx": ubx,
+                        "lbg": 0.0,
+                        "ubg": np.inf,
+                    }
+                    if attempt.lam is not None and attempt.lam[1].size == compiled.constraint_count:
+                        kwargs["lam_x0"], kwargs["lam_g0"] = attempt.lam
+                    result = compiled.solver(**kwargs)
+                    stats = compiled.solver.stats()
+                    x = np.asarray(result["x"], dtype=float).ravel()
+                    broke = not np.all(np.isfinite(x))
+                    if broke:  # a NaN from the solver: judge the starting point instead
+                        x = attempt.x0
+                    pts = np.asarray(compiled.points(x, params), dtype=float)
             solves += 1
             iterations += int(stats.get("iter_count", 0))
             return_status = "Invalid_Number_Detected" if broke else str(stats["return_status"])
@@ -488,7 +509,7 @@ def plan_optimal(
                 )
                 attempt.x0, attempt.lam = x, None
                 continue
-            if return_status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            if return_status not in (*CONVERGED, "Solved_To_Acceptable_Level"):
                 break  # the solver did not converge from this guess: try the next one
             # Sum of the discs' certified deficits: sum_i max(0, -bound_i), m.
             deficit = float(np.sum(np.maximum(0.0, -assessment.per_disc_certified)))
@@ -512,6 +533,25 @@ def plan_optimal(
         build_time_ms=build_ms,
     )
     return best
+
+
+def _newton_solve(
+    compiled: Any, x0: FloatArray, params: FloatArray, lbx: FloatArray, ubx: FloatArray
+) -> tuple[FloatArray, float, int] | None:
+    """The Newton fast path (:mod:`planner.newton`) where the NLP has no constraints.
+
+    Returns
+    -------
+    (x, f, steps) or None
+        The optimum, its objective and the Newton steps taken; None when the shape has no
+        fast path or Newton did not converge strictly inside the bounds to a strict local
+        minimum, and Ipopt must solve from ``x0`` instead.
+    """
+    model = getattr(compiled, "newton", None)
+    if model is None:
+        return None
+    outcome = minimise(model.bind(params), x0, lbx, ubx)
+    return (outcome.x, outcome.f, outcome.iterations) if outcome.converged else None
 
 
 def _tighten(problem: Problem, assessment: Any, points: FloatArray, attempt: _Attempt) -> bool:

@@ -196,11 +196,13 @@ class SolverStats:
     Attributes
     ----------
     iterations : int
-        Ipopt iterations, summed over every solve the plan took.
+        Ipopt iterations (Newton steps for the fast path), summed over every solve the plan
+        took.
     wall_time_ms : float
         Wall time of the whole planning call, ms.
     return_status : str
-        Ipopt's status of the solve that produced the plan.
+        Ipopt's status of the solve that produced the plan, or ``Newton_Converged`` when it
+        was the Newton fast path of a problem without constraints (:mod:`planner.newton`).
     solves : int
         NLP solves made (margin refinements and alternative guesses included).
     objective : float
@@ -359,6 +361,11 @@ BREAKDOWNS = frozenset(
     }
 )
 TIMEOUTS = frozenset({"Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"})
+#: ``return_status`` of a plan whose last solve was the Newton fast path (:mod:`planner.newton`).
+NEWTON_CONVERGED = "Newton_Converged"
+#: Statuses of a solve that converged to a local optimum: Ipopt's, and the Newton fast
+#: path's for problems without constraints.
+CONVERGED = frozenset({"Solve_Succeeded", NEWTON_CONVERGED})
 
 
 def solver_status(return_status: str, success: bool, assessment: Assessment) -> Status:
@@ -373,4 +380,4 @@ def solver_status(return_status: str, success: bool, assessment: Assessment) -> 
         return "failed"
     if assessment.violations:
         return "infeasible"
-    return "optimal" if success and return_status == "Solve_Succeeded" else "feasible"
+    return "optimal" if success and return_status in CONVERGED else "feasible"

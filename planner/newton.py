@@ -1,0 +1,319 @@
+"""The fast path for problems with no constraints: a damped Newton solve of the same NLP.
+
+Without discs, limits or safeguards the optimal planner's NLP (:mod:`planner.optimal`) has no
+constraint function; its only bounds are on T_f and on the rest-end parameters mu, and they
+are usually inactive at the optimum. Then the optimum is a point where the gradient of
+
+.. math:: f(x) = \\frac{S(P(x)) + w_\\omega\\, \\Theta(P(x))}{T_f} + w_T T_f
+
+vanishes and the Hessian is positive definite, and a Newton iteration finds it in a handful
+of steps at a fraction of Ipopt's overhead (about 0.25 ms an iteration on this machine).
+Here everything is plain numpy, so the fast path needs no CasADi call and no lock:
+
+- the control points are affine in the decision vector, :math:`P = C + G x` (with T_f in x
+  through :math:`P_1 = p_0 + T_f v_0 e_0 / n` at a moving end);
+- :math:`S = \\int_0^1 |Z'|^2 d\\tau = \\sum_d P_d^T D^T M D P_d` is an exact quadratic
+  form (M the Gram matrix of the Bernstein basis of degree n - 1);
+- :math:`\\Theta = \\int_0^1 \\Omega^2 d\\tau \\approx \\sum_q w_q g(u_q)` on the NLP's graded
+  Gauss nodes, with :math:`u_q = (W, W')(\\tau_q)`, linear in x, and
+  :math:`g(u) = c^2 / N^2`, :math:`c = W \\times W'`, :math:`N = |W|^2`. Its Hessian is the
+  exact :math:`\\sum_q w_q J_q^T \\nabla^2 g(u_q) J_q` with 4 x 4 blocks, far cheaper than
+  the SX Hessian Ipopt evaluates.
+
+The caller accepts a result only when it converged strictly inside the bounds with a positive
+definite Hessian (a strict local minimum, every bound multiplier zero); otherwise it solves
+with Ipopt from the same starting point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner import bezier, quadrature
+from planner.optimal import (
+    GAUSS_ORDER,
+    SolverShape,
+    control_points,
+    decision_size,
+    gram_matrix,
+    reduced_hodograph_matrix,
+)
+
+FloatArray = NDArray[np.float64]
+
+#: Converged when the largest gradient component is below this times max(1, |f|).
+GRADIENT_TOLERANCE = 1e-9
+#: Newton steps before the fast path gives up and leaves the problem to Ipopt. Measured on
+#: 150 random obstacle-free problems: every solve that converged within 10 steps ended at
+#: Ipopt's optimum but one (at a lower cost); among those that took 12 to 30, half did not.
+MAX_ITERATIONS = 10
+#: Steps cut short by a bound before the fast path gives up (the optimum is on a bound).
+MAX_BOUND_HITS = 2
+#: Armijo's sufficient-decrease constant.
+ARMIJO = 1e-4
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    """The outcome of a fast-path solve.
+
+    Attributes
+    ----------
+    x : ndarray
+        Last iterate (the optimum if ``converged``).
+    f : float
+        Objective at ``x``.
+    iterations : int
+        Newton steps taken.
+    converged : bool
+        Gradient below tolerance, strictly inside the bounds, positive definite Hessian.
+    reason : str
+        Why it stopped: ``converged``, ``bound``, ``iterations``, ``non_finite``, ``start``
+        or ``line_search``.
+    """
+
+    x: FloatArray
+    f: float
+    iterations: int
+    converged: bool
+    reason: str
+
+
+@dataclass(frozen=True)
+class NewtonObjective:
+    """The objective of one unconstrained solver shape, as numpy matrices.
+
+    Attributes
+    ----------
+    shape : SolverShape
+    speed_form : ndarray, shape (n + 1, n + 1)
+        :math:`D^T M D`: :math:`\\int |Z'|^2 d\\tau = \\sum_d P_d^T (D^T M D) P_d`.
+    node_weights : ndarray, shape (Q,)
+        Gauss weights of the turn integral.
+    w_basis, dw_basis : ndarray, shape (Q, n + 1)
+        W and W' at the Gauss nodes from the control points P.
+    """
+
+    shape: SolverShape
+    speed_form: FloatArray
+    node_weights: FloatArray
+    w_basis: FloatArray
+    dw_basis: FloatArray
+
+    def bind(self, params: FloatArray) -> BoundObjective:
+        """The objective of one problem, from the solver's parameter vector."""
+        return BoundObjective(self, np.asarray(params, dtype=float))
+
+
+def newton_objective(shape: SolverShape) -> NewtonObjective:
+    """Matrices of the unconstrained objective of ``shape`` (the same terms as the NLP)."""
+    n = shape.degree
+    deriv = bezier.derivative_matrix(n)
+    speed_form = deriv.T @ gram_matrix(n - 1) @ deriv
+    nodes, weights = quadrature.gauss_rule(
+        shape.quadrature_intervals, GAUSS_ORDER, shape.quadrature_grading
+    )
+    reduced = reduced_hodograph_matrix(shape)  # W control points = reduced @ P
+    w_deg = reduced.shape[0] - 1
+    w_basis = bezier.basis_matrix(w_deg, nodes) @ reduced
+    if w_deg > 0:
+        dw_basis = bezier.basis_matrix(w_deg - 1, nodes) @ bezier.derivative_matrix(w_deg) @ reduced
+    else:
+        dw_basis = np.zeros_like(w_basis)
+    return NewtonObjective(shape, speed_form, np.array(weights), w_basis, dw_basis)
+
+
+class BoundObjective:
+    """f, its gradient and Hessian for one problem (the parameters fixed).
+
+    Parameters
+    ----------
+    model : NewtonObjective
+    params : ndarray
+        The solver's parameter vector (:func:`planner.optimal.parameter_size` long).
+    """
+
+    def __init__(self, model: NewtonObjective, params: FloatArray) -> None:
+        shape = model.shape
+        size = decision_size(shape)
+        self.size = size
+        start, goal, e_start, e_goal = (params[k : k + 2, None] for k in (0, 2, 4, 6))
+        v_start, v_goal = params[8], params[9]
+        self.w_omega, self.w_time = float(params[10]), float(params[11])
+        # P is affine in x: evaluate it at x = 0 and at each unit vector (columns).
+        steps = np.hstack([np.zeros((size, 1)), np.eye(size)])
+        pts = control_points(shape, steps, start, goal, e_start, e_goal, v_start, v_goal)
+        stacked = np.stack([np.broadcast_to(q, (2, size + 1)) for q in pts])  # (n + 1, 2, .)
+        offset = stacked[:, :, 0]  # C, (n + 1, 2)
+        linear = stacked[:, :, 1:] - offset[:, :, None]  # G, (n + 1, 2, size)
+        # S(x) = x^T A x + 2 b^T x + s0 with A = sum_d G_d^T K G_d, b = sum_d G_d^T K C_d.
+        form = model.speed_form
+        k_linear = np.einsum("jk,kdi->jdi", form, linear)
+        self.speed_a = np.einsum("jdi,jdk->ik", linear, k_linear)
+        self.speed_b = np.einsum("jdi,jd->i", k_linear, offset)
+        self.speed_0 = float(np.einsum("jd,jk,kd->", offset, form, offset))
+        # u_q = (Wx, Wy, W'x, W'y)(tau_q) = u0_q + J_q x.
+        nodes = model.node_weights.size
+        self.u0 = np.hstack([model.w_basis @ offset, model.dw_basis @ offset])  # (Q, 4)
+        jac = np.concatenate(
+            [
+                np.einsum("qk,kdi->qdi", model.w_basis, linear),
+                np.einsum("qk,kdi->qdi", model.dw_basis, linear),
+            ],
+            axis=1,
+        )  # (Q, 4, size)
+        self.jac_flat = jac.reshape(4 * nodes, size)
+        self.jac_rows = tuple(np.ascontiguousarray(jac[:, k, :]) for k in range(4))
+        self.weights = model.node_weights
+
+    def value(self, x: FloatArray) -> float:
+        """f(x); inf where it is not defined (T_f <= 0 or W = 0 at a node)."""
+        final_time = x[0]
+        if not final_time > 0.0:
+            return np.inf
+        speed = x @ self.speed_a @ x + 2.0 * self.speed_b @ x + self.speed_0
+        u = self.u0 + (self.jac_flat @ x).reshape(-1, 4)
+        cross = u[:, 0] * u[:, 3] - u[:, 1] * u[:, 2]
+        norm2 = u[:, 0] ** 2 + u[:, 1] ** 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            turn = self.weights @ (cross**2 / norm2**2)
+        value = (speed + self.w_omega * turn) / final_time + self.w_time * final_time
+        return float(value) if np.isfinite(value) else np.inf
+
+    def derivatives(self, x: FloatArray) -> tuple[float, FloatArray, FloatArray]:
+        """f(x), its gradient and its Hessian (exact)."""
+        final_time = x[0]
+        speed = x @ self.speed_a @ x + 2.0 * self.speed_b @ x + self.speed_0
+        speed_grad = 2.0 * (self.speed_a @ x + self.speed_b)
+        u = self.u0 + (self.jac_flat @ x).reshape(-1, 4)
+        wx, wy, dx, dy = u.T
+        cross = wx * dy - wy * dx
+        inv = 1.0 / (wx * wx + wy * wy)
+        w = self.weights
+        # Per node g = c^2 / N^2 with c = u0 u3 - u1 u2, N = u0^2 + u1^2:
+        #   dg = a dc + b dN, a = 2c/N^2, b = -2c^2/N^3, dc = (u3, -u2, -u1, u0),
+        #   dN = (2 u0, 2 u1, 0, 0);
+        #   d2g = 2/N^2 dc dc^T - 4c/N^3 (dc dN^T + dN dc^T) + 6c^2/N^4 dN dN^T
+        #         + a d2c + b d2N.
+        # With J_q = du_q/dx, Vc = J^T dc and Vn = J^T dN, sum_q w_q J_q^T d2g_q J_q is
+        # A^T diag(d) A + Y + Y^T with A = [Vc; Vn; J0; J1] and
+        # Y = Vc^T diag(-4wc/N^3) Vn + J0^T diag(wa) J3 - J1^T diag(wa) J2.
+        j0, j1, j2, j3 = self.jac_rows
+        vc = dy[:, None] * j0 - dx[:, None] * j1 - wy[:, None] * j2 + wx[:, None] * j3
+        vn = 2.0 * (wx[:, None] * j0 + wy[:, None] * j1)
+        c_inv2 = cross * inv * inv
+        a = 2.0 * c_inv2
+        b = -2.0 * cross * c_inv2 * inv
+        turn = float(w @ (cross * c_inv2))
+        wa, wb = w * a, w * b
+        turn_grad = vc.T @ wa + vn.T @ wb
+        stacked = np.concatenate([vc, vn, j0, j1])
+        diag = np.concatenate(
+            [2.0 * w * inv * inv, 6.0 * w * cross * c_inv2 * inv * inv, 2 * wb, 2 * wb]
+        )
+        cross_terms = np.concatenate([vc, j0, j1]).T @ np.concatenate(
+            [(-2.0 * wa * inv)[:, None] * vn, wa[:, None] * j3, -wa[:, None] * j2]
+        )
+        turn_hess = stacked.T @ (diag[:, None] * stacked) + cross_terms + cross_terms.T
+        # F = S + w_omega Theta; f = F / T + w_T T with T = x[0]:
+        # grad f = grad F / T + (w_T - F / T^2) e0,
+        # hess f = hess F / T - (grad F e0^T + e0 grad F^T) / T^2 + 2 F / T^3 e0 e0^T.
+        big_f = speed + self.w_omega * turn
+        grad_f = speed_grad + self.w_omega * turn_grad
+        hess_f = 2.0 * self.speed_a + self.w_omega * turn_hess
+        value = big_f / final_time + self.w_time * final_time
+        grad = grad_f / final_time
+        grad[0] += self.w_time - big_f / final_time**2
+        hess = hess_f / final_time
+        hess[0, :] -= grad_f / final_time**2
+        hess[:, 0] -= grad_f / final_time**2
+        hess[0, 0] += 2.0 * big_f / final_time**3
+        return float(value), grad, hess
+
+
+def minimise(
+    objective: BoundObjective,
+    x0: FloatArray,
+    lbx: FloatArray,
+    ubx: FloatArray,
+    max_iterations: int = MAX_ITERATIONS,
+) -> NewtonResult:
+    """Damped Newton from ``x0``, kept strictly inside ``lbx <= x <= ubx``.
+
+    Variables with equal bounds stay fixed. A step is the Newton direction of the Hessian,
+    shifted by :math:`\\lambda I` (Levenberg) until its Cholesky factor exists; it is cut to
+    99% of the way to the nearest bound, then halved until Armijo's condition
+    :math:`f(x + \\alpha d) \\le f(x) + 10^{-4} \\alpha \\nabla f^T d` holds.
+
+    Parameters
+    ----------
+    objective : BoundObjective
+    x0, lbx, ubx : ndarray, shape (size,)
+        Start and bounds (T_f in s, mu in m; infinite where unbounded).
+    max_iterations : int
+        Newton steps allowed. Few on purpose: a problem that needs many is one where
+        Newton and Ipopt may end in different local minima, and it is left to Ipopt.
+    """
+    x = np.array(x0, dtype=float)
+    free = lbx < ubx
+    all_free = bool(np.all(free))
+    index = np.flatnonzero(free)
+    bounded = [int(i) for i in index if np.isfinite(lbx[i]) or np.isfinite(ubx[i])]
+    if not (np.all(x[free] > lbx[free]) and np.all(x[free] < ubx[free])):
+        return NewtonResult(x, np.inf, 0, False, "start")
+    if not np.all(np.isfinite(x)):
+        return NewtonResult(x, np.inf, 0, False, "non_finite")
+    bound_hits = 0
+    for iteration in range(max_iterations + 1):
+        value, grad, hess = objective.derivatives(x)
+        g, h = (grad, hess) if all_free else (grad[index], hess[np.ix_(index, index)])
+        if not (np.isfinite(value) and np.all(np.isfinite(h)) and np.all(np.isfinite(g))):
+            return NewtonResult(x, np.inf, iteration, False, "non_finite")
+        shifted, shift = _positive_definite(h)
+        if np.max(np.abs(g), initial=0.0) <= GRADIENT_TOLERANCE * max(1.0, abs(value)):
+            # A strict local minimum only if the Hessian is positive definite as it is.
+            return NewtonResult(x, value, iteration, shift == 0.0, "converged")
+        if iteration == max_iterations or shifted is None:
+            break
+        step = np.zeros_like(x)
+        step[index] = np.linalg.solve(shifted, -g)
+        # Fraction to the boundary: keep 1% of the distance to any bound.
+        alpha = 1.0
+        for i in bounded:
+            if step[i] < 0.0 and x[i] + step[i] <= lbx[i]:
+                alpha = min(alpha, 0.99 * (lbx[i] - x[i]) / step[i])
+            elif step[i] > 0.0 and x[i] + step[i] >= ubx[i]:
+                alpha = min(alpha, 0.99 * (ubx[i] - x[i]) / step[i])
+        if alpha < 1.0:
+            bound_hits += 1
+            if bound_hits > MAX_BOUND_HITS:
+                return NewtonResult(x, value, iteration, False, "bound")
+        slope = float(g @ step[index])
+        for _ in range(40):
+            trial = x + alpha * step
+            if objective.value(trial) <= value + ARMIJO * alpha * slope:
+                break
+            alpha *= 0.5
+        else:
+            return NewtonResult(x, value, iteration, False, "line_search")
+        x = trial
+    return NewtonResult(x, value, max_iterations, False, "iterations")
+
+
+def _positive_definite(h: FloatArray) -> tuple[FloatArray | None, float]:
+    """h + lambda I for the smallest lambda tried (0, then 1e-10 max|h_ii| times 4^k) that
+    has a Cholesky factor, and lambda; None if none does."""
+    scale = max(1.0, float(np.max(np.abs(np.diag(h)), initial=0.0)))
+    shift = 0.0
+    shifted = h
+    for _ in range(60):
+        try:
+            np.linalg.cholesky(shifted)
+            return shifted, shift
+        except np.linalg.LinAlgError:
+            shift = 1e-10 * scale if shift == 0.0 else 4.0 * shift
+            shifted = h + shift * np.eye(h.shape[0])
+    return None, shift

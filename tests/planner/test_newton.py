@@ -1,0 +1,139 @@
+"""The Newton fast path for problems without constraints, against Ipopt on the same NLP."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from planner import Problem, guess, plan, planning
+from planner.newton import minimise, newton_objective
+from planner.optimal import SolverCache, build
+from planner.planning import _bounds, _fit, _parameters, shape_of
+from planner.result import NEWTON_CONVERGED
+
+SEED = {"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": {"x": 5.0, "y": 5.0, "theta": 0.0}}
+#: Obstacle-free problems the fast path solves: rest to rest, moving ends, a sideways goal,
+#: a fixed final time, other weights.
+FAST = {
+    "seed": SEED,
+    "moving start": {
+        "start": {"x": 0.0, "y": 0.0, "theta": math.pi / 2, "v": 1.0},
+        "goal": {"x": 5.0, "y": 5.0, "theta": 0.0},
+    },
+    "moving both": {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.3, "v": 0.5},
+        "goal": {"x": 4.0, "y": -1.0, "theta": -0.2, "v": 0.8},
+    },
+    "sideways": {
+        "start": {"x": 1.0, "y": -2.0, "theta": 1.0},
+        "goal": {"x": 3.0, "y": 4.0, "theta": 2.5},
+    },
+    "fixed time": {**SEED, "final_time": 6.0},
+    "weights": {**SEED, "weights": {"omega": 1.0, "time": 3.0}},
+}
+#: The turn-around: Newton's first step runs mu_0 into its bound, so Ipopt solves it.
+TURN_AROUND = {
+    "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+    "goal": {"x": -2.0, "y": 1.5, "theta": math.pi},
+}
+
+
+def _ipopt_only(monkeypatch: pytest.MonkeyPatch, problem: Problem):
+    with monkeypatch.context() as patch:
+        patch.setattr(planning, "_newton_solve", lambda *args: None)
+        return plan(problem, cache=SolverCache())
+
+
+def _nlp(data: dict):
+    problem = Problem.from_dict(data)
+    shape = shape_of(problem)
+    params = _parameters(problem, shape, np.zeros(0), {}, np.zeros((0, shape.disc_samples)))
+    x0 = _fit(problem, shape, next(iter(guess.iter_routes(problem))))
+    return problem, shape, params, x0
+
+
+@pytest.mark.parametrize("name", ["seed", "moving both"])
+def test_derivatives_match_casadi(name):
+    """f, gradient and Hessian in numpy equal those of the CasADi NLP Ipopt solves."""
+    _, shape, params, x0 = _nlp(FAST[name])
+    compiled = build(shape)
+    objective = newton_objective(shape).bind(params)
+    rng = np.random.default_rng(3)
+    for x in (x0, x0 + 0.05 * rng.standard_normal(x0.size)):
+        value, grad, hess = objective.derivatives(x)
+        f_ref = float(compiled.solver.get_function("nlp_f")(x, params))
+        g_ref = np.asarray(compiled.solver.get_function("nlp_grad_f")(x, params)[1]).ravel()
+        upper = np.asarray(compiled.solver.get_function("nlp_hess_l")(x, params, 1.0, []))
+        h_ref = np.triu(upper) + np.triu(upper, 1).T
+        assert value == pytest.approx(f_ref, rel=1e-13)
+        assert objective.value(x) == pytest.approx(f_ref, rel=1e-13)
+        np.testing.assert_allclose(grad, g_ref, rtol=0, atol=1e-12 * np.abs(g_ref).max())
+        np.testing.assert_allclose(hess, h_ref, rtol=0, atol=1e-12 * np.abs(h_ref).max())
+
+
+@pytest.mark.parametrize("name", list(FAST))
+def test_fast_path_gives_ipopts_plan(name, monkeypatch):
+    problem = Problem.from_dict(FAST[name])
+    fast = plan(problem, cache=SolverCache())
+    slow = _ipopt_only(monkeypatch, problem)
+    assert fast.solver.return_status == NEWTON_CONVERGED
+    assert slow.solver.return_status == "Solve_Succeeded"
+    assert fast.status == slow.status == "optimal"
+    assert fast.solver.objective == pytest.approx(slow.solver.objective, rel=1e-9)
+    assert fast.cost == pytest.approx(slow.cost, rel=1e-9)
+    assert fast.final_time == pytest.approx(slow.final_time, rel=1e-6)
+    np.testing.assert_allclose(fast.curve.points, slow.curve.points, atol=1e-5)
+    assert fast.violations == ()
+    assert fast.warm.lam_x.shape == fast.warm.x.shape and not np.any(fast.warm.lam_x)
+
+
+def test_warm_start_from_a_fast_plan():
+    first = plan(Problem.from_dict(SEED))
+    moved = Problem.from_dict({**SEED, "goal": {"x": 5.2, "y": 4.9, "theta": 0.1}})
+    cold = plan(moved)
+    warm = plan(moved, warm_start=first)
+    assert warm.solver.return_status == cold.solver.return_status == NEWTON_CONVERGED
+    assert warm.status == "optimal"
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-9)
+    assert warm.solver.iterations < cold.solver.iterations
+
+
+def test_fallback_where_newton_runs_into_a_bound(monkeypatch):
+    problem, shape, params, x0 = _nlp(TURN_AROUND)
+    lbx, ubx = _bounds(problem, shape)
+    outcome = minimise(newton_objective(shape).bind(params), x0, lbx, ubx)
+    assert not outcome.converged and outcome.reason == "bound"
+    result = plan(problem, cache=SolverCache())
+    assert result.solver.return_status == "Solve_Succeeded"
+    assert result.status == "optimal"
+    assert result.cost == pytest.approx(_ipopt_only(monkeypatch, problem).cost, rel=1e-12)
+
+
+def test_fallback_where_the_optimum_is_on_a_bound():
+    # Without a time weight the optimum is at the largest final time: a bound is active.
+    result = plan(Problem.from_dict({**SEED, "weights": {"omega": 0.1, "time": 0.0}}))
+    assert result.solver.return_status == "Solve_Succeeded"
+    assert result.final_time == pytest.approx(Problem.from_dict(SEED).final_time_bounds[1])
+
+
+def test_no_fast_path_with_constraints():
+    with_disc = {**SEED, "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1.0}]}
+    with_limit = {**SEED, "limits": {"v_max": 0.8}}
+    for data in (with_disc, with_limit):
+        problem = Problem.from_dict(data)
+        cache = SolverCache()
+        result = plan(problem, cache=cache)
+        assert result.solver.return_status == "Solve_Succeeded"
+        with cache.lease(shape_of(problem)) as compiled:
+            assert compiled.newton is None
+
+
+def test_newton_stops_at_its_step_limit():
+    problem, shape, params, x0 = _nlp(FAST["sideways"])
+    lbx, ubx = _bounds(problem, shape)
+    outcome = minimise(newton_objective(shape).bind(params), x0, lbx, ubx, max_iterations=1)
+    assert not outcome.converged and outcome.reason == "iterations"
+    start = minimise(newton_objective(shape).bind(params), x0, np.full_like(x0, 1e3), ubx)
+    assert start.reason == "start" and not start.converged
