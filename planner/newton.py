@@ -146,7 +146,7 @@ class BoundObjective:
         # P is affine in x: evaluate it at x = 0 and at each unit vector (columns).
         steps = np.hstack([np.zeros((size, 1)), np.eye(size)])
         pts = control_points(shape, steps, start, goal, e_start, e_goal, v_start, v_goal)
-        stacked = np.stack([np.broadcast_to(q, (2, size + 1)) for q in pts])  # (n + 1, 2, .)
+        stacked = np.stack(np.broadcast_arrays(*pts))  # (n + 1, 2, size + 1)
         offset = stacked[:, :, 0]  # C, (n + 1, 2)
         linear = stacked[:, :, 1:] - offset[:, :, None]  # G, (n + 1, 2, size)
         # S(x) = x^T A x + 2 b^T x + s0 with A = sum_d G_d^T K G_d, b = sum_d G_d^T K C_d.

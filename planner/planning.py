@@ -215,7 +215,7 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
         problem.start.v,
         problem.goal.v,
     )
-    stacked = np.stack([np.broadcast_to(q, (2, size)) for q in pts])  # (n + 1, 2, size)
+    stacked = np.stack(np.broadcast_arrays(*pts))  # (n + 1, 2, size)
     basis = bezier.basis_matrix(n, tau)
     curves = np.einsum("jk,kdc->jdc", basis, stacked)  # (samples, 2, size)
     offset = curves[:, :, 0]
@@ -302,6 +302,8 @@ def place_windows(
         Re-place only these discs and keep the others from ``previous``.
     """
     m = len(problem.obstacles)
+    if m == 0:  # nothing to place: skip the curve's evaluation
+        return DiscWindows(np.zeros((0, count)), np.zeros(0))
     n = points.shape[0] - 1
     values = bezier.evaluate(points, _WINDOW_GRID, 1)
     z, speed = values[0], np.linalg.norm(values[1], axis=1)
@@ -381,7 +383,7 @@ def _points_of(problem: Problem, shape: SolverShape, x: FloatArray) -> FloatArra
     """Control points (n + 1, 2) of a decision vector."""
     start, goal, e_start, e_goal = _ends(problem)
     pts = control_points(shape, x, start, goal, e_start, e_goal, problem.start.v, problem.goal.v)
-    return np.array([np.broadcast_to(np.asarray(q, dtype=float).ravel(), (2,)) for q in pts])
+    return np.stack(np.broadcast_arrays(*pts)).astype(float).reshape(-1, 2)
 
 
 def plan_optimal(
