@@ -285,7 +285,9 @@ class Plan:
             "status": self.status,
             "final_time": self.final_time,
             "cost": {"total": self.cost, "effort": self.cost_effort, "time": self.cost_time},
-            "trajectory": {k: [float(x) for x in v] for k, v in self.trajectory().items()},
+            "trajectory": {
+                k: np.asarray(v, dtype=float).tolist() for k, v in self.trajectory().items()
+            },
             "flat_outputs": self.curve.to_dict(),
             "clearance": None
             if a.certified_lower_bound is None
