@@ -445,7 +445,8 @@ class SummaryRow:
     """Statistics of one (suite, method) group.
 
     ``success`` is the share of ``optimal`` and ``feasible`` records; times are over every
-    record that reached the planner (not ``invalid``), ms; ``cost_ratio`` is the median of
+    record that reached the planner (not ``invalid``), ms, and ``warm_median_ms`` the median
+    of those less each record's solver builds (``build_ms``); ``cost_ratio`` is the median of
     cost / cubic cost over every record with a plan, whatever its status (the cubic itself
     ignores discs and heading at rest, so it is a yardstick, not a rival).
     """
@@ -456,6 +457,7 @@ class SummaryRow:
     success: float
     median_ms: float | None
     p95_ms: float | None
+    warm_median_ms: float | None
     cost_ratio: float | None
     statuses: dict[str, int]
 
@@ -484,7 +486,9 @@ def summarise(records: Iterable[Record]) -> list[SummaryRow]:
 
 
 def _row(suite: str, method: str, records: list[Record]) -> SummaryRow:
-    times = [r["wall_time_ms"] for r in records if r["status"] != "invalid"]
+    reached = [r for r in records if r["status"] != "invalid"]
+    times = [r["wall_time_ms"] for r in reached]
+    warm = [r["wall_time_ms"] - (r.get("build_ms") or 0.0) for r in reached]
     ratios = [
         r["cost"] / r["cubic_cost"]
         for r in records
@@ -500,6 +504,7 @@ def _row(suite: str, method: str, records: list[Record]) -> SummaryRow:
         success=sum(r["status"] in SUCCESS for r in records) / len(records),
         median_ms=float(np.median(times)) if times else None,
         p95_ms=float(np.percentile(times, 95)) if times else None,
+        warm_median_ms=float(np.median(warm)) if warm else None,
         cost_ratio=float(np.median(ratios)) if ratios else None,
         statuses=statuses,
     )
@@ -512,14 +517,16 @@ def _fmt(value: float | None, pattern: str) -> str:
 def summary_table(rows: Sequence[SummaryRow]) -> str:
     """The summary as a Markdown table."""
     lines = [
-        "| suite | method | scenarios | success | median ms | p95 ms | cost / cubic | statuses |",
-        "|---|---|---|---|---|---|---|---|",
+        "| suite | method | scenarios | success | median ms | p95 ms | median ms without builds "
+        "| cost / cubic | statuses |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         statuses = ", ".join(f"{k} {v}" for k, v in sorted(row.statuses.items()))
         lines.append(
             f"| {row.suite} | {row.method} | {row.count} | {row.success:.0%} | "
             f"{_fmt(row.median_ms, '.1f')} | {_fmt(row.p95_ms, '.1f')} | "
+            f"{_fmt(row.warm_median_ms, '.1f')} | "
             f"{_fmt(row.cost_ratio, '.3f')} | {statuses} |"
         )
     return "\n".join(lines)

@@ -284,13 +284,23 @@ class _InProcess:
 
 
 def test_summary_statistics_by_hand() -> None:
-    def record(suite: str, status: str, ms: float, cost: float | None, cubic: float | None) -> dict:
-        return {"suite": suite, "scenario": f"{suite}/{ms}", "method": "optimal", "status": status,
-                "wall_time_ms": ms, "cost": cost, "cubic_cost": cubic}  # fmt: skip
+    def record(
+        suite: str, status: str, ms: float, cost: float | None, cubic: float | None, build=None
+    ) -> dict:
+        return {
+            "suite": suite,
+            "scenario": f"{suite}/{ms}",
+            "method": "optimal",
+            "status": status,
+            "wall_time_ms": ms,
+            "cost": cost,
+            "cubic_cost": cubic,
+            "build_ms": build,
+        }
 
     records = [
         record("narrow", "optimal", 10.0, 9.0, 10.0),
-        record("narrow", "feasible", 20.0, 8.0, 10.0),
+        record("narrow", "feasible", 20.0, 8.0, 10.0, build=4.0),
         record("narrow", "infeasible", 30.0, 12.0, 10.0),
         record("narrow", "invalid", 1.0, None, None),
         record("seed", "optimal", 5.0, 14.0, 15.0),
@@ -299,14 +309,16 @@ def test_summary_statistics_by_hand() -> None:
     narrow = rows["narrow"]
     assert narrow.count == 4 and narrow.success == 0.5
     assert narrow.median_ms == 20.0  # invalid records never reached the planner
+    assert narrow.warm_median_ms == 16.0  # of 10, 20 - 4 and 30
     assert narrow.p95_ms == pytest.approx(np.percentile([10.0, 20.0, 30.0], 95))
     assert narrow.cost_ratio == pytest.approx(0.9)  # median of 0.9, 0.8, 1.2
     assert narrow.statuses == {"optimal": 1, "feasible": 1, "infeasible": 1, "invalid": 1}
     assert rows["all"].count == 5 and rows["all"].success == pytest.approx(3 / 5)
     table = summary_table(summarise(records)).splitlines()
     assert table[0].startswith("| suite | method | scenarios | success | median ms | p95 ms |")
+    assert "| median ms without builds |" in table[0]
     assert table[3] == (
-        "| narrow | optimal | 4 | 50% | 20.0 | 29.0 | 0.900 | "
+        "| narrow | optimal | 4 | 50% | 20.0 | 29.0 | 16.0 | 0.900 | "
         "feasible 1, infeasible 1, invalid 1, optimal 1 |"
     )
     assert [line.split(" | ")[0] for line in table[2:]] == [
