@@ -14,6 +14,7 @@ import contextlib
 import itertools
 import logging
 import multiprocessing as mp
+import os
 import time
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
@@ -113,6 +114,10 @@ class SolverPool:
         w = _Worker(process, parent, loop.create_future())
         self._all.add(w)
         loop.add_reader(parent.fileno(), self._on_message, w)
+        # uvloop (which uvicorn picks when installed) makes a watched fd non-blocking; the
+        # pipe must stay blocking, or recv() of a message larger than the pipe's buffer
+        # fails half read and the worker is taken for dead.
+        os.set_blocking(parent.fileno(), True)
         return w
 
     def _stop(self, w: _Worker) -> None:
