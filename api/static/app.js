@@ -886,6 +886,22 @@
     return `${lines.join("\n")}\n`;
   }
 
+  // The geometry of a problem as a table (weights, limits and method are in the JSON):
+  // one row each for start, goal, every disc and the robot radius, in m, rad and m/s.
+  function problemCsv(p) {
+    const lines = ["kind,x,y,theta,v,radius"];
+    for (const kind of ["start", "goal"]) {
+      const pose = p[kind];
+      lines.push([kind, pose.x, pose.y, pose.theta ?? 0, pose.v ?? 0, ""].join(","));
+    }
+    for (const d of p.obstacles ?? []) lines.push(["obstacle", d.x, d.y, "", "", d.radius].join(","));
+    lines.push(["robot", "", "", "", "", p.robot_radius ?? 0].join(","));
+    return `${lines.join("\n")}\n`;
+  }
+
+  $("#download-problem-csv").addEventListener("click", () => {
+    download("uniplan-problem.csv", "text/csv", problemCsv(problemBody()));
+  });
   $("#download-problem").addEventListener("click", () => {
     download("uniplan-problem.json", "application/json", `${JSON.stringify(problemBody(), null, 2)}\n`);
   });

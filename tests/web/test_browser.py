@@ -302,12 +302,16 @@ def test_problem_loaded_from_json_and_exports_and_screenshot(
     cubic_text = browser.find_element(By.ID, "cubic-numbers").text
     assert "heading error 45.0°" in cubic_text
 
-    for button in ("download-problem", "download-plan-json", "download-plan-csv"):
+    buttons = (
+        "download-problem",
+        "download-problem-csv",
+        "download-plan-json",
+        "download-plan-csv",
+    )
+    for button in buttons:
         browser.find_element(By.ID, button).click()
-    files = {
-        name: downloads / name
-        for name in ("uniplan-problem.json", "uniplan-plan.json", "uniplan-plan.csv")
-    }
+    names = ("uniplan-problem.json", "uniplan-problem.csv", "uniplan-plan.json", "uniplan-plan.csv")
+    files = {name: downloads / name for name in names}
     deadline = time.monotonic() + 10
     while not all(f.exists() for f in files.values()):
         assert time.monotonic() < deadline, f"downloads missing: {list(downloads.iterdir())}"
@@ -315,6 +319,17 @@ def test_problem_loaded_from_json_and_exports_and_screenshot(
     time.sleep(0.2)  # the browser renames the file when complete
     assert json.loads(files["uniplan-problem.json"].read_text()) == scene
     assert json.loads(files["uniplan-plan.json"].read_text())["final_time"] == plan["final_time"]
+    rows = [line.split(",") for line in files["uniplan-problem.csv"].read_text().splitlines()]
+    assert rows[0] == ["kind", "x", "y", "theta", "v", "radius"]
+    by_kind = {row[0]: row for row in rows[1:] if row[0] != "obstacle"}
+    for kind in ("start", "goal"):
+        pose = scene[kind]
+        assert [float(v) for v in by_kind[kind][1:5]] == [
+            pose["x"], pose["y"], pose.get("theta", 0), pose.get("v", 0),
+        ]  # fmt: skip
+    discs = [[float(v) for v in (r[1], r[2], r[5])] for r in rows[1:] if r[0] == "obstacle"]
+    assert discs == [[d["x"], d["y"], d["radius"]] for d in scene["obstacles"]]
+    assert float(by_kind["robot"][5]) == scene.get("robot_radius", 0)
     csv_lines = files["uniplan-plan.csv"].read_text().splitlines()
     assert csv_lines[0] == "t,x,y,theta,v,omega"
     assert len(csv_lines) == 1 + len(plan["trajectory"]["t"])
