@@ -81,8 +81,9 @@ def problem_digest(problem: dict[str, Any]) -> str:
 
 
 def tasks_for(scenarios: Iterable[Scenario], methods: Sequence[str]) -> list[Task]:
-    """Every scenario with every method, in file order."""
-    return [Task(s.suite, s.id, m, s.problem) for s in scenarios for m in methods]
+    """Every scenario with every method, in file order; a method named twice runs once."""
+    unique = list(dict.fromkeys(methods))
+    return [Task(s.suite, s.id, m, s.problem) for s in scenarios for m in unique]
 
 
 def _record(
@@ -153,8 +154,6 @@ def run_task(task: Task, worker: str | None = None) -> Record:
     try:
         result = plan(Problem.from_dict(_with_method(task.problem, task.method)))
         elapsed = 1e3 * (time.perf_counter() - began)
-        cubic = plan(Problem.from_dict(_cubic_at(task.problem, result.final_time)))
-        return _record(task, worker, elapsed, result.to_dict(), cubic.to_dict())
     except InvalidProblem as exc:
         message = "; ".join(f"{e.field}: {e.message}" for e in exc.errors)
         return _record(task, worker, _ms(began), status="invalid", error=message)
@@ -162,6 +161,11 @@ def run_task(task: Task, worker: str | None = None) -> Record:
         return _record(
             task, worker, _ms(began), status="error", error=f"{type(exc).__name__}: {exc}"
         )
+    try:  # the yardstick: if it fails, the plan is still recorded, with no cubic cost
+        cubic = plan(Problem.from_dict(_cubic_at(task.problem, result.final_time))).to_dict()
+    except Exception:
+        cubic = None
+    return _record(task, worker, elapsed, result.to_dict(), cubic)
 
 
 def _ms(began: float) -> float:
@@ -291,21 +295,34 @@ class ServiceBackend:
         self.finished_after_stop: list[Record] = []
 
     def _run_one(self, client: Any, task: Task) -> Record:
-        from api.client import DeadlineExceededError, InvalidProblemError, PlannerError
+        from api.client import (
+            DeadlineExceededError,
+            InvalidProblemError,
+            PlannerError,
+            ServerError,
+        )
 
         began = time.perf_counter()
         try:
             plan = client.plan(_with_method(task.problem, task.method)).model_dump(mode="json")
             elapsed = _ms(began)
-            cubic = client.plan(_cubic_at(task.problem, plan["final_time"]))
-            return _record(task, self.url, elapsed, plan, cubic.model_dump(mode="json"))
         except InvalidProblemError as exc:
             message = "; ".join(f"{e.field}: {e.message}" for e in exc.errors) or str(exc)
             return _record(task, self.url, _ms(began), status="invalid", error=message)
         except DeadlineExceededError as exc:
             return _record(task, self.url, _ms(began), status="timeout", error=str(exc))
-        except PlannerError as exc:
+        except ServerError as exc:  # the planner broke down on this scenario, in the service
             return _record(task, self.url, _ms(began), status="error", error=str(exc))
+        except PlannerError as exc:
+            # Unreachable, unauthorised or overloaded: a fact about the service, not about
+            # the scenario. Nothing is recorded; the batch stops and a rerun resumes.
+            raise ServiceUnavailable(f"{self.url}: {exc}") from exc
+        try:
+            cubic = client.plan(_cubic_at(task.problem, plan["final_time"]))
+            cubic_json = cubic.model_dump(mode="json")
+        except PlannerError:
+            cubic_json = None
+        return _record(task, self.url, elapsed, plan, cubic_json)
 
     def run(self, tasks: Sequence[Task]) -> Generator[Record, None, None]:
         from api.client import PlannerClient
@@ -323,32 +340,65 @@ class ServiceBackend:
 # --- the output file -----------------------------------------------------------------------
 
 
+class ServiceUnavailable(RuntimeError):
+    """The service backend cannot reach, or may not use, the service: the batch stops."""
+
+
 class RecordsMismatch(ValueError):
     """The output file holds records of other problems under the same scenario ids."""
 
 
-def read_records(path: Path) -> list[Record]:
-    """Records of a JSON Lines file; a torn last line is dropped (and cut from the file)."""
+class RecordsFileError(ValueError):
+    """A records file with a line that is not a record; the message names the line."""
+
+
+#: Fields every record has (the summary and the resume read them).
+RECORD_KEYS = ("suite", "scenario", "method", "status", "wall_time_ms")
+
+
+def _as_record(line: bytes) -> Record | None:
+    try:
+        record = json.loads(line)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    if not isinstance(record, dict) or any(key not in record for key in RECORD_KEYS):
+        return None
+    return record
+
+
+def read_records(path: Path, repair: bool = False) -> list[Record]:
+    """Records of a JSON Lines file.
+
+    Only the last line can be torn (a run killed while writing it): one without a newline
+    that is not a record is dropped, and cut from the file when ``repair`` is true (the runner
+    does so before it appends). Blank lines are skipped.
+
+    Raises
+    ------
+    RecordsFileError
+        On any other line that is not a record (not JSON, or missing a field of
+        :data:`RECORD_KEYS`), naming it; nothing is cut.
+    """
     if not path.exists():
         return []
     data = path.read_bytes()
+    lines = data.splitlines(keepends=True)
     records: list[Record] = []
-    good = 0  # bytes up to the end of the last complete record
-    for line in data.splitlines(keepends=True):
-        try:
-            record = json.loads(line) if line.endswith(b"\n") else None
-        except json.JSONDecodeError:
-            record = None
-        if record is None:
-            if line.strip():
-                break  # a torn write: only the last line can be one
-            good += len(line)
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
             continue
-        records.append(record)
-        good += len(line)
-    if good < len(data):
-        with path.open("r+b") as handle:
-            handle.truncate(good)
+        record = _as_record(line)
+        if record is not None:
+            records.append(record)
+            continue
+        if number == len(lines) and not line.endswith(b"\n"):  # torn
+            if repair:
+                with path.open("r+b") as handle:
+                    handle.truncate(len(data) - len(line))
+            break
+        raise RecordsFileError(
+            f"{path}:{number}: not a record (a JSON object with {', '.join(RECORD_KEYS)})"
+        )
     return records
 
 
@@ -395,7 +445,7 @@ def run_batch(
     Each line is flushed and synced as soon as its task finishes, so a crash or ``Ctrl-C``
     loses at most the tasks still running.
     """
-    done = read_records(output)
+    done = read_records(output, repair=True)
     todo = pending_tasks(tasks, done)
     written: list[Record] = []
     interrupted = False

@@ -25,6 +25,7 @@ from planner.batch import (
     METHODS,
     DaskBackend,
     ProcessBackend,
+    RecordsFileError,
     RecordsMismatch,
     ServiceBackend,
     plan_of,
@@ -121,6 +122,8 @@ def _problem_from_args(args: argparse.Namespace) -> dict[str, Any]:
     if args.goal is not None:
         data["goal"] = _pose(args.goal, "--goal")
     if args.obstacle:
+        if not isinstance(data.get("obstacles", []), list):
+            _fail("obstacles: must be a list (to add --obstacle to it)")
         data["obstacles"] = [
             *data.get("obstacles", []),
             *(_numbers(o, "--obstacle", ("x", "y", "radius"), 3) for o in args.obstacle),
@@ -214,7 +217,9 @@ def cmd_rollout(args: argparse.Namespace) -> int:
     request = _rollout_request(args)
     run = rollout(RolloutRequest.from_dict(request))
     document = run.to_dict()
-    print(json.dumps(document["metrics"], indent=2))
+    # The metrics go to stdout, unless the run itself does (--output -).
+    metrics_out = sys.stderr if args.output == "-" else sys.stdout
+    print(json.dumps(document["metrics"], indent=2), file=metrics_out)
     if args.output:
         _write(render(document, args.format), args.output)
     if args.plot:
@@ -271,7 +276,12 @@ def _open_when_ready(url: str, timeout: float = 300.0) -> None:
 
 
 def _suites_flag(value: str | None) -> list[str] | None:
-    return None if value is None else [s.strip() for s in value.split(",") if s.strip()]
+    if value is None:
+        return None
+    names = [s.strip() for s in value.split(",") if s.strip()]
+    if not names:
+        _fail("--suites: name at least one suite")
+    return names
 
 
 def _scenarios(args: argparse.Namespace) -> list[Scenario]:
@@ -314,7 +324,10 @@ def _write_batch_plots(records: list[dict[str, Any]], folder: str) -> None:
     from planner import plot
 
     out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _fail(f"--plots: cannot write to {folder}: {exc.strerror or exc}")
     records = sorted(records, key=record_order)  # suites and methods in a fixed order
     _save(plot.plot_distributions(records), out / "distributions.png")
     drawable = [r for r in records if r["method"] == "optimal" and r.get("flat_outputs")]
@@ -343,7 +356,7 @@ def cmd_bench_run(args: argparse.Namespace) -> int:
     backend = _backend(args)
     try:
         outcome = run_batch(tasks, output, backend, progress=not args.no_progress)
-    except RecordsMismatch as exc:
+    except (RecordsMismatch, RecordsFileError) as exc:
         _fail(f"--output: {exc}")
     except OSError as exc:
         _fail(f"--output: cannot write {output}: {exc.strerror or exc}")
@@ -354,8 +367,8 @@ def cmd_bench_run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_UNSAFE
-    ids = {s.id for s in scenarios}
-    records = [r for r in read_records(output) if r["scenario"] in ids]
+    keys = {task.key for task in tasks}
+    records = [r for r in read_records(output) if (r["scenario"], r["method"]) in keys]
     print(
         f"{len(outcome.written)} plans run, {outcome.skipped} already in {output}"
         + (" (interrupted; rerun to resume)" if outcome.interrupted else ""),
@@ -369,9 +382,12 @@ def cmd_bench_run(args: argparse.Namespace) -> int:
 
 def cmd_bench_summary(args: argparse.Namespace) -> int:
     path = Path(args.records)
-    if not path.exists():
-        _fail(f"records: {path} does not exist")
-    records = read_records(path)
+    if not path.is_file():
+        _fail(f"records: {path} is not a file")
+    try:
+        records = read_records(path)
+    except RecordsFileError as exc:
+        _fail(f"records: {exc}")
     if not records:
         _fail(f"records: {path} holds no records")
     print(summary_table(summarise(records)))
@@ -395,7 +411,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def _add_problem_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "problem", nargs="?", help="Problem JSON file, or '-' for stdin (default: stdin if piped)"
+        "problem",
+        nargs="?",
+        help="Problem JSON file, or '-' for stdin (default: stdin if piped and no --start or "
+        "--goal is given; flags override the file's fields)",
     )
     parser.add_argument("--start", help="start pose x,y,theta[,v] (m, m, rad, m/s)")
     parser.add_argument("--goal", help="goal pose x,y,theta[,v]; negative: --goal=-1,2,0")
@@ -543,6 +562,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INVALID
     except ImportError as exc:
         print(f"uniplan: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except OSError as exc:  # a file that cannot be read or written
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"uniplan: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_INVALID
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED

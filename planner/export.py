@@ -7,7 +7,7 @@ they read back exactly.
 - ``csv``: header ``t,x,y,theta,v,omega``; s, m, m, rad, m/s, rad/s.
 - ``tum``: the TUM RGB-D trajectory format, ``timestamp tx ty tz qx qy qz qw`` a line,
   separated by spaces, ``#`` for comments; z = 0 and the yaw as a unit quaternion.
-- ``ros``: JSON shaped like a ROS 2 trajectory message (see :func:`to_ros`).
+- ``ros``: JSON in ROS 2 message shapes, a header and timed points (see :func:`to_ros`).
 """
 
 from __future__ import annotations
@@ -61,9 +61,11 @@ def _duration(seconds: float) -> dict[str, int]:
 
 
 def to_ros(trajectory: Mapping[str, Sequence[float]], frame_id: str = "map") -> dict[str, Any]:
-    """A trajectory shaped like a ROS 2 ``nav_msgs`` trajectory message.
+    """A trajectory as JSON in ROS 2 message shapes.
 
-    ``{"header": {"stamp", "frame_id"}, "points": [...]}``; each point has
+    ``{"header": {"stamp", "frame_id"}, "points": [...]}`` (a ``std_msgs/Header`` and a list of
+    points shaped like ``trajectory_msgs/MultiDOFJointTrajectoryPoint`` for one body, with
+    the names of ``nav_msgs``: ``pose`` and ``twist``); each point has
     ``time_from_start`` (``{"sec", "nanosec"}``), ``pose`` (``position`` in m, ``orientation``
     the yaw quaternion) and ``twist`` in the body frame (``linear.x = v`` in m/s,
     ``angular.z = omega`` in rad/s, the rest 0).

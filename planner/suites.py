@@ -24,6 +24,7 @@ The suites (:data:`SUITES`), each from :func:`generate` with a seed:
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from collections.abc import Callable, Iterable, Sequence
@@ -117,7 +118,11 @@ def parse_suite(text: str, source: str = "<suite>") -> list[Scenario]:
 
 def read_suite(path: Path) -> list[Scenario]:
     """Scenarios of a suite file (see :func:`parse_suite`)."""
-    return parse_suite(path.read_text(), str(path))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise SuiteFormatError(f"{path}: not UTF-8 text ({exc.reason})") from None
+    return parse_suite(text, str(path))
 
 
 # --- generators ----------------------------------------------------------------------------
@@ -126,13 +131,14 @@ def read_suite(path: Path) -> list[Scenario]:
 def _seed_problems(rng: np.random.Generator, count: int) -> list[dict[str, Any]]:
     del rng, count  # fixed problems
     with_disc = {**SEED_PROBLEM, "obstacles": [SEED_DISC]}
-    return [
+    problems = [
         SEED_PROBLEM,
         with_disc,
         {**with_disc, "robot_radius": 0.2},
         {**with_disc, "weights": {"omega": 1.0, "time": 1.0}},
         {**SEED_PROBLEM, "final_time": 10.0},
     ]
+    return copy.deepcopy(problems)  # scenarios never share the module's dicts
 
 
 def _route_exists(problem: dict[str, Any]) -> bool:

@@ -15,10 +15,11 @@ import numpy as np
 import pytest
 
 import planner
-from api.loopback import LoopbackServer
+from api.loopback import LoopbackServer, free_port
 from planner.batch import (
     DaskBackend,
     ProcessBackend,
+    RecordsFileError,
     RecordsMismatch,
     ServiceBackend,
     Task,
@@ -375,3 +376,56 @@ def test_generated_scenes_are_what_their_suite_says() -> None:
             else:  # moving away from the goal direction by 0.5 to 2.1 rad
                 away = abs(start.theta - np.arctan2(goal.y - start.y, goal.x - start.x))
                 assert 0.5 - 1e-9 <= away <= 2.1 + 1e-9
+
+
+def test_only_a_torn_last_line_is_dropped_and_a_bad_line_elsewhere_is_refused(
+    tmp_path: Path,
+) -> None:
+    out = tmp_path / "records.jsonl"
+    run_batch(tasks_for(generate(["seed"])[:3], ["cubic"]), out, _InProcess(), progress=False)
+    good = out.read_bytes()
+    lines = good.splitlines(keepends=True)
+    # A torn last line: dropped on reading, cut from the file only when repairing.
+    out.write_bytes(good + b'{"suite": "seed", "scen')
+    assert len(read_records(out)) == 3 and out.read_bytes() != good
+    assert len(read_records(out, repair=True)) == 3 and out.read_bytes() == good
+    # A broken line in the middle (a hand edit, a null) is an error naming it; nothing is cut.
+    for bad in (b'{"suite": oops}\n', b"null\n", b'{"suite": "seed"}\n'):
+        edited = lines[0] + bad + b"".join(lines[1:])
+        out.write_bytes(edited)
+        with pytest.raises(RecordsFileError, match=re.escape(f"{out}:2: not a record")):
+            read_records(out, repair=True)
+        assert out.read_bytes() == edited
+    done = subprocess.run(
+        [str(UNIPLAN), "bench", "summary", str(out)], capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 2 and f"records: {out}:2: not a record" in done.stderr
+    done = subprocess.run(
+        [str(UNIPLAN), "bench", "summary", str(tmp_path)], capture_output=True, text=True
+    )
+    assert done.returncode == 2 and "is not a file" in done.stderr
+
+
+def test_a_method_named_twice_runs_once() -> None:
+    tasks = tasks_for(generate(["seed"])[:2], ["cubic", "cubic"])
+    assert [t.key for t in tasks] == [("seed/000", "cubic"), ("seed/001", "cubic")]
+
+
+def test_an_unreachable_service_stops_the_batch_and_records_nothing(tmp_path: Path) -> None:
+    out = tmp_path / "records.jsonl"
+    url = f"http://127.0.0.1:{free_port()}"  # nothing listens there
+    done = subprocess.run(
+        [str(UNIPLAN), "bench", "run", "--suites", "seed", "-o", str(out), "--url", url,
+         "--no-progress"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 1, done.stderr
+    assert "the batch stopped: ServiceUnavailable" in done.stderr
+    assert read_records(out) == []  # a rerun, once the service is up, plans everything
+
+
+def test_a_suite_file_that_is_not_text_is_refused(tmp_path: Path) -> None:
+    suite = tmp_path / "suite.jsonl"
+    suite.write_bytes(b"\xff\xfe\x00binary")
+    with pytest.raises(SuiteFormatError, match="not UTF-8"):
+        read_suite(suite)
