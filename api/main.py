@@ -36,6 +36,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        # The service's own log lines (solver processes ready, replaced, failed jobs), when
+        # nothing else configured logging; importing this module configures nothing.
+        logging.basicConfig(
+            level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s"
+        )
         pool = SolverPool(settings.workers, settings.queue, settings.warm_slots)
         await pool.start()
         app.state.pool = pool
@@ -64,5 +69,4 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     return app
 
 
-logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
 app = create_app()
