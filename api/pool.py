@@ -10,11 +10,10 @@ terminated; a replacement starts and warms up while the others serve.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import itertools
 import logging
 import multiprocessing as mp
-import os
+import threading
 import time
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
@@ -113,19 +112,36 @@ class SolverPool:
         child.close()
         w = _Worker(process, parent, loop.create_future())
         self._all.add(w)
-        loop.add_reader(parent.fileno(), self._on_message, w)
-        # uvloop (which uvicorn picks when installed) makes a watched fd non-blocking; the
-        # pipe must stay blocking, or recv() of a message larger than the pipe's buffer
-        # fails half read and the worker is taken for dead.
-        os.set_blocking(parent.fileno(), True)
+        threading.Thread(
+            target=self._read, args=(w, loop), daemon=True, name=f"uniplan-reader-{process.pid}"
+        ).start()
         return w
 
+    def _read(self, w: _Worker, loop: asyncio.AbstractEventLoop) -> None:
+        """Read a worker's messages, in a thread of its own, and hand each to the loop.
+
+        Blocking reads in a thread: the event loop never waits on a pipe (a worker stopped
+        mid-message cannot freeze it), and the pipe stays blocking whatever the loop does
+        with fds it watches (uvloop makes them non-blocking, and a half-read answer was
+        once taken for a dead worker). The thread alone closes the pipe, once the worker
+        has gone, so its fd cannot be reused under a read in progress.
+        """
+        while True:
+            try:
+                message = w.conn.recv()
+            except (EOFError, OSError):
+                message = None
+            if message is None:
+                w.conn.close()
+            try:
+                loop.call_soon_threadsafe(self._on_message, w, message)
+            except RuntimeError:  # the loop has closed: the pool is gone
+                return
+            if message is None:
+                return
+
     def _stop(self, w: _Worker) -> None:
-        loop = asyncio.get_running_loop()
-        with contextlib.suppress(Exception):
-            loop.remove_reader(w.conn.fileno())
-        with contextlib.suppress(Exception):
-            w.conn.close()
+        """End a worker; its reader thread sees the pipe close and closes its end."""
         if w.process.is_alive():
             w.process.terminate()
             w.process.join(timeout=2)
@@ -136,12 +152,13 @@ class SolverPool:
             if not future.done():
                 future.set_exception(JobFailed("worker stopped"))
 
-    def _on_message(self, w: _Worker) -> None:
-        try:
-            message = w.conn.recv()
-        except (EOFError, OSError):
-            self._on_death(w)
+    def _on_message(self, w: _Worker, message: Any) -> None:
+        if message is None:  # the pipe closed
+            if w in self._all:  # not stopped by us: it died
+                self._on_death(w)
             return
+        if w not in self._all:
+            return  # a late answer from a worker already stopped
         if message[0] == "ready":
             log.info("solver process %s ready after %.1f s of warm-up", message[1], message[2])
             if not w.ready.done():

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
+import os
+import signal
 
 import uvloop
 
@@ -15,6 +18,17 @@ PROBLEM = {
     "method": "cubic",
     "final_time": 5.0,
     "samples": 10001,  # a response of about 1 MB: many times a pipe's buffer
+}
+
+# A walled-off goal with heavy options: seconds of solving, so a 1 s deadline passes first.
+SLOW = {
+    "start": {"x": 0, "y": 0, "theta": 0},
+    "goal": {"x": 5, "y": 5, "theta": 0},
+    "obstacles": [
+        {"x": 5 + 1.6 * math.cos(a), "y": 5 + 1.6 * math.sin(a), "radius": 0.75}
+        for a in [2 * math.pi * k / 12 for k in range(12)]
+    ],
+    "options": {"max_attempts": 20, "degree": 20, "disc_samples": 40, "max_wall_time": 600},
 }
 
 
@@ -33,3 +47,31 @@ def test_large_answers_under_uvloop_leave_every_worker_alive():
     replaced, answered, lengths = uvloop.run(main())
     assert replaced == 0
     assert answered == 12 and set(lengths) == {10001}
+
+
+def test_a_stopped_worker_is_replaced_at_the_deadline_and_the_loop_stays_free():
+    # SIGSTOP freezes the worker mid-job; the deadline must still fire (the loop never waits
+    # on a pipe), the frozen process be ended, and its replacement serve.
+    async def main() -> tuple[str, int, bool]:
+        pool = SolverPool(1, 8, (0,))
+        await pool.start()
+        try:
+            (frozen,) = tuple(pool._all)
+            job = asyncio.ensure_future(pool.run("plan", SLOW, 1.0))
+            await asyncio.sleep(0.2)
+            os.kill(frozen.process.pid, signal.SIGSTOP)
+            ticks = 0
+            while not job.done():  # the loop keeps running other work meanwhile
+                ticks += 1
+                await asyncio.sleep(0.05)
+            outcome = type(job.exception()).__name__
+            body = await pool.run("plan", PROBLEM, 60)  # waits for the replacement to warm
+            served = json.loads(body)["status"] in ("feasible", "infeasible", "optimal")
+            return outcome, ticks, served and not frozen.process.is_alive()
+        finally:
+            await pool.close()
+
+    outcome, ticks, served = asyncio.run(main())
+    assert outcome == "DeadlineExceeded"
+    assert ticks >= 10  # about 0.8 s of 50 ms ticks while the worker was frozen
+    assert served
