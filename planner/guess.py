@@ -28,16 +28,25 @@ FloatArray = NDArray[np.float64]
 def _segments_clear(
     a: FloatArray, b: FloatArray, centres: FloatArray, radii: FloatArray
 ) -> NDArray[np.bool_]:
-    """Whether each segment a[i] -> b[i] keeps out of every disc; shapes (S, 2) -> (S,)."""
+    """Whether each segment a[i] -> b[i] keeps out of every disc; shapes (S, 2) -> (S,).
+
+    With d = b - a and r = c - a, the closest point of the segment to a centre c is at
+    u = clip(r.d / |d|^2, 0, 1), and its squared distance is |r|^2 - 2 u r.d + u^2 |d|^2;
+    everything is an (S, M) matrix product, with no (S, M, 2) array.
+    """
     if centres.shape[0] == 0:
         return np.ones(a.shape[0], dtype=bool)
     d = b - a  # (S, 2)
-    length2 = np.maximum(np.sum(d * d, axis=1), 1e-300)
-    rel = centres[None, :, :] - a[:, None, :]  # (S, M, 2)
-    u = np.clip(np.einsum("smk,sk->sm", rel, d) / length2[:, None], 0.0, 1.0)
-    closest = a[:, None, :] + u[..., None] * d[:, None, :]
-    dist = np.linalg.norm(closest - centres[None], axis=2)
-    return np.all(dist > radii[None, :], axis=1)
+    length2 = np.maximum(np.sum(d * d, axis=1), 1e-300)[:, None]
+    dot = d @ centres.T - np.sum(a * d, axis=1)[:, None]  # r.d, (S, M)
+    rel2 = (
+        np.sum(a * a, axis=1)[:, None]
+        + np.sum(centres * centres, axis=1)[None]
+        - 2.0 * a @ centres.T
+    )  # |r|^2
+    u = np.clip(dot / length2, 0.0, 1.0)
+    dist2 = rel2 - 2.0 * u * dot + u * u * length2
+    return np.all(dist2 > radii[None, :] ** 2, axis=1)
 
 
 def _dijkstra(weights: FloatArray, source: int, target: int) -> list[int] | None:
