@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from planner.batch import DaskBackend, read_records, run_batch, summarise, summary_table, tasks_for
+from planner.batch import DaskBackend, run_batch, summarise, summary_table, tasks_for
 from planner.suites import generate
 
 if __name__ == "__main__":  # Dask starts worker processes that import this file
@@ -20,4 +20,4 @@ if __name__ == "__main__":  # Dask starts worker processes that import this file
     output = Path("batch_dask.jsonl")
     outcome = run_batch(tasks_for(scenarios, ["optimal"]), output, DaskBackend(scheduler))
     print(f"{len(outcome.written)} planned now, {outcome.skipped} already done")
-    print(summary_table(summarise(read_records(output))))
+    print(summary_table(summarise(outcome.records)))

@@ -426,11 +426,13 @@ def pending_tasks(tasks: Sequence[Task], done: Sequence[Record]) -> list[Task]:
 @dataclass
 class BatchOutcome:
     """What a run did: records written now, tasks skipped as already done, and whether it
-    was interrupted."""
+    was interrupted; ``records`` is the file's content afterwards (those read, then those
+    written), so a caller need not read it again."""
 
     written: list[Record]
     skipped: int
     interrupted: bool
+    records: list[Record]
 
 
 def run_batch(
@@ -474,7 +476,7 @@ def run_batch(
         finally:
             if bar is not None:
                 bar.close()
-    return BatchOutcome(written, len(tasks) - len(todo), interrupted)
+    return BatchOutcome(written, len(tasks) - len(todo), interrupted, done + written)
 
 
 def _progress(total: int, enabled: bool) -> Any:

@@ -335,9 +335,9 @@ def _write_batch_plots(records: list[dict[str, Any]], folder: str) -> None:
     for record in drawable:
         by_suite.setdefault(record["suite"], []).append(record)
     # The first plan of every suite, then the rest: the grid shows each kind of scene.
-    chosen = [group[0] for group in by_suite.values()]
-    chosen += [r for r in drawable if r not in chosen]
-    chosen = chosen[:12]
+    firsts = [group[0] for group in by_suite.values()][:12]
+    taken = {id(r) for r in firsts}
+    chosen = firsts + [r for r in drawable if id(r) not in taken][: 12 - len(firsts)]
     pairs = [(r["problem"], plan_of(r)) for r in chosen]
     _save(plot.plot_plan_grid(pairs, titles=[r["scenario"] for r in chosen]), out / "plans.png")
     print(f"plots: {out / 'distributions.png'}, {out / 'plans.png'}", file=sys.stderr)
@@ -368,7 +368,7 @@ def cmd_bench_run(args: argparse.Namespace) -> int:
         )
         return EXIT_UNSAFE
     keys = {task.key for task in tasks}
-    records = [r for r in read_records(output) if (r["scenario"], r["method"]) in keys]
+    records = [r for r in outcome.records if (r["scenario"], r["method"]) in keys]
     print(
         f"{len(outcome.written)} plans run, {outcome.skipped} already in {output}"
         + (" (interrupted; rerun to resume)" if outcome.interrupted else ""),

@@ -817,32 +817,13 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
         ax_time.set_yscale("log")
     if any(ratios):
         ax_cost.axhline(1.0, color="0.5", linestyle=":", linewidth=1.0, zorder=1)
-    present = sorted({_status_colour(r.get("status")) for r in records} - {OTHER_STATUS})
+    drawn = {_status_colour(r.get("status")) for r in records}
     handles = [
         Line2D([], [], marker="o", linestyle="none", color=c, markersize=5, label=s)
-        for s, c in STATUS_COLOURS.items()
-        if c in present
+        for s, c in [*STATUS_COLOURS.items(), ("other", OTHER_STATUS)]
+        if c in drawn
     ]
-    if any(_status_colour(r.get("status")) == OTHER_STATUS for r in records):
-        handles.append(
-            Line2D(
-                [],
-                [],
-                marker="o",
-                linestyle="none",
-                color=OTHER_STATUS,
-                markersize=5,
-                label="other",
-            )
-        )
-    if handles:
-        fig.legend(
-            handles=handles,
-            loc="outside upper center",
-            ncols=len(handles),
-            fontsize=8.5,
-            frameon=False,
-        )
+    _figure_legend(fig, handles, "outside upper center", 8.5)
     return fig
 
 
@@ -907,14 +888,14 @@ def plot_plan_grid(
             Patch(facecolor=DISC_FACE, edgecolor=DISC_EDGE, label="obstacle"),
             Patch(fill=False, edgecolor=DISC_EDGE, linestyle="--", label="inflated"),
         ]
-        fig.legend(
-            handles=handles,
-            loc="outside lower center",
-            ncols=len(handles),
-            fontsize=8,
-            frameon=False,
-        )
+        _figure_legend(fig, handles, "outside lower center", 8.0)
     return fig
+
+
+def _figure_legend(fig: Figure, handles: Sequence[Any], where: str, fontsize: float) -> None:
+    """One row of legend entries outside the axes (constrained layout keeps it in view)."""
+    if handles:
+        fig.legend(handles=handles, loc=where, ncols=len(handles), fontsize=fontsize, frameon=False)
 
 
 # --- saving --------------------------------------------------------------------------------

@@ -34,6 +34,9 @@ from typing import Any
 
 import numpy as np
 
+from planner.guess import polyline_guesses
+from planner.problem import Problem
+
 SUITE_FORMAT = 1
 
 SEED_PROBLEM: dict[str, Any] = {
@@ -142,9 +145,6 @@ def _seed_problems(rng: np.random.Generator, count: int) -> list[dict[str, Any]]
 
 
 def _route_exists(problem: dict[str, Any]) -> bool:
-    from planner.guess import polyline_guesses
-    from planner.problem import Problem
-
     return bool(polyline_guesses(Problem.from_dict(problem), count=1))
 
 

@@ -75,6 +75,7 @@ def process_records(small_suite: Path, tmp_path_factory: pytest.TempPathFactory)
     assert not outcome.interrupted and outcome.skipped == 0
     records = read_records(out)
     assert len(records) == len(tasks) == 8
+    assert outcome.records == records  # what the run hands back is the file's content
     return records
 
 
