@@ -149,6 +149,7 @@ class BoundObjective:
         stacked = np.stack(np.broadcast_arrays(*pts))  # (n + 1, 2, size + 1)
         offset = stacked[:, :, 0]  # C, (n + 1, 2)
         linear = stacked[:, :, 1:] - offset[:, :, None]  # G, (n + 1, 2, size)
+        self.offset, self.linear = offset, linear
         # S(x) = x^T A x + 2 b^T x + s0 with A = sum_d G_d^T K G_d, b = sum_d G_d^T K C_d.
         form = model.speed_form
         k_linear = np.einsum("jk,kdi->jdi", form, linear)

@@ -219,6 +219,27 @@ def parameter_size(shape: SolverShape) -> int:
     return _POSE_PARAMS + _SCALAR_PARAMS + _LIMIT_PARAMS + slot_size(shape) * shape.slots
 
 
+def slot_parameters(
+    shape: SolverShape, params: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The disc slots of a parameter vector.
+
+    Returns
+    -------
+    centres : ndarray, shape (slots, 2)
+        Disc centres, m.
+    radii : ndarray, shape (slots,)
+        Radii with robot radius and margin, m.
+    active : ndarray of bool, shape (slots,)
+        Whether each slot holds a disc.
+    times : ndarray, shape (slots, disc_samples)
+        Normalised instants where each slot's clearance is imposed.
+    """
+    slot0 = _POSE_PARAMS + _SCALAR_PARAMS + _LIMIT_PARAMS
+    table = np.asarray(params[slot0:], dtype=float).reshape(shape.slots, slot_size(shape))
+    return table[:, 0:2], table[:, 2], table[:, 3] > 0.5, table[:, _SLOT_HEAD:]
+
+
 def bernstein(degree: int, tau: Any) -> Any:
     """Bernstein basis at symbolic or numeric times: shape (len(tau), degree + 1)."""
     one_minus = 1 - tau
@@ -236,8 +257,9 @@ class CompiledSolver:
     constraint_count: int
     build_time: float
     leases: int = 0
-    #: The objective as numpy matrices for the Newton fast path (:mod:`planner.newton`),
-    #: present when the NLP has no constraint function.
+    #: The objective as numpy matrices for the fast paths (:mod:`planner.newton`, and
+    #: :mod:`planner.interior` with discs), present when the NLP's only constraints are
+    #: the discs' clearances.
     newton: Any = None
 
 
@@ -373,7 +395,7 @@ def _build(shape: SolverShape) -> CompiledSolver:
     solver = ca.nlpsol("planner", "ipopt", {"x": x, "p": p, "f": objective, "g": g}, options)
     points_fn = ca.Function("points", [x, p], [points])
     newton = None
-    if g.shape[0] == 0:
+    if not shape.speed_floor and not any(shape.limits):
         from planner.newton import newton_objective  # it builds on this module
 
         newton = newton_objective(shape)

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from planner import bezier, guess
+from planner import bezier, guess, interior
 from planner.cubic import plan_cubic
 from planner.curve import BezierCurve
 from planner.newton import minimise
@@ -42,6 +42,7 @@ from planner.optimal import (
 from planner.problem import Problem
 from planner.result import (
     CONVERGED,
+    INTERIOR_CONVERGED,
     NEWTON_CONVERGED,
     Plan,
     SolverStats,
@@ -422,13 +423,13 @@ def plan_optimal(
             with cache.lease(shape) as compiled:
                 if compiled.leases == 1:  # built for this call
                     build_ms += 1e3 * compiled.build_time
-                fast = _newton_solve(compiled, attempt.x0, params, lbx, ubx)
+                fast = _fast_solve(compiled, attempt.x0, params, lbx, ubx, attempt.lam)
                 if fast is not None:
-                    x, value, steps = fast
-                    result = {"f": value, "lam_x": np.zeros_like(x), "lam_g": np.zeros(0)}
+                    x = fast.x
+                    result = {"f": fast.f, "lam_x": fast.lam_x, "lam_g": fast.lam_g}
                     stats = {
-                        "iter_count": steps,
-                        "return_status": NEWTON_CONVERGED,
+                        "iter_count": fast.iterations,
+                        "return_status": fast.return_status,
                         "success": True,
                     }
                     broke = False
@@ -537,23 +538,68 @@ def plan_optimal(
     return best
 
 
-def _newton_solve(
-    compiled: Any, x0: FloatArray, params: FloatArray, lbx: FloatArray, ubx: FloatArray
-) -> tuple[FloatArray, float, int] | None:
-    """The Newton fast path (:mod:`planner.newton`) where the NLP has no constraints.
+@dataclass(frozen=True)
+class _FastSolve:
+    """A converged fast-path solve, in the terms of an Ipopt result."""
+
+    x: FloatArray
+    f: float
+    lam_x: FloatArray
+    lam_g: FloatArray
+    iterations: int
+    return_status: str
+
+
+def _fast_solve(
+    compiled: Any,
+    x0: FloatArray,
+    params: FloatArray,
+    lbx: FloatArray,
+    ubx: FloatArray,
+    lam: tuple[FloatArray, FloatArray] | None,
+) -> _FastSolve | None:
+    """The numpy fast paths where the NLP's only constraints are discs.
+
+    Without discs, Newton (:mod:`planner.newton`) first; with discs, or where Newton runs
+    into a bound or does not converge, the interior-point method (:mod:`planner.interior`).
 
     Returns
     -------
-    (x, f, steps) or None
-        The optimum, its objective and the Newton steps taken; None when the shape has no
-        fast path or Newton did not converge strictly inside the bounds to a strict local
-        minimum, and Ipopt must solve from ``x0`` instead.
+    _FastSolve or None
+        None when the shape has no fast path or neither converged (to a strict local
+        minimum, for Newton), and Ipopt must solve from ``x0`` instead.
     """
     model = getattr(compiled, "newton", None)
     if model is None:
         return None
-    outcome = minimise(model.bind(params), x0, lbx, ubx)
-    return (outcome.x, outcome.f, outcome.iterations) if outcome.converged else None
+    objective = model.bind(params)
+    newton_steps = 0
+    if compiled.shape.slots == 0:
+        outcome = minimise(objective, x0, lbx, ubx)
+        if outcome.converged:
+            x = outcome.x
+            size = compiled.constraint_count
+            return _FastSolve(
+                x,
+                outcome.f,
+                np.zeros_like(x),
+                np.zeros(size),
+                outcome.iterations,
+                NEWTON_CONVERGED,
+            )
+        newton_steps = outcome.iterations
+    discs = interior.disc_rows(compiled.shape, params, objective)
+    solved = interior.solve(objective, discs, x0, lbx, ubx, None if lam is None else lam[1])
+    if not solved.converged:
+        return None
+    return _FastSolve(
+        solved.x,
+        solved.f,
+        solved.lam_x,
+        solved.lam_g,
+        newton_steps + solved.iterations,
+        INTERIOR_CONVERGED,
+    )
 
 
 def _tighten(problem: Problem, assessment: Any, points: FloatArray, attempt: _Attempt) -> bool:

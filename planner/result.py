@@ -365,9 +365,12 @@ BREAKDOWNS = frozenset(
 TIMEOUTS = frozenset({"Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded"})
 #: ``return_status`` of a plan whose last solve was the Newton fast path (:mod:`planner.newton`).
 NEWTON_CONVERGED = "Newton_Converged"
-#: Statuses of a solve that converged to a local optimum: Ipopt's, and the Newton fast
-#: path's for problems without constraints.
-CONVERGED = frozenset({"Solve_Succeeded", NEWTON_CONVERGED})
+#: ``return_status`` of a plan whose last solve was the interior-point fast path
+#: (:mod:`planner.interior`).
+INTERIOR_CONVERGED = "Interior_Point_Converged"
+#: Statuses of a solve that converged to a local optimum: Ipopt's, and the fast paths'
+#: (Newton for problems without constraints, interior point for problems with discs only).
+CONVERGED = frozenset({"Solve_Succeeded", NEWTON_CONVERGED, INTERIOR_CONVERGED})
 
 
 def solver_status(return_status: str, success: bool, assessment: Assessment) -> Status:

@@ -11,7 +11,7 @@ from planner import Problem, guess, plan, planning
 from planner.newton import minimise, newton_objective
 from planner.optimal import SolverCache, build
 from planner.planning import _bounds, _fit, _parameters, shape_of
-from planner.result import NEWTON_CONVERGED
+from planner.result import INTERIOR_CONVERGED, NEWTON_CONVERGED
 
 SEED = {"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": {"x": 5.0, "y": 5.0, "theta": 0.0}}
 #: Obstacle-free problems the fast path solves: rest to rest, moving ends, a sideways goal,
@@ -33,16 +33,17 @@ FAST = {
     "fixed time": {**SEED, "final_time": 6.0},
     "weights": {**SEED, "weights": {"omega": 1.0, "time": 3.0}},
 }
-#: The turn-around: Newton's first step runs mu_0 into its bound, so Ipopt solves it.
+#: A turn-around: Newton's first step runs mu_0 into its bound, so the interior-point
+#: method (which handles bounds) solves it.
 TURN_AROUND = {
     "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
-    "goal": {"x": -2.0, "y": 1.5, "theta": math.pi},
+    "goal": {"x": -1.27, "y": -2.35, "theta": math.pi},
 }
 
 
 def _ipopt_only(monkeypatch: pytest.MonkeyPatch, problem: Problem):
     with monkeypatch.context() as patch:
-        patch.setattr(planning, "_newton_solve", lambda *args: None)
+        patch.setattr(planning, "_fast_solve", lambda *args: None)
         return plan(problem, cache=SolverCache())
 
 
@@ -100,34 +101,40 @@ def test_warm_start_from_a_fast_plan():
     assert warm.solver.iterations < cold.solver.iterations
 
 
-def test_fallback_where_newton_runs_into_a_bound(monkeypatch):
+def test_interior_point_where_newton_runs_into_a_bound(monkeypatch):
     problem, shape, params, x0 = _nlp(TURN_AROUND)
     lbx, ubx = _bounds(problem, shape)
     outcome = minimise(newton_objective(shape).bind(params), x0, lbx, ubx)
     assert not outcome.converged and outcome.reason == "bound"
     result = plan(problem, cache=SolverCache())
-    assert result.solver.return_status == "Solve_Succeeded"
-    assert result.status == "optimal"
-    assert result.cost == pytest.approx(_ipopt_only(monkeypatch, problem).cost, rel=1e-12)
+    slow = _ipopt_only(monkeypatch, problem)
+    assert result.solver.return_status == INTERIOR_CONVERGED
+    assert slow.solver.return_status == "Solve_Succeeded"
+    assert result.status == slow.status == "optimal"
+    assert result.cost == pytest.approx(slow.cost, rel=1e-8)
+    np.testing.assert_allclose(result.curve.points, slow.curve.points, atol=1e-5)
 
 
-def test_fallback_where_the_optimum_is_on_a_bound():
+def test_interior_point_where_the_optimum_is_on_a_bound(monkeypatch):
     # Without a time weight the optimum is at the largest final time: a bound is active.
-    result = plan(Problem.from_dict({**SEED, "weights": {"omega": 0.1, "time": 0.0}}))
-    assert result.solver.return_status == "Solve_Succeeded"
+    problem = Problem.from_dict({**SEED, "weights": {"omega": 0.1, "time": 0.0}})
+    result = plan(problem, cache=SolverCache())
+    assert result.solver.return_status == INTERIOR_CONVERGED
     assert result.final_time == pytest.approx(Problem.from_dict(SEED).final_time_bounds[1])
+    assert result.cost == pytest.approx(_ipopt_only(monkeypatch, problem).cost, rel=1e-7)
 
 
-def test_no_fast_path_with_constraints():
+def test_fast_paths_only_without_limits():
     with_disc = {**SEED, "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1.0}]}
     with_limit = {**SEED, "limits": {"v_max": 0.8}}
-    for data in (with_disc, with_limit):
+    for data, fast in ((with_disc, True), (with_limit, False)):
         problem = Problem.from_dict(data)
         cache = SolverCache()
         result = plan(problem, cache=cache)
-        assert result.solver.return_status == "Solve_Succeeded"
+        expected = INTERIOR_CONVERGED if fast else "Solve_Succeeded"
+        assert result.solver.return_status == expected
         with cache.lease(shape_of(problem)) as compiled:
-            assert compiled.newton is None
+            assert (compiled.newton is not None) == fast
 
 
 def test_newton_stops_at_its_step_limit():

@@ -1,0 +1,401 @@
+"""The fast path for problems whose only constraints are discs: a dense interior-point solve.
+
+With discs but no limits or safeguards, the optimal planner's NLP (:mod:`planner.optimal`) is
+
+.. math::
+    \\min_x f(x) \\quad \\text{s.t.} \\quad
+    c_j(x) = |z_j(x) - o_j|^2 - R_j^2 \\ge 0, \\quad l \\le x \\le u,
+
+with :math:`z_j(x) = a_j + G_j x` the curve at disc sample j (the control points are affine
+in x, so each sample is too) and f the objective of :mod:`planner.newton`. It is small and
+dense: about 23 variables and 12 rows a disc. Ipopt takes 0.35 ms (one disc) to 1.6 ms (ten
+discs) an iteration on this machine, mostly in its linear algebra around MUMPS on a tiny
+system; here an iteration is a few dense numpy products and the Cholesky factor of a 23 x 23
+matrix, about 0.25 ms.
+
+The method is the primal-dual barrier method Ipopt implements, in its simplest form: slacks
+:math:`s = c(x)` with multipliers :math:`\\lambda`, Newton steps on the perturbed KKT
+conditions
+
+.. math::
+    \\nabla f - J^T \\lambda = 0, \\quad c - s = 0, \\quad S \\lambda = \\mu e,
+
+reduced to :math:`(W + J^T \\Sigma J)\\, dx = -\\nabla f + J^T(\\mu / s - \\Sigma (c - s))`
+with :math:`\\Sigma = \\Lambda S^{-1}` and :math:`W = \\nabla^2 f - \\sum_j \\lambda_j 2
+G_j^T G_j`; :math:`W + J^T \\Sigma J` is shifted by :math:`\\delta I` until it has a Cholesky
+factor (Ipopt's inertia correction), steps keep 1% of the way to zero slack or multiplier,
+Ipopt's filter line search on the infeasibility :math:`|c - s|_1` and the barrier
+objective :math:`f - \\mu \\sum \\log s` accepts them, and :math:`\\mu` falls as
+:math:`\\min(0.2 \\mu, \\mu^{1.5})` once the barrier problem is solved to :math:`10 \\mu`
+(Ipopt's monotone rule). Bounds are rows of c with a constant Jacobian. The optimality test
+is Ipopt's scaled KKT error at its tolerance.
+
+The caller accepts only a converged result; otherwise Ipopt solves from the same point. The
+planner then certifies the curve independently in either case (:mod:`planner.result`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner import bezier
+from planner.newton import BoundObjective
+from planner.optimal import SolverShape, slot_parameters
+
+FloatArray = NDArray[np.float64]
+
+#: Converged when the scaled KKT error is below this (Ipopt's ``tol`` in the NLP).
+TOLERANCE = 1e-8
+#: Iterations before the fast path gives up and leaves the problem to Ipopt. The slowest
+#: converged solve of the tuning runs below took 37.
+MAX_ITERATIONS = 50
+#: Initial barrier parameter, and the one after a warm start. Measured on 101 scenes (the
+#: benchmark's and a standard suite): 0.1 (Ipopt's ``mu_init``) needs 40% more iterations
+#: than 3e-3 and ends in a worse local minimum more often; 0.01 gave one plan that ended
+#: infeasible.
+MU_INIT = 3e-3
+MU_WARM = 1e-4
+#: Initial barrier parameter without discs (only the bounds of T_f and mu): there a larger
+#: barrier keeps mu_0 and mu_f, which set the speed next to a rest end, off their lower
+#: bounds in the first steps, where a small mu lets the curve reach a near-stop (a cusp that
+#: the planner then has to reject). Measured on 11 turn-arounds: with 3e-3, four of them ended
+#: in Ipopt after such a detour, with 0.1 two did, and one plan cost 8.3 instead of 12.5.
+MU_INIT_BOUNDS_ONLY = 0.1
+#: Fraction of the way to the boundary a step may go, at least (Ipopt's ``tau_min``).
+TAU_MIN = 0.99
+#: Armijo's sufficient-decrease constant on the barrier objective.
+ARMIJO = 1e-4
+#: Halvings of a step before the line search gives up.
+FILTER_BACKTRACKS = 30
+#: The Hessian shift of one iteration starts from the last one times this. Ipopt's 1/3
+#: left long runs of over-damped steps on the turn-arounds (the objective is far from convex
+#: there); 0.01 halved the solves that did not converge in the tuning runs.
+DELTA_DECREASE = 0.01
+
+
+@dataclass(frozen=True)
+class DiscRows:
+    """The disc constraints of one problem: the curve at each sample is affine in x.
+
+    Attributes
+    ----------
+    offset : ndarray, shape (J, 2)
+        :math:`a_j - o_j`: the sample's point at x = 0 minus its disc's centre, m.
+    linear : ndarray, shape (J, 2, size)
+        :math:`G_j`: the sample's point is :math:`a_j + G_j x`.
+    radius2 : ndarray, shape (J,)
+        Squared radius (with robot radius and margin) of the sample's disc, m^2.
+    rows : ndarray of int, shape (J,)
+        Each sample's row in the NLP's constraint vector (inactive slots have none here).
+    constraint_count : int
+        Rows of the NLP's constraint vector.
+    """
+
+    offset: FloatArray
+    linear: FloatArray
+    radius2: FloatArray
+    rows: NDArray[np.int64]
+    constraint_count: int
+
+
+def disc_rows(shape: SolverShape, params: FloatArray, objective: BoundObjective) -> DiscRows:
+    """The active discs' samples of a parameter vector, as affine maps of x."""
+    centres, radii, active, times = slot_parameters(shape, params)
+    samples = times.shape[1]
+    slots = np.flatnonzero(active)
+    tau = times[slots].ravel()
+    basis = bezier.basis_matrix(shape.degree, tau)  # (J, n + 1)
+    offset = basis @ objective.offset - np.repeat(centres[slots], samples, axis=0)
+    linear = np.einsum("jk,kdi->jdi", basis, objective.linear)
+    rows = (slots[:, None] * samples + np.arange(samples)).ravel()
+    radius2 = np.repeat(radii[slots] ** 2, samples)
+    return DiscRows(offset, linear, radius2, rows, shape.slots * samples)
+
+
+@dataclass(frozen=True)
+class InteriorPointResult:
+    """The outcome of a fast-path solve.
+
+    Attributes
+    ----------
+    x : ndarray, shape (size,)
+        Last iterate (the optimum if ``converged``).
+    f : float
+        Objective at ``x``.
+    lam_x, lam_g : ndarray
+        Multipliers of the bounds and of the NLP's constraint rows in CasADi's convention
+        (negative at an active lower bound), so that Ipopt can warm start from them.
+    iterations : int
+    converged : bool
+        Scaled KKT error below :data:`TOLERANCE`.
+    reason : str
+        ``converged``, ``iterations``, ``non_finite``, ``factor`` or ``line_search``.
+    """
+
+    x: FloatArray
+    f: float
+    lam_x: FloatArray
+    lam_g: FloatArray
+    iterations: int
+    converged: bool
+    reason: str
+
+
+class _Constraints:
+    """c(y) >= 0 on the free variables y: the disc rows, then the finite bounds."""
+
+    def __init__(
+        self, discs: DiscRows, x_full: FloatArray, free: NDArray[np.bool_], lbx, ubx
+    ) -> None:
+        fixed = ~free
+        self.offset = discs.offset + np.einsum(
+            "jdi,i->jd", discs.linear[:, :, fixed], x_full[fixed]
+        )
+        self.linear = np.ascontiguousarray(discs.linear[:, :, free])
+        self.linear_x = np.ascontiguousarray(self.linear[:, 0, :])
+        self.linear_y = np.ascontiguousarray(self.linear[:, 1, :])
+        self.radius2 = discs.radius2
+        lo, hi = lbx[free], ubx[free]
+        self.lower = np.flatnonzero(np.isfinite(lo))
+        self.upper = np.flatnonzero(np.isfinite(hi))
+        self.lo, self.hi = lo[self.lower], hi[self.upper]
+        self.discs = discs.radius2.size
+        size = int(free.sum())
+        bound_jac = np.zeros((self.lower.size + self.upper.size, size))
+        bound_jac[np.arange(self.lower.size), self.lower] = 1.0
+        bound_jac[self.lower.size + np.arange(self.upper.size), self.upper] = -1.0
+        self.bound_jac = bound_jac
+
+    def value(self, y: FloatArray) -> FloatArray:
+        dx = self.offset[:, 0] + self.linear_x @ y
+        dy = self.offset[:, 1] + self.linear_y @ y
+        return np.concatenate(
+            [dx * dx + dy * dy - self.radius2, y[self.lower] - self.lo, self.hi - y[self.upper]]
+        )
+
+    def jacobian(self, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """c(y) and dc/dy, shape (rows, size)."""
+        dx = self.offset[:, 0] + self.linear_x @ y
+        dy = self.offset[:, 1] + self.linear_y @ y
+        value = np.concatenate(
+            [dx * dx + dy * dy - self.radius2, y[self.lower] - self.lo, self.hi - y[self.upper]]
+        )
+        disc_jac = 2.0 * (dx[:, None] * self.linear_x + dy[:, None] * self.linear_y)
+        return value, np.vstack([disc_jac, self.bound_jac])
+
+    def curvature(self, lam: FloatArray) -> FloatArray:
+        """:math:`\\sum_j \\lambda_j \\nabla^2 c_j = 2 \\sum_j \\lambda_j G_j^T G_j`."""
+        weights = 2.0 * lam[: self.discs, None]
+        return self.linear_x.T @ (weights * self.linear_x) + self.linear_y.T @ (
+            weights * self.linear_y
+        )
+
+
+def solve(
+    objective: BoundObjective,
+    discs: DiscRows,
+    x0: FloatArray,
+    lbx: FloatArray,
+    ubx: FloatArray,
+    lam_g0: FloatArray | None = None,
+    max_iterations: int = MAX_ITERATIONS,
+) -> InteriorPointResult:
+    """Minimise f subject to the disc rows and the bounds, from ``x0``.
+
+    Parameters
+    ----------
+    objective : BoundObjective
+        f with its gradient and Hessian (:mod:`planner.newton`).
+    discs : DiscRows
+    x0, lbx, ubx : ndarray, shape (size,)
+        Start and bounds (T_f in s, mu in m; infinite where unbounded). Variables with
+        equal bounds stay fixed. ``x0`` need not be feasible.
+    lam_g0 : ndarray, optional
+        Multipliers of the NLP's constraint rows from a previous solve (CasADi's sign); the
+        solve then starts with a small barrier parameter, as Ipopt's warm start does.
+    """
+    x = np.clip(np.array(x0, dtype=float), lbx, ubx)
+    free = lbx < ubx
+    index = np.flatnonzero(free)
+    all_free = bool(np.all(free))
+    cons = _Constraints(discs, x, free, lbx, ubx)
+    y = x[index].copy()
+
+    def full(y_: FloatArray) -> FloatArray:
+        out = x.copy()
+        out[index] = y_
+        return out
+
+    c, jac = cons.jacobian(y)
+    rows = c.size
+    warm = lam_g0 is not None and lam_g0.size == discs.constraint_count
+    mu = MU_WARM if warm else (MU_INIT if cons.discs else MU_INIT_BOUNDS_ONLY)
+    # Slacks start at c pushed 1% inside (Ipopt's bound_push), multipliers on the central path.
+    s = np.maximum(c, 1e-2 * np.maximum(1.0, np.abs(c)))
+    lam = mu / s
+    if warm:
+        assert lam_g0 is not None
+        lam[: cons.discs] = np.maximum(-lam_g0[discs.rows], lam[: cons.discs])
+    filter_: list[tuple[float, float]] = []
+    delta_last = 0.0
+    value = math.inf
+    reason = "iterations"
+    iteration = 0
+    for iteration in range(max_iterations + 1):
+        value, grad_full, hess_full = objective.derivatives(full(y))
+        grad = grad_full[index]
+        if not (np.isfinite(value) and np.all(np.isfinite(grad)) and np.all(np.isfinite(c))):
+            reason = "non_finite"
+            break
+        dual = grad - jac.T @ lam
+        primal = c - s
+        # Ipopt's scaled KKT error: the dual and complementarity terms over s_d >= 1.
+        scale = max(100.0, float(np.sum(np.abs(lam))) / max(rows, 1)) / 100.0
+        error = max(
+            float(np.max(np.abs(dual), initial=0.0)) / scale,
+            float(np.max(np.abs(primal), initial=0.0)),
+            float(np.max(s * lam, initial=0.0)) / scale,
+        )
+        if error <= TOLERANCE:
+            reason = "converged"
+            break
+        if iteration == max_iterations:
+            break
+        # Monotone barrier update: once the barrier problem is solved to 10 mu.
+        while mu > TOLERANCE / 10:
+            barrier_error = max(
+                float(np.max(np.abs(dual), initial=0.0)) / scale,
+                float(np.max(np.abs(primal), initial=0.0)),
+                float(np.max(np.abs(s * lam - mu), initial=0.0)) / scale,
+            )
+            if barrier_error > 10.0 * mu:
+                break
+            mu = max(TOLERANCE / 10, min(0.2 * mu, mu**1.5))
+            filter_.clear()  # a new barrier problem: Ipopt resets its filter
+        sigma = lam / s
+        hess = (hess_full if all_free else hess_full[np.ix_(index, index)]) - cons.curvature(lam)
+        system = hess + jac.T @ (sigma[:, None] * jac)
+        rhs = -grad + jac.T @ (mu / s - sigma * primal)
+        step, delta_last = _regularised_solve(system, rhs, delta_last)
+        if step is None:
+            reason = "factor"
+            break
+        ds = jac @ step + primal
+        dlam = mu / s - lam - sigma * ds
+        tau = max(TAU_MIN, 1.0 - mu)
+        alpha = _to_boundary(s, ds, tau)
+        alpha_dual = _to_boundary(lam, dlam, tau)
+        accepted = _filter_search(
+            objective, cons, full, y, s, step, ds, alpha, mu, value, grad, primal, filter_
+        )
+        if accepted is None:
+            reason = "line_search"
+            break
+        y, s, alpha = accepted
+        lam = lam + alpha_dual * dlam
+        c, jac = cons.jacobian(y)
+        # Keep each multiplier within a factor 1e10 of mu / s (Ipopt's kappa_sigma).
+        lam = np.clip(lam, 1e-10 * mu / s, 1e10 * mu / s)
+    x_out = full(y)
+    lam_g = np.zeros(discs.constraint_count)
+    lam_g[discs.rows] = -lam[: cons.discs]
+    lam_x = np.zeros_like(x_out)
+    bounds = lam[cons.discs :]
+    lam_x[index[cons.lower]] -= bounds[: cons.lower.size]
+    lam_x[index[cons.upper]] += bounds[cons.lower.size :]
+    if np.isfinite(value) and reason == "converged":
+        # A fixed variable's multiplier closes stationarity: grad f + J^T lam_g + lam_x = 0.
+        fixed = np.flatnonzero(~free)
+        if fixed.size:
+            _, grad_full, _ = objective.derivatives(x_out)
+            disc_jac_full = 2.0 * np.einsum(
+                "jd,jdi->ji", discs.offset + discs.linear @ x_out, discs.linear
+            )
+            lam_x[fixed] = -(grad_full - disc_jac_full.T @ lam[: cons.discs])[fixed]
+    return InteriorPointResult(
+        x_out, float(value), lam_x, lam_g, iteration, reason == "converged", reason
+    )
+
+
+def _filter_search(
+    objective: BoundObjective,
+    cons: _Constraints,
+    full: Any,
+    y: FloatArray,
+    s: FloatArray,
+    step: FloatArray,
+    ds: FloatArray,
+    alpha: float,
+    mu: float,
+    value: float,
+    grad: FloatArray,
+    primal: FloatArray,
+    filter_: list[tuple[float, float]],
+) -> tuple[FloatArray, FloatArray, float] | None:
+    """Ipopt's filter line search on (theta, phi), simplified; the accepted (y, s, alpha).
+
+    :math:`\theta = |c - s|_1` is the infeasibility and :math:`\\phi = f - \\mu \\sum \\log s`
+    the barrier objective. A trial point is accepted when the filter does not dominate it
+    and it reduces theta or phi enough; where theta is already small and the step descends on
+    phi, it must instead meet Armijo's condition on phi (an "f-type" step, which leaves the
+    filter alone). Other accepted steps add the current point's margins to the filter.
+    """
+    theta = float(np.sum(np.abs(primal)))
+    phi = value - mu * float(np.sum(np.log(s)))
+    slope = float(grad @ step - mu * np.sum(ds / s))  # d phi / d alpha at 0
+    theta_min = 1e-4 * max(1.0, theta)
+    theta_max = 1e4 * max(1.0, theta)
+    for _ in range(FILTER_BACKTRACKS):
+        trial_y, trial_s = y + alpha * step, s + alpha * ds
+        trial_f = objective.value(full(trial_y))
+        if np.isfinite(trial_f):
+            trial_theta = float(np.sum(np.abs(cons.value(trial_y) - trial_s)))
+            trial_phi = trial_f - mu * float(np.sum(np.log(trial_s)))
+            switching = slope < 0.0 and alpha * (-slope) ** 2.3 > theta**1.1
+            blocked = trial_theta > theta_max or any(
+                trial_theta >= t and trial_phi >= f for t, f in filter_
+            )
+            if not blocked:
+                if theta <= theta_min and switching:
+                    if trial_phi <= phi + ARMIJO * alpha * slope:
+                        return trial_y, trial_s, alpha
+                elif trial_theta <= (1 - 1e-5) * theta or trial_phi <= phi - 1e-8 * theta:
+                    filter_.append(((1 - 1e-5) * theta, phi - 1e-8 * theta))
+                    return trial_y, trial_s, alpha
+        alpha *= 0.5
+    return None
+
+
+def _to_boundary(value: FloatArray, step: FloatArray, tau: float) -> float:
+    """Largest alpha <= 1 with value + alpha step >= (1 - tau) value."""
+    shrinking = step < 0.0
+    if not np.any(shrinking):
+        return 1.0
+    return float(min(1.0, np.min(-tau * value[shrinking] / step[shrinking])))
+
+
+def _regularised_solve(
+    system: FloatArray, rhs: FloatArray, delta_last: float
+) -> tuple[FloatArray | None, float]:
+    """Solve (system + delta I) d = rhs for the smallest delta tried that makes it positive
+    definite: 0 first, then Ipopt's sequence from a third of the last delta (or 1e-4), times
+    8 (100 the first time)."""
+    eye = np.eye(system.shape[0])
+    delta = 0.0
+    for attempt in range(40):
+        shifted = system + delta * eye if delta else system
+        try:
+            np.linalg.cholesky(shifted)  # positive definite, or LinAlgError
+        except np.linalg.LinAlgError:
+            if attempt == 0:
+                delta = max(1e-20, delta_last * DELTA_DECREASE) if delta_last > 0.0 else 1e-4
+            else:
+                delta *= 8.0 if delta_last > 0.0 else 100.0
+            continue
+        return np.linalg.solve(shifted, rhs), delta
+    return None, delta

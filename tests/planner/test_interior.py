@@ -1,0 +1,178 @@
+"""The interior-point fast path for problems with discs, against Ipopt on the same NLP."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from planner import Problem, guess, interior, plan, planning
+from planner.newton import newton_objective
+from planner.optimal import SolverCache, build
+from planner.planning import _bounds, _fit, _parameters, _points_of, place_windows, shape_of
+from planner.result import INTERIOR_CONVERGED
+
+SEED = {"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": {"x": 5.0, "y": 5.0, "theta": 0.0}}
+DISC = {"x": 2.5, "y": 2.5, "radius": 1.0}
+#: Problems with discs that the fast path solves and that end in Ipopt's local minimum.
+WITH_DISCS = {
+    "one disc": {**SEED, "obstacles": [DISC]},
+    "three discs": {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+        "goal": {"x": 10.0, "y": 2.0, "theta": 0.0},
+        "obstacles": [
+            {"x": 3.0, "y": 0.5, "radius": 0.8},
+            {"x": 6.0, "y": 2.5, "radius": 0.6},
+            {"x": 8.0, "y": 0.0, "radius": 0.5},
+        ],
+    },
+    "moving start": {
+        "start": {"x": 0.0, "y": 0.0, "theta": math.pi / 2, "v": 1.0},
+        "goal": {"x": 5.0, "y": 5.0, "theta": 0.0},
+        "obstacles": [DISC],
+    },
+    "fixed time": {**SEED, "obstacles": [DISC], "final_time": 7.0},
+}
+
+
+def _ipopt_only(monkeypatch: pytest.MonkeyPatch, problem: Problem):
+    with monkeypatch.context() as patch:
+        patch.setattr(planning, "_fast_solve", lambda *args: None)
+        return plan(problem, cache=SolverCache())
+
+
+def _nlp(data: dict, straight: bool = False):
+    """The first NLP the planner solves for ``data``, with its start point."""
+    problem = Problem.from_dict(data)
+    shape = shape_of(problem)
+    if straight:  # a start that crosses the discs
+        s, g = problem.start, problem.goal
+        route = np.array([[s.x, s.y], [g.x, g.y]])
+    else:
+        route = next(iter(guess.iter_routes(problem)))
+    x0 = _fit(problem, shape, route)
+    windows = place_windows(problem, _points_of(problem, shape, x0), shape.disc_samples)
+    params = _parameters(problem, shape, windows.margins, {}, windows.times)
+    lbx, ubx = _bounds(problem, shape)
+    return problem, shape, params, x0, lbx, ubx
+
+
+@pytest.mark.parametrize("name", list(WITH_DISCS))
+def test_fast_path_gives_ipopts_plan(name, monkeypatch):
+    problem = Problem.from_dict(WITH_DISCS[name])
+    fast = plan(problem, cache=SolverCache())
+    slow = _ipopt_only(monkeypatch, problem)
+    assert fast.solver.return_status == INTERIOR_CONVERGED
+    assert slow.solver.return_status == "Solve_Succeeded"
+    assert fast.status == slow.status == "optimal"
+    assert fast.cost == pytest.approx(slow.cost, rel=1e-7)
+    assert fast.final_time == pytest.approx(slow.final_time, rel=1e-5)
+    np.testing.assert_allclose(fast.curve.points, slow.curve.points, atol=1e-4)
+    assert fast.violations == ()
+    assert fast.assessment.certified_lower_bound >= 0.0
+
+
+@pytest.mark.parametrize(
+    ("name", "straight"),
+    [("one disc", False), ("three discs", False), ("fixed time", False), ("three discs", True)],
+)
+def test_solution_meets_the_kkt_conditions_of_the_casadi_nlp(name, straight):
+    """Checked with CasADi's own functions of the NLP, from the planner's start and from a
+    straight line through the discs (not through the one disc: that start is symmetric, and
+    the line search stops there, which the fallback test covers)."""
+    _, shape, params, x0, lbx, ubx = _nlp(WITH_DISCS[name], straight)
+    objective = newton_objective(shape).bind(params)
+    solved = interior.solve(objective, interior.disc_rows(shape, params, objective), x0, lbx, ubx)
+    assert solved.converged, solved.reason
+    compiled = build(shape)
+    x = solved.x
+    g = np.asarray(compiled.solver.get_function("nlp_g")(x, params)).ravel()
+    jac_g = np.asarray(compiled.solver.get_function("nlp_jac_g")(x, params)[1])
+    grad_f = np.asarray(compiled.solver.get_function("nlp_grad_f")(x, params)[1]).ravel()
+    f = float(compiled.solver.get_function("nlp_f")(x, params))
+    assert solved.f == pytest.approx(f, rel=1e-12)
+    assert g.min() >= -1e-8  # every disc row holds
+    assert np.all(solved.lam_g <= 0.0)  # CasADi's sign for g >= lbg
+    # Stationarity in CasADi's convention: grad f + J^T lam_g + lam_x = 0.
+    residual = grad_f + jac_g.T @ solved.lam_g + solved.lam_x
+    assert np.abs(residual).max() <= 1e-6 * max(1.0, np.abs(grad_f).max())
+    # Complementarity: a row with a multiplier is active.
+    assert np.abs(solved.lam_g * g).max() <= 1e-6
+    assert np.all(x >= lbx - 1e-12) and np.all(x <= ubx + 1e-12)
+    assert np.any(solved.lam_g < -1e-3)  # a disc is active at the optimum
+    if straight:
+        start_rows = np.asarray(compiled.solver.get_function("nlp_g")(x0, params)).ravel()
+        assert start_rows.min() < 0.0  # it really started inside a disc
+
+
+def test_ipopt_warm_started_from_its_multipliers_stops_at_once():
+    """The multipliers are CasADi's: Ipopt started from them is already at the optimum."""
+    _, shape, params, x0, lbx, ubx = _nlp(WITH_DISCS["one disc"])
+    objective = newton_objective(shape).bind(params)
+    solved = interior.solve(objective, interior.disc_rows(shape, params, objective), x0, lbx, ubx)
+    warm = build(planning.replace(shape, warm=True))
+    result = warm.solver(
+        x0=solved.x,
+        p=params,
+        lbx=lbx,
+        ubx=ubx,
+        lbg=0.0,
+        ubg=np.inf,
+        lam_x0=solved.lam_x,
+        lam_g0=solved.lam_g,
+    )
+    stats = warm.solver.stats()
+    assert stats["return_status"] == "Solve_Succeeded"
+    assert stats["iter_count"] <= 3
+    assert float(result["f"]) == pytest.approx(solved.f, rel=1e-9)
+
+
+def test_a_failed_fast_solve_falls_back_to_ipopt(monkeypatch):
+    problem = Problem.from_dict(WITH_DISCS["one disc"])
+    real = interior.solve
+
+    def stopped(*args, **kwargs):
+        return real(*args, **{**kwargs, "max_iterations": 2})
+
+    monkeypatch.setattr(interior, "solve", stopped)
+    result = plan(problem, cache=SolverCache())
+    assert result.solver.return_status == "Solve_Succeeded"
+    assert result.status == "optimal"
+    # The two fast-path iterations count in the plan's total as well as Ipopt's.
+    assert result.solver.iterations > 2
+
+
+def test_iteration_limit_is_reported():
+    _, shape, params, x0, lbx, ubx = _nlp(WITH_DISCS["three discs"])
+    objective = newton_objective(shape).bind(params)
+    rows = interior.disc_rows(shape, params, objective)
+    solved = interior.solve(objective, rows, x0, lbx, ubx, max_iterations=1)
+    assert not solved.converged and solved.reason == "iterations"
+    assert solved.iterations == 1
+
+
+def test_disc_rows_follow_the_parameter_layout():
+    """The affine maps reproduce the curve at each sample, and only active slots have rows."""
+    _, shape, params, x0, _, _ = _nlp(WITH_DISCS["three discs"])
+    assert shape.slots == 3
+    objective = newton_objective(shape).bind(params)
+    rows = interior.disc_rows(shape, params, objective)
+    assert rows.constraint_count == 3 * shape.disc_samples
+    compiled = build(shape)
+    g = np.asarray(compiled.solver.get_function("nlp_g")(x0, params)).ravel()
+    offset = rows.offset + np.einsum("jdi,i->jd", rows.linear, x0)
+    mine = np.sum(offset**2, axis=1) - rows.radius2
+    np.testing.assert_allclose(mine, g[rows.rows], rtol=1e-12, atol=1e-12)
+    # Five discs use the 6-slot solver: the padded slot has rows in the NLP, none here.
+    five = {**WITH_DISCS["three discs"]}
+    five["obstacles"] = five["obstacles"] + [
+        {"x": 4.5, "y": -2.5, "radius": 0.5},
+        {"x": 6.0, "y": 5.0, "radius": 0.5},
+    ]
+    _, shape5, params5, *_ = _nlp(five)
+    assert shape5.slots == 6
+    rows5 = interior.disc_rows(shape5, params5, newton_objective(shape5).bind(params5))
+    assert rows5.radius2.size == 5 * shape5.disc_samples
+    assert rows5.constraint_count == 6 * shape5.disc_samples
+    assert rows5.rows.max() < 5 * shape5.disc_samples
