@@ -103,21 +103,60 @@ def certified_clearance(
     radii: Sequence[float] | FloatArray,
     tolerance: float = 1e-6,
     enough: float = np.inf,
+    max_depth: int = 24,
 ) -> FloatArray:
     """Proven lower bound of each disc's clearance over the whole curve, m; shape (M,).
 
-    A disc whose bound exceeds ``enough`` (m) is not tightened further: pass the smallest
-    sampled clearance over all discs to get the overall minimum to ``tolerance`` at a fraction
-    of the work.
+    The branch and bound of :func:`certified_distance_squared`, run for every disc at once:
+    each piece carries the index of the disc it is measured against, so a level of the
+    subdivision is one batch of array operations for all discs. A disc whose bound exceeds
+    ``enough`` (m) is not tightened further: pass the smallest sampled clearance over all
+    discs to get the overall minimum to ``tolerance`` at a fraction of the work.
     """
-    out = np.empty(len(radii))
-    for i, (centre, radius) in enumerate(zip(centres, radii, strict=True)):
-        stop = (radius + enough) ** 2 if np.isfinite(enough) and enough > -radius else np.inf
-        d2 = certified_distance_squared(
-            points, np.asarray(centre, dtype=float), tolerance, stop_above=stop
+    centre = np.asarray(centres, dtype=float).reshape(-1, 2)
+    radius = np.asarray(radii, dtype=float).reshape(-1)
+    count = radius.size
+    if count == 0:
+        return np.zeros(0)
+    points = np.asarray(points, dtype=float)
+    n = points.shape[0] - 1
+    left, right = bezier.split_matrices(n, 0.5)
+    weights = bezier.product_weights(n)
+    if np.isfinite(enough):
+        stop = np.where(enough > -radius, (radius + enough) ** 2, np.inf)
+    else:
+        stop = np.full(count, np.inf)
+    pieces = np.broadcast_to(points, (count, *points.shape))
+    owner = np.arange(count)
+    upper = np.full(count, np.inf)  # smallest true value of f per disc (at piece ends)
+    final = np.full(count, np.inf)  # bound from the pieces that need no more refinement
+    for depth in range(max_depth + 1):
+        rel = pieces - centre[owner][:, None, :]
+        coeffs = _antidiagonal_sums(np.einsum("pid,pjd->pij", rel, rel) * weights)
+        lower = coeffs.min(axis=1)
+        np.minimum.at(upper, owner, np.minimum(coeffs[:, 0], coeffs[:, -1]))
+        if depth == max_depth:
+            np.minimum.at(final, owner, lower)
+            break
+        # A piece is settled when its bound is within tolerance of its disc's best true value.
+        settled = (np.sqrt(np.maximum(lower, 0.0)) >= np.sqrt(upper[owner]) - tolerance) | (
+            lower >= stop[owner]
         )
-        out[i] = np.sqrt(max(d2, 0.0)) - radius
-    return out
+        np.minimum.at(final, owner[settled], lower[settled])
+        pieces, owner, lower = pieces[~settled], owner[~settled], lower[~settled]
+        if pieces.shape[0] == 0:
+            break
+        if pieces.shape[0] > 4096 * count:  # keep the worst pieces; the rest bound themselves
+            keep = np.argsort(lower)[: 4096 * count]
+            dropped = np.ones(lower.size, dtype=bool)
+            dropped[keep] = False
+            np.minimum.at(final, owner[dropped], lower[dropped])
+            pieces, owner = pieces[keep], owner[keep]
+        pieces = np.concatenate(
+            [np.einsum("ij,pjd->pid", left, pieces), np.einsum("ij,pjd->pid", right, pieces)]
+        )
+        owner = np.concatenate([owner, owner])
+    return np.sqrt(np.maximum(np.minimum(final, upper), 0.0)) - radius
 
 
 def sampled_clearance(

@@ -5,7 +5,7 @@ initial guess through a disc may not converge at all. The guess here is a polyli
 free plane: the start, vertices of polygons that circumscribe each inflated disc (their edges
 lie outside the disc, so they approximate the
 tangent graph), and the goal; the headings enter when the polyline is smoothed
-(:func:`smooth_path`). Dijkstra on the visibility
+(:func:`smooth_path`). A* on the visibility
 graph gives the shortest such path; penalising the edges of a found path gives alternatives in
 other homotopy classes.
 """
@@ -49,27 +49,37 @@ def _segments_clear(
     return np.all(dist2 > radii[None, :] ** 2, axis=1)
 
 
-def _dijkstra(weights: FloatArray, source: int, target: int) -> list[int] | None:
+def _shortest_path(
+    weights: FloatArray, nodes: FloatArray, source: int, target: int
+) -> list[int] | None:
+    """A* from ``source`` to ``target`` on a dense weight matrix (inf: no edge).
+
+    The straight-line distance to the target is the heuristic: every edge weighs at least its
+    length (penalised edges more), so it never overestimates and the path is a shortest one,
+    as Dijkstra's would be, while far fewer nodes are expanded.
+    """
     n = weights.shape[0]
+    remaining = np.linalg.norm(nodes - nodes[target], axis=1)
     dist = np.full(n, np.inf)
     prev = np.full(n, -1)
     dist[source] = 0.0
-    heap = [(0.0, source)]
+    heap = [(float(remaining[source]), source)]
     done = np.zeros(n, dtype=bool)
     while heap:
-        d, i = heapq.heappop(heap)
+        _, i = heapq.heappop(heap)
         if done[i]:
             continue
         done[i] = True
         if i == target:
             break
-        row = weights[i]
-        for j in np.flatnonzero(np.isfinite(row) & ~done):
-            nd = d + row[j]
-            if nd < dist[j]:
-                dist[j] = nd
-                prev[j] = i
-                heapq.heappush(heap, (nd, int(j)))
+        candidate = dist[i] + weights[i]
+        better = np.flatnonzero((candidate < dist) & ~done)
+        dist[better] = candidate[better]
+        prev[better] = i
+        for j, estimate in zip(
+            better.tolist(), (candidate + remaining)[better].tolist(), strict=True
+        ):
+            heapq.heappush(heap, (estimate, j))
     if not np.isfinite(dist[target]):
         return None
     path = [target]
@@ -173,7 +183,7 @@ def graph_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
     previous: tuple[int, ...] | None = None
     penalised = weights.copy()
     for _ in range(limit):
-        path = _dijkstra(penalised, 0, 1)
+        path = _shortest_path(penalised, nodes, 0, 1)
         if path is None:
             return
         key = tuple(path)

@@ -60,12 +60,13 @@ MAX_ITERATIONS = 50
 #: infeasible.
 MU_INIT = 3e-3
 MU_WARM = 1e-4
-#: Initial barrier parameter without discs (only the bounds of T_f and mu): there a larger
+#: Initial barrier parameter without discs (only the bounds of T_f and mu): there a large
 #: barrier keeps mu_0 and mu_f, which set the speed next to a rest end, off their lower
-#: bounds in the first steps, where a small mu lets the curve reach a near-stop (a cusp that
-#: the planner then has to reject). Measured on 11 turn-arounds: with 3e-3, four of them ended
-#: in Ipopt after such a detour, with 0.1 two did, and one plan cost 8.3 instead of 12.5.
-MU_INIT_BOUNDS_ONLY = 0.1
+#: bounds in the first steps, where a small mu lets the curve head for a near-stop (a cusp
+#: that the planner would reject) and the solve ends in Ipopt. Measured on the turn-around
+#: suite (seed 11, the 16 scenes Newton leaves): 1.0 solved 14 and left 2 to Ipopt, 0.1
+#: solved 9 and 3e-3 solved 10.
+MU_INIT_BOUNDS_ONLY = 1.0
 #: Fraction of the way to the boundary a step may go, at least (Ipopt's ``tau_min``).
 TAU_MIN = 0.99
 #: Armijo's sufficient-decrease constant on the barrier objective.
@@ -134,7 +135,8 @@ class InteriorPointResult:
     converged : bool
         Scaled KKT error below :data:`TOLERANCE`.
     reason : str
-        ``converged``, ``iterations``, ``non_finite``, ``factor`` or ``line_search``.
+        ``converged``, ``iterations``, ``non_finite``, ``factor``, ``line_search``, or ``rows``
+        (no constraint rows at all: nothing for the barrier method to do).
     """
 
     x: FloatArray
@@ -222,7 +224,7 @@ def solve(
     x = np.clip(np.array(x0, dtype=float), lbx, ubx)
     free = lbx < ubx
     index = np.flatnonzero(free)
-    all_free = bool(np.all(free))
+    block = None if bool(np.all(free)) else np.ix_(index, index)
     cons = _Constraints(discs, x, free, lbx, ubx)
     y = x[index].copy()
 
@@ -233,6 +235,8 @@ def solve(
 
     c, jac = cons.jacobian(y)
     rows = c.size
+    if rows == 0:  # nothing for a barrier to do: Newton's problem
+        return InteriorPointResult(x, math.inf, np.zeros_like(x), np.zeros(0), 0, False, "rows")
     warm = lam_g0 is not None and lam_g0.size == discs.constraint_count
     mu = MU_WARM if warm else (MU_INIT if cons.discs else MU_INIT_BOUNDS_ONLY)
     # Slacks start at c pushed 1% inside (Ipopt's bound_push), multipliers on the central path.
@@ -249,36 +253,30 @@ def solve(
     for iteration in range(max_iterations + 1):
         value, grad_full, hess_full = objective.derivatives(full(y))
         grad = grad_full[index]
-        if not (np.isfinite(value) and np.all(np.isfinite(grad)) and np.all(np.isfinite(c))):
+        if not (math.isfinite(value) and np.isfinite(grad).all() and np.isfinite(c).all()):
             reason = "non_finite"
             break
         dual = grad - jac.T @ lam
         primal = c - s
+        complementarity = s * lam
         # Ipopt's scaled KKT error: the dual and complementarity terms over s_d >= 1.
-        scale = max(100.0, float(np.sum(np.abs(lam))) / max(rows, 1)) / 100.0
-        error = max(
-            float(np.max(np.abs(dual), initial=0.0)) / scale,
-            float(np.max(np.abs(primal), initial=0.0)),
-            float(np.max(s * lam, initial=0.0)) / scale,
-        )
-        if error <= TOLERANCE:
+        scale = max(1.0, float(np.abs(lam).sum()) / (100.0 * rows))
+        dual_error = float(np.abs(dual).max()) / scale
+        primal_error = float(np.abs(primal).max())
+        if max(dual_error, primal_error, float(complementarity.max()) / scale) <= TOLERANCE:
             reason = "converged"
             break
         if iteration == max_iterations:
             break
         # Monotone barrier update: once the barrier problem is solved to 10 mu.
         while mu > TOLERANCE / 10:
-            barrier_error = max(
-                float(np.max(np.abs(dual), initial=0.0)) / scale,
-                float(np.max(np.abs(primal), initial=0.0)),
-                float(np.max(np.abs(s * lam - mu), initial=0.0)) / scale,
-            )
-            if barrier_error > 10.0 * mu:
+            centring = float(np.abs(complementarity - mu).max()) / scale
+            if max(dual_error, primal_error, centring) > 10.0 * mu:
                 break
             mu = max(TOLERANCE / 10, min(0.2 * mu, mu**1.5))
             filter_.clear()  # a new barrier problem: Ipopt resets its filter
         sigma = lam / s
-        hess = (hess_full if all_free else hess_full[np.ix_(index, index)]) - cons.curvature(lam)
+        hess = (hess_full if block is None else hess_full[block]) - cons.curvature(lam)
         system = hess + jac.T @ (sigma[:, None] * jac)
         rhs = -grad + jac.T @ (mu / s - sigma * primal)
         step, delta_last = _regularised_solve(system, rhs, delta_last)

@@ -59,3 +59,26 @@ def test_certified_clearance_is_a_tight_lower_bound(seed):
     # A proof never exceeds the truth, and it is tight (dense grid error is ~ 1e-10 here).
     assert np.all(proven <= dense + 1e-9)
     np.testing.assert_allclose(proven, dense, atol=2e-6)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_all_discs_at_once_match_one_disc_at_a_time(seed):
+    """The batched branch and bound gives each disc the bound of its own single-disc run."""
+    rng = np.random.default_rng(100 + seed)
+    points = rng.normal(size=(12, 2)) * 3
+    centres = rng.normal(size=(7, 2)) * 3
+    radii = rng.uniform(0.2, 1.0, 7)
+    one_by_one = np.array(
+        [
+            np.sqrt(max(clearance.certified_distance_squared(points, c, 1e-6), 0.0)) - r
+            for c, r in zip(centres, radii, strict=True)
+        ]
+    )
+    batched = clearance.certified_clearance(points, centres, radii, 1e-6)
+    np.testing.assert_allclose(batched, one_by_one, atol=1e-9)
+    # With ``enough``, discs far beyond it may stay loose but never exceed their true bound.
+    enough = float(batched.min()) + 0.01
+    loose = clearance.certified_clearance(points, centres, radii, 1e-6, enough=enough)
+    assert np.all(loose <= one_by_one + 1e-9)
+    assert loose.min() == pytest.approx(batched.min(), abs=1e-9)
+    assert clearance.certified_clearance(points, np.zeros((0, 2)), []).shape == (0,)
