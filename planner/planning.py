@@ -5,7 +5,9 @@ The optimal planner (NLP in :mod:`planner.optimal`) runs this loop:
 1. Initial guesses: the tangent-graph shortest path, then alternatives in other homotopy
    classes (:mod:`planner.guess`), each fitted by least squares with a Bezier curve that
    already meets the end conditions.
-2. Solve. Assess the final curve independently (:func:`planner.result.assess`).
+2. Solve: the numpy fast paths first where the NLP's only constraints are discs
+   (:mod:`planner.newton`, :mod:`planner.interior`), Ipopt otherwise or where they do not
+   converge. Assess the final curve independently (:func:`planner.result.assess`).
 3. If a disc's certified clearance is negative, move that disc's samples to where the curve
    passes it, or raise its margin by 1.5 times the deficit where the samples already cover
    the violation, and re-solve from the last solution (warm start); likewise tighten a limit

@@ -196,13 +196,15 @@ class SolverStats:
     Attributes
     ----------
     iterations : int
-        Ipopt iterations (Newton steps for the fast path), summed over every solve the plan
+        Solver iterations (Ipopt, Newton or interior point), summed over every solve the plan
         took.
     wall_time_ms : float
         Wall time of the whole planning call, ms.
     return_status : str
-        Ipopt's status of the solve that produced the plan, or ``Newton_Converged`` when it
-        was the Newton fast path of a problem without constraints (:mod:`planner.newton`).
+        Ipopt's status of the solve that produced the plan, ``Newton_Converged`` when it was
+        the Newton fast path of a problem without constraints (:mod:`planner.newton`), or
+        ``Interior_Point_Converged`` when it was the interior-point fast path of a problem
+        whose only constraints are discs and bounds (:mod:`planner.interior`).
     solves : int
         NLP solves made (margin refinements and alternative guesses included).
     objective : float

@@ -1,0 +1,97 @@
+"""The numpy fast paths against Ipopt alone: the same plans, and how much faster.
+
+Run: ``python benchmarks/compare_fast_paths.py`` (about 15 s).
+
+Plans every scene twice with warm solver caches, once as the planner does (Newton and the
+interior-point method first, Ipopt where they do not converge) and once with Ipopt only, and
+prints the statuses, how many plans end at the same cost (to 1e-6), the differences where
+they do not (different local minima of a non-convex problem), how often the interior-point
+method converged, its iterations, and the time both ways. The scenes are the planner
+benchmark's (named and 40 random fields) and a standard suite (``--suite-seed``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.scenes import named_scenes, random_fields
+from planner import Problem, interior, plan, planning
+from planner.optimal import SolverCache
+from planner.suites import generate
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--suite-seed", type=int, default=7, help="seed of the standard suite")
+    parser.add_argument("--count", type=int, default=10, help="scenes per generated suite")
+    args = parser.parse_args()
+    scenes = list(named_scenes().values()) + random_fields(40)
+    scenes += [s.problem for s in generate(seed=args.suite_seed, count=args.count)]
+
+    outcomes: Counter[str] = Counter()
+    iterations: list[int] = []
+    real_solve = interior.solve
+
+    def counted(*a, **k):  # type: ignore[no-untyped-def]
+        result = real_solve(*a, **k)
+        outcomes[result.reason] += 1
+        if result.converged:
+            iterations.append(result.iterations)
+        return result
+
+    fast_path = planning._fast_solve
+    cache = SolverCache()
+    fast, slow = [], []
+    fast_time = slow_time = 0.0
+    interior.solve = counted
+    try:
+        for data in scenes:
+            problem = Problem.from_dict(data)
+            for use_fast, plans in ((True, fast), (False, slow)):
+                planning._fast_solve = fast_path if use_fast else (lambda *a: None)
+                plan(problem, cache=cache)  # build what this shape needs
+                began = time.perf_counter()
+                plans.append(plan(problem, cache=cache))
+                spent = time.perf_counter() - began
+                if use_fast:
+                    fast_time += spent
+                else:
+                    slow_time += spent
+    finally:
+        interior.solve = real_solve
+        planning._fast_solve = fast_path
+
+    print(f"{len(scenes)} scenes")
+    print("statuses, fast paths:", dict(Counter(p.status for p in fast)))
+    print("statuses, Ipopt only:", dict(Counter(p.status for p in slow)))
+    gaps = [(a.cost - b.cost) / b.cost for a, b in zip(fast, slow, strict=True)]
+    differ = [g for g in gaps if abs(g) > 1e-6]
+    print(f"same cost (1e-6): {len(gaps) - len(differ)} of {len(gaps)}")
+    if differ:
+        cheaper = [g for g in differ if g < 0]
+        dearer = [g for g in differ if g > 0]
+        print(
+            f"  cheaper with the fast paths: {len(cheaper)}"
+            + (f" (by up to {-100 * min(cheaper):.3f}%)" if cheaper else "")
+            + f"; dearer: {len(dearer)}"
+            + (f" (by up to {100 * max(dearer):.3f}%)" if dearer else "")
+        )
+    print("interior-point solves by outcome (warm-up plans included):", dict(outcomes))
+    if iterations:
+        print(f"  iterations: median {statistics.median(iterations)}, max {max(iterations)}")
+    print(
+        f"time: fast paths {fast_time:.2f} s, Ipopt only {slow_time:.2f} s "
+        f"({slow_time / fast_time:.1f}x)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
