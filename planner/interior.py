@@ -8,10 +8,10 @@ With discs but no limits or safeguards, the optimal planner's NLP (:mod:`planner
 
 with :math:`z_j(x) = a_j + G_j x` the curve at disc sample j (the control points are affine
 in x, so each sample is too) and f the objective of :mod:`planner.newton`. It is small and
-dense: about 23 variables and 12 rows a disc. Ipopt takes 0.35 ms (one disc) to 1.6 ms (ten
-discs) an iteration on this machine, mostly in its linear algebra around MUMPS on a tiny
-system; here an iteration is a few dense numpy products and the Cholesky factor of a 23 x 23
-matrix, about 0.25 ms.
+dense: 15 to 17 variables at the default degree 11, and 12 rows a disc. Ipopt takes 0.35 ms
+(one disc) to 1.6 ms (ten discs) an iteration on this machine, mostly in its linear algebra
+around MUMPS on a tiny system; here an iteration is a few dense numpy products and the
+Cholesky factor of a 15 x 15 matrix, about 0.25 ms.
 
 The method is the primal-dual barrier method Ipopt implements, in its simplest form: slacks
 :math:`s = c(x)` with multipliers :math:`\\lambda`, Newton steps on the perturbed KKT
@@ -237,7 +237,7 @@ def solve(
     rows = c.size
     if rows == 0:  # nothing for a barrier to do: Newton's problem
         return InteriorPointResult(x, math.inf, np.zeros_like(x), np.zeros(0), 0, False, "rows")
-    warm = lam_g0 is not None and lam_g0.size == discs.constraint_count
+    warm = lam_g0 is not None and cons.discs > 0 and lam_g0.size == discs.constraint_count
     mu = MU_WARM if warm else (MU_INIT if cons.discs else MU_INIT_BOUNDS_ONLY)
     # Slacks start at c pushed 1% inside (Ipopt's bound_push), multipliers on the central path.
     s = np.maximum(c, 1e-2 * np.maximum(1.0, np.abs(c)))
@@ -381,8 +381,9 @@ def _regularised_solve(
     system: FloatArray, rhs: FloatArray, delta_last: float
 ) -> tuple[FloatArray | None, float]:
     """Solve (system + delta I) d = rhs for the smallest delta tried that makes it positive
-    definite: 0 first, then Ipopt's sequence from a third of the last delta (or 1e-4), times
-    8 (100 the first time)."""
+    definite: 0 first, then from :data:`DELTA_DECREASE` times the last iteration's delta upwards
+    by 8, or from 1e-4 upwards by 100 when the last iteration needed none (Ipopt's sequence,
+    with a faster decrease)."""
     eye = np.eye(system.shape[0])
     delta = 0.0
     for attempt in range(40):

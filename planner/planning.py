@@ -426,7 +426,9 @@ def plan_optimal(
                 if compiled.leases == 1:  # built for this call
                     build_ms += 1e3 * compiled.build_time
                 fast = _fast_solve(compiled, attempt.x0, params, lbx, ubx, attempt.lam)
-                if fast is not None:
+                # Iterations of a fast path that did not converge still count in the plan's.
+                iterations += 0 if fast is None or fast.converged else fast.iterations
+                if fast is not None and fast.converged:
                     x = fast.x
                     result = {"f": fast.f, "lam_x": fast.lam_x, "lam_g": fast.lam_g}
                     stats = {
@@ -542,7 +544,7 @@ def plan_optimal(
 
 @dataclass(frozen=True)
 class _FastSolve:
-    """A converged fast-path solve, in the terms of an Ipopt result."""
+    """A fast-path solve, in the terms of an Ipopt result."""
 
     x: FloatArray
     f: float
@@ -550,6 +552,7 @@ class _FastSolve:
     lam_g: FloatArray
     iterations: int
     return_status: str
+    converged: bool
 
 
 def _fast_solve(
@@ -568,8 +571,9 @@ def _fast_solve(
     Returns
     -------
     _FastSolve or None
-        None when the shape has no fast path or neither converged (to a strict local
-        minimum, for Newton), and Ipopt must solve from ``x0`` instead.
+        None when the shape has no fast path. Otherwise the outcome, whose ``converged`` is
+        False when neither method converged (to a strict local minimum, for Newton): Ipopt
+        must then solve from ``x0``, and ``iterations`` counts the work spent here.
     """
     model = getattr(compiled, "newton", None)
     if model is None:
@@ -588,19 +592,19 @@ def _fast_solve(
                 np.zeros(size),
                 outcome.iterations,
                 NEWTON_CONVERGED,
+                True,
             )
         newton_steps = outcome.iterations
     discs = interior.disc_rows(compiled.shape, params, objective)
     solved = interior.solve(objective, discs, x0, lbx, ubx, None if lam is None else lam[1])
-    if not solved.converged:
-        return None
     return _FastSolve(
         solved.x,
         solved.f,
         solved.lam_x,
         solved.lam_g,
         newton_steps + solved.iterations,
-        INTERIOR_CONVERGED,
+        INTERIOR_CONVERGED if solved.converged else solved.reason,
+        solved.converged,
     )
 
 

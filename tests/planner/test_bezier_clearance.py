@@ -66,8 +66,12 @@ def test_all_discs_at_once_match_one_disc_at_a_time(seed):
     """The batched branch and bound gives each disc the bound of its own single-disc run."""
     rng = np.random.default_rng(100 + seed)
     points = rng.normal(size=(12, 2)) * 3
-    centres = rng.normal(size=(7, 2)) * 3
-    radii = rng.uniform(0.2, 1.0, 7)
+    # Random discs, one centred on the curve (it passes through) and one tangent to it.
+    on_curve = bezier.evaluate(points, np.array([0.37, 0.61]), 1)
+    normal = np.array([-on_curve[1][1, 1], on_curve[1][1, 0]])
+    normal /= np.linalg.norm(normal)
+    centres = np.vstack([rng.normal(size=(5, 2)) * 3, on_curve[0][0], on_curve[0][1] + normal])
+    radii = np.concatenate([rng.uniform(0.2, 1.0, 5), [0.5, 1.0]])
     one_by_one = np.array(
         [
             np.sqrt(max(clearance.certified_distance_squared(points, c, 1e-6), 0.0)) - r
@@ -76,6 +80,12 @@ def test_all_discs_at_once_match_one_disc_at_a_time(seed):
     )
     batched = clearance.certified_clearance(points, centres, radii, 1e-6)
     np.testing.assert_allclose(batched, one_by_one, atol=1e-9)
+    assert batched[5] == pytest.approx(-0.5, abs=1e-9)  # the curve crosses the centre
+    tau = np.linspace(0.0, 1.0, 200_001)
+    z = bezier.evaluate(points, tau)[0]
+    dense = clearance.sampled_clearance(z[:, 0], z[:, 1], centres, radii)
+    assert np.all(batched <= dense + 1e-9)  # a proof never exceeds the truth
+    assert batched[6] <= 1e-9  # tangent (or closer, where the curve bends towards it)
     # With ``enough``, discs far beyond it may stay loose but never exceed their true bound.
     enough = float(batched.min()) + 0.01
     loose = clearance.certified_clearance(points, centres, radii, 1e-6, enough=enough)

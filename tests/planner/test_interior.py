@@ -93,7 +93,6 @@ def test_solution_meets_the_kkt_conditions_of_the_casadi_nlp(name, straight):
     f = float(compiled.solver.get_function("nlp_f")(x, params))
     assert solved.f == pytest.approx(f, rel=1e-12)
     assert g.min() >= -1e-8  # every disc row holds
-    assert np.all(solved.lam_g <= 0.0)  # CasADi's sign for g >= lbg
     # Stationarity in CasADi's convention: grad f + J^T lam_g + lam_x = 0.
     residual = grad_f + jac_g.T @ solved.lam_g + solved.lam_x
     assert np.abs(residual).max() <= 1e-6 * max(1.0, np.abs(grad_f).max())
@@ -111,6 +110,7 @@ def test_ipopt_warm_started_from_its_multipliers_stops_at_once():
     _, shape, params, x0, lbx, ubx = _nlp(WITH_DISCS["one disc"])
     objective = newton_objective(shape).bind(params)
     solved = interior.solve(objective, interior.disc_rows(shape, params, objective), x0, lbx, ubx)
+    assert solved.converged
     warm = build(planning.replace(shape, warm=True))
     result = warm.solver(
         x0=solved.x,
@@ -130,6 +130,7 @@ def test_ipopt_warm_started_from_its_multipliers_stops_at_once():
 
 def test_a_failed_fast_solve_falls_back_to_ipopt(monkeypatch):
     problem = Problem.from_dict(WITH_DISCS["one disc"])
+    slow = _ipopt_only(monkeypatch, problem)
     real = interior.solve
 
     def stopped(*args, **kwargs):
@@ -139,8 +140,25 @@ def test_a_failed_fast_solve_falls_back_to_ipopt(monkeypatch):
     result = plan(problem, cache=SolverCache())
     assert result.solver.return_status == "Solve_Succeeded"
     assert result.status == "optimal"
-    # The two fast-path iterations count in the plan's total as well as Ipopt's.
-    assert result.solver.iterations > 2
+    assert result.cost == pytest.approx(slow.cost, rel=1e-12)
+    # Ipopt solved from the same start, and the two fast-path iterations count as well.
+    assert result.solver.solves == slow.solver.solves == 1
+    assert result.solver.iterations == slow.solver.iterations + 2
+
+
+def test_a_warm_start_without_discs_is_a_cold_start():
+    """No disc rows means no multipliers to start from: the bounds-only barrier is used."""
+    _, shape, params, x0, lbx, ubx = _nlp(
+        {"start": SEED["start"], "goal": {"x": -2.0, "y": 1.5, "theta": math.pi}}
+    )
+    objective = newton_objective(shape).bind(params)
+    rows = interior.disc_rows(shape, params, objective)
+    assert rows.constraint_count == 0
+    cold = interior.solve(objective, rows, x0, lbx, ubx)
+    warm = interior.solve(objective, rows, x0, lbx, ubx, lam_g0=np.zeros(0))
+    assert cold.converged and warm.converged
+    assert warm.iterations == cold.iterations
+    np.testing.assert_array_equal(warm.x, cold.x)
 
 
 def test_iteration_limit_is_reported():

@@ -37,7 +37,7 @@ FAST = {
 #: method (which handles bounds) solves it.
 TURN_AROUND = {
     "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
-    "goal": {"x": -1.27, "y": -2.35, "theta": math.pi},
+    "goal": {"x": -2.0, "y": 1.5, "theta": math.pi},
 }
 
 
