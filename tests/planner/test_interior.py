@@ -194,3 +194,17 @@ def test_disc_rows_follow_the_parameter_layout():
     assert rows5.radius2.size == 5 * shape5.disc_samples
     assert rows5.constraint_count == 6 * shape5.disc_samples
     assert rows5.rows.max() < 5 * shape5.disc_samples
+
+
+def test_warm_start_with_discs_takes_fewer_iterations():
+    data = WITH_DISCS["three discs"]
+    first = plan(Problem.from_dict(data))
+    moved = Problem.from_dict({**data, "goal": {"x": 10.15, "y": 1.9, "theta": 0.0}})
+    cold = plan(moved)
+    warm = plan(moved, warm_start=first)
+    assert warm.solver.return_status == cold.solver.return_status == INTERIOR_CONVERGED
+    assert warm.status == cold.status == "optimal"
+    assert warm.solver.iterations < cold.solver.iterations
+    # The same side of every disc; the margins, which the warm plan inherits, differ a little.
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-4)
+    assert warm.assessment.certified_lower_bound >= 0.0
