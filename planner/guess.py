@@ -15,7 +15,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,15 +50,15 @@ def _segments_clear(
 
 
 def _shortest_path(
-    weights: FloatArray, nodes: FloatArray, source: int, target: int
+    row: Callable[[int], FloatArray], nodes: FloatArray, source: int, target: int
 ) -> list[int] | None:
-    """A* from ``source`` to ``target`` on a dense weight matrix (inf: no edge).
+    """A* from ``source`` to ``target``; ``row(i)`` gives node i's edge weights (inf: none).
 
     The straight-line distance to the target is the heuristic: every edge weighs at least its
     length (penalised edges more), so it never overestimates and the path is a shortest one,
-    as Dijkstra's would be, while far fewer nodes are expanded.
+    as Dijkstra's would be, while far fewer nodes are expanded (and asked for their edges).
     """
-    n = weights.shape[0]
+    n = nodes.shape[0]
     remaining = np.linalg.norm(nodes - nodes[target], axis=1)
     dist = np.full(n, np.inf)
     prev = np.full(n, -1)
@@ -72,7 +72,7 @@ def _shortest_path(
         done[i] = True
         if i == target:
             break
-        candidate = dist[i] + weights[i]
+        candidate = dist[i] + row(i)
         better = np.flatnonzero((candidate < dist) & ~done)
         dist[better] = candidate[better]
         prev[better] = i
@@ -171,19 +171,11 @@ def graph_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
         )
         inside[:2] = False
         nodes = nodes[~inside]
-    n = nodes.shape[0]
-    i, j = np.triu_indices(n, 1)
-    clear = _segments_clear(nodes[i], nodes[j], centres, radii)
-    weights = np.full((n, n), np.inf)
-    lengths = np.linalg.norm(nodes[i] - nodes[j], axis=1)
-    weights[i[clear], j[clear]] = lengths[clear]
-    weights[j[clear], i[clear]] = lengths[clear]
-
+    graph = _VisibilityGraph(nodes, centres, radii)
     seen: set[tuple[int, ...]] = set()
     previous: tuple[int, ...] | None = None
-    penalised = weights.copy()
     for _ in range(limit):
-        path = _shortest_path(penalised, nodes, 0, 1)
+        path = _shortest_path(graph.row, nodes, 0, 1)
         if path is None:
             return
         key = tuple(path)
@@ -194,8 +186,38 @@ def graph_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
             seen.add(key)
             yield np.array(head[:-1] + [nodes[k] for k in path] + tail[1:])
         for a, b in itertools.pairwise(path):
-            penalised[a, b] *= 4.0
-            penalised[b, a] *= 4.0
+            graph.penalty[a, b] *= 4.0
+            graph.penalty[b, a] *= 4.0
+
+
+class _VisibilityGraph:
+    """Edges between nodes that see each other past every disc, tested only when needed.
+
+    A* expands few of the nodes, so a node's edges are tested against the discs when it is
+    first expanded (one vectorised test of its untested segments) and remembered for the
+    later searches. An edge weighs its length times its penalty (1, times 4 for each found
+    route it lies on).
+    """
+
+    def __init__(self, nodes: FloatArray, centres: FloatArray, radii: FloatArray) -> None:
+        self.nodes, self.centres, self.radii = nodes, centres, radii
+        n = nodes.shape[0]
+        self.lengths = np.linalg.norm(nodes[:, None, :] - nodes[None, :, :], axis=2)
+        self.visible = np.zeros((n, n), dtype=bool)
+        self.tested = np.eye(n, dtype=bool)  # a node has no edge to itself
+        self.penalty = np.ones((n, n))
+
+    def row(self, i: int) -> FloatArray:
+        """Weights of node i's edges, inf where a disc blocks the segment."""
+        todo = np.flatnonzero(~self.tested[i])
+        if todo.size:
+            ends = self.nodes[todo]
+            clear = _segments_clear(
+                np.broadcast_to(self.nodes[i], ends.shape), ends, self.centres, self.radii
+            )
+            self.visible[i, todo] = self.visible[todo, i] = clear
+            self.tested[i, todo] = self.tested[todo, i] = True
+        return np.where(self.visible[i], self.lengths[i] * self.penalty[i], np.inf)
 
 
 def path_length(polyline: FloatArray) -> float:

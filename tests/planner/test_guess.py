@@ -38,7 +38,7 @@ def test_a_star_path_is_a_shortest_path(seed):
     keep |= keep.T
     weights = np.where(keep, lengths * rng.choice([1.0, 4.0, 16.0], size=lengths.shape), np.inf)
     weights = np.minimum(weights, weights.T)
-    path = guess._shortest_path(weights, nodes, 0, 1)
+    path = guess._shortest_path(lambda i: weights[i], nodes, 0, 1)
     reference = _dijkstra_lengths(weights, 0)[1]
     if not np.isfinite(reference):
         assert path is None
