@@ -246,6 +246,7 @@ def solve(
         assert lam_g0 is not None
         lam[: cons.discs] = np.maximum(-lam_g0[discs.rows], lam[: cons.discs])
     filter_: list[tuple[float, float]] = []
+    eye = np.eye(y.size)
     delta_last = 0.0
     value = math.inf
     reason = "iterations"
@@ -279,7 +280,7 @@ def solve(
         hess = (hess_full if block is None else hess_full[block]) - cons.curvature(lam)
         system = hess + jac.T @ (sigma[:, None] * jac)
         rhs = -grad + jac.T @ (mu / s - sigma * primal)
-        step, delta_last = _regularised_solve(system, rhs, delta_last)
+        step, delta_last = _regularised_solve(system, rhs, delta_last, eye)
         if step is None:
             reason = "factor"
             break
@@ -298,7 +299,8 @@ def solve(
         lam = lam + alpha_dual * dlam
         c, jac = cons.jacobian(y)
         # Keep each multiplier within a factor 1e10 of mu / s (Ipopt's kappa_sigma).
-        lam = np.clip(lam, 1e-10 * mu / s, 1e10 * mu / s)
+        central = mu / s
+        lam = np.clip(lam, 1e-10 * central, 1e10 * central)
     x_out = full(y)
     lam_g = np.zeros(discs.constraint_count)
     lam_g[discs.rows] = -lam[: cons.discs]
@@ -337,23 +339,23 @@ def _filter_search(
 ) -> tuple[FloatArray, FloatArray, float] | None:
     """Ipopt's filter line search on (theta, phi), simplified; the accepted (y, s, alpha).
 
-    :math:`\theta = |c - s|_1` is the infeasibility and :math:`\\phi = f - \\mu \\sum \\log s`
+    :math:`\\theta = |c - s|_1` is the infeasibility and :math:`\\phi = f - \\mu \\sum \\log s`
     the barrier objective. A trial point is accepted when the filter does not dominate it
     and it reduces theta or phi enough; where theta is already small and the step descends on
     phi, it must instead meet Armijo's condition on phi (an "f-type" step, which leaves the
     filter alone). Other accepted steps add the current point's margins to the filter.
     """
-    theta = float(np.sum(np.abs(primal)))
-    phi = value - mu * float(np.sum(np.log(s)))
-    slope = float(grad @ step - mu * np.sum(ds / s))  # d phi / d alpha at 0
+    theta = float(np.abs(primal).sum())
+    phi = value - mu * float(np.log(s).sum())
+    slope = float(grad @ step - mu * (ds / s).sum())  # d phi / d alpha at 0
     theta_min = 1e-4 * max(1.0, theta)
     theta_max = 1e4 * max(1.0, theta)
     for _ in range(FILTER_BACKTRACKS):
         trial_y, trial_s = y + alpha * step, s + alpha * ds
         trial_f = objective.value(full(trial_y))
-        if np.isfinite(trial_f):
-            trial_theta = float(np.sum(np.abs(cons.value(trial_y) - trial_s)))
-            trial_phi = trial_f - mu * float(np.sum(np.log(trial_s)))
+        if math.isfinite(trial_f):
+            trial_theta = float(np.abs(cons.value(trial_y) - trial_s).sum())
+            trial_phi = trial_f - mu * float(np.log(trial_s).sum())
             switching = slope < 0.0 and alpha * (-slope) ** 2.3 > theta**1.1
             blocked = trial_theta > theta_max or any(
                 trial_theta >= t and trial_phi >= f for t, f in filter_
@@ -370,21 +372,21 @@ def _filter_search(
 
 
 def _to_boundary(value: FloatArray, step: FloatArray, tau: float) -> float:
-    """Largest alpha <= 1 with value + alpha step >= (1 - tau) value."""
-    shrinking = step < 0.0
-    if not np.any(shrinking):
-        return 1.0
-    return float(min(1.0, np.min(-tau * value[shrinking] / step[shrinking])))
+    """Largest alpha <= 1 with value + alpha step >= (1 - tau) value (value > 0).
+
+    That is alpha <= tau / r for every r = -step / value > 0: the largest r binds.
+    """
+    fastest = float((step / value).min())
+    return 1.0 if fastest >= -tau else -tau / fastest
 
 
 def _regularised_solve(
-    system: FloatArray, rhs: FloatArray, delta_last: float
+    system: FloatArray, rhs: FloatArray, delta_last: float, eye: FloatArray
 ) -> tuple[FloatArray | None, float]:
     """Solve (system + delta I) d = rhs for the smallest delta tried that makes it positive
     definite: 0 first, then from :data:`DELTA_DECREASE` times the last iteration's delta upwards
     by 8, or from 1e-4 upwards by 100 when the last iteration needed none (Ipopt's sequence,
-    with a faster decrease)."""
-    eye = np.eye(system.shape[0])
+    with a faster decrease). ``eye`` is the identity of the system's size."""
     delta = 0.0
     for attempt in range(40):
         shifted = system + delta * eye if delta else system
