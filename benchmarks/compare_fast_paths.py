@@ -31,8 +31,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite-seed", type=int, default=7, help="seed of the standard suite")
     parser.add_argument("--count", type=int, default=10, help="scenes per generated suite")
+    parser.add_argument("--fields", type=int, default=40, help="random disc fields")
     args = parser.parse_args()
-    scenes = list(named_scenes().values()) + random_fields(40)
+    scenes = list(named_scenes().values()) + random_fields(args.fields)
     scenes += [s.problem for s in generate(seed=args.suite_seed, count=args.count)]
 
     outcomes: Counter[str] = Counter()
