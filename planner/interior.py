@@ -8,7 +8,7 @@ With discs but no limits or safeguards, the optimal planner's NLP (:mod:`planner
 
 with :math:`z_j(x) = a_j + G_j x` the curve at disc sample j (the control points are affine
 in x, so each sample is too) and f the objective of :mod:`planner.newton`. It is small and
-dense: 15 to 17 variables at the default degree 11, and 12 rows a disc. Ipopt takes 0.35 ms
+dense: 15 to 17 variables at the default degree 11, and 12 rows a disc. Ipopt takes 0.6 ms
 (one disc) to 1.6 ms (ten discs) an iteration on this machine, mostly in its linear algebra
 around MUMPS on a tiny system; here an iteration is a few dense numpy products and the
 Cholesky factor of a 15 x 15 matrix, about 0.25 ms.
@@ -75,7 +75,7 @@ ARMIJO = 1e-4
 FILTER_BACKTRACKS = 30
 #: The Hessian shift of one iteration starts from the last one times this. Ipopt's 1/3
 #: left long runs of over-damped steps on the turn-arounds (the objective is far from convex
-#: there); 0.01 halved the solves that did not converge in the tuning runs.
+#: there); 0.01 cut the solves that did not converge in the tuning runs from 6 to 2.
 DELTA_DECREASE = 0.01
 
 
