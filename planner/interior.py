@@ -37,8 +37,8 @@ planner then certifies the curve independently in either case (:mod:`planner.res
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -152,15 +152,19 @@ class _Constraints:
     """c(y) >= 0 on the free variables y: the disc rows, then the finite bounds."""
 
     def __init__(
-        self, discs: DiscRows, x_full: FloatArray, free: NDArray[np.bool_], lbx, ubx
+        self,
+        discs: DiscRows,
+        x_full: FloatArray,
+        free: NDArray[np.bool_],
+        lbx: FloatArray,
+        ubx: FloatArray,
     ) -> None:
         fixed = ~free
         self.offset = discs.offset + np.einsum(
             "jdi,i->jd", discs.linear[:, :, fixed], x_full[fixed]
         )
-        self.linear = np.ascontiguousarray(discs.linear[:, :, free])
-        self.linear_x = np.ascontiguousarray(self.linear[:, 0, :])
-        self.linear_y = np.ascontiguousarray(self.linear[:, 1, :])
+        self.linear_x = np.ascontiguousarray(discs.linear[:, 0, free])
+        self.linear_y = np.ascontiguousarray(discs.linear[:, 1, free])
         self.radius2 = discs.radius2
         lo, hi = lbx[free], ubx[free]
         self.lower = np.flatnonzero(np.isfinite(lo))
@@ -173,20 +177,21 @@ class _Constraints:
         bound_jac[self.lower.size + np.arange(self.upper.size), self.upper] = -1.0
         self.bound_jac = bound_jac
 
-    def value(self, y: FloatArray) -> FloatArray:
-        dx = self.offset[:, 0] + self.linear_x @ y
-        dy = self.offset[:, 1] + self.linear_y @ y
-        return np.concatenate(
-            [dx * dx + dy * dy - self.radius2, y[self.lower] - self.lo, self.hi - y[self.upper]]
-        )
-
-    def jacobian(self, y: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """c(y) and dc/dy, shape (rows, size)."""
+    def _rows(self, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """c(y), and the samples' offsets from their discs' centres (x and y parts)."""
         dx = self.offset[:, 0] + self.linear_x @ y
         dy = self.offset[:, 1] + self.linear_y @ y
         value = np.concatenate(
             [dx * dx + dy * dy - self.radius2, y[self.lower] - self.lo, self.hi - y[self.upper]]
         )
+        return value, dx, dy
+
+    def value(self, y: FloatArray) -> FloatArray:
+        return self._rows(y)[0]
+
+    def jacobian(self, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """c(y) and dc/dy, shape (rows, size)."""
+        value, dx, dy = self._rows(y)
         disc_jac = 2.0 * (dx[:, None] * self.linear_x + dy[:, None] * self.linear_y)
         return value, np.vstack([disc_jac, self.bound_jac])
 
@@ -325,7 +330,7 @@ def solve(
 def _filter_search(
     objective: BoundObjective,
     cons: _Constraints,
-    full: Any,
+    full: Callable[[FloatArray], FloatArray],
     y: FloatArray,
     s: FloatArray,
     step: FloatArray,

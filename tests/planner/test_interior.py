@@ -36,12 +36,6 @@ WITH_DISCS = {
 }
 
 
-def _ipopt_only(monkeypatch: pytest.MonkeyPatch, problem: Problem):
-    with monkeypatch.context() as patch:
-        patch.setattr(planning, "_fast_solve", lambda *args: None)
-        return plan(problem, cache=SolverCache())
-
-
 def _nlp(data: dict, straight: bool = False):
     """The first NLP the planner solves for ``data``, with its start point."""
     problem = Problem.from_dict(data)
@@ -59,10 +53,10 @@ def _nlp(data: dict, straight: bool = False):
 
 
 @pytest.mark.parametrize("name", list(WITH_DISCS))
-def test_fast_path_gives_ipopts_plan(name, monkeypatch):
+def test_fast_path_gives_ipopts_plan(name, ipopt_only):
     problem = Problem.from_dict(WITH_DISCS[name])
     fast = plan(problem, cache=SolverCache())
-    slow = _ipopt_only(monkeypatch, problem)
+    slow = ipopt_only(problem)
     assert fast.solver.return_status == INTERIOR_CONVERGED
     assert slow.solver.return_status == "Solve_Succeeded"
     assert fast.status == slow.status == "optimal"
@@ -128,9 +122,9 @@ def test_ipopt_warm_started_from_its_multipliers_stops_at_once():
     assert float(result["f"]) == pytest.approx(solved.f, rel=1e-9)
 
 
-def test_a_failed_fast_solve_falls_back_to_ipopt(monkeypatch):
+def test_a_failed_fast_solve_falls_back_to_ipopt(ipopt_only, monkeypatch):
     problem = Problem.from_dict(WITH_DISCS["one disc"])
-    slow = _ipopt_only(monkeypatch, problem)
+    slow = ipopt_only(problem)
     real = interior.solve
 
     def stopped(*args, **kwargs):

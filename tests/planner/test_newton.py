@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planner import Problem, guess, plan, planning
+from planner import Problem, guess, plan
 from planner.newton import minimise, newton_objective
 from planner.optimal import SolverCache, build
 from planner.planning import _bounds, _fit, _parameters, shape_of
@@ -41,12 +41,6 @@ TURN_AROUND = {
 }
 
 
-def _ipopt_only(monkeypatch: pytest.MonkeyPatch, problem: Problem):
-    with monkeypatch.context() as patch:
-        patch.setattr(planning, "_fast_solve", lambda *args: None)
-        return plan(problem, cache=SolverCache())
-
-
 def _nlp(data: dict):
     problem = Problem.from_dict(data)
     shape = shape_of(problem)
@@ -75,10 +69,10 @@ def test_derivatives_match_casadi(name):
 
 
 @pytest.mark.parametrize("name", list(FAST))
-def test_fast_path_gives_ipopts_plan(name, monkeypatch):
+def test_fast_path_gives_ipopts_plan(name, ipopt_only):
     problem = Problem.from_dict(FAST[name])
     fast = plan(problem, cache=SolverCache())
-    slow = _ipopt_only(monkeypatch, problem)
+    slow = ipopt_only(problem)
     assert fast.solver.return_status == NEWTON_CONVERGED
     assert slow.solver.return_status == "Solve_Succeeded"
     assert fast.status == slow.status == "optimal"
@@ -101,13 +95,13 @@ def test_warm_start_from_a_fast_plan():
     assert warm.solver.iterations < cold.solver.iterations
 
 
-def test_interior_point_where_newton_runs_into_a_bound(monkeypatch):
+def test_interior_point_where_newton_runs_into_a_bound(ipopt_only):
     problem, shape, params, x0 = _nlp(TURN_AROUND)
     lbx, ubx = _bounds(problem, shape)
     outcome = minimise(newton_objective(shape).bind(params), x0, lbx, ubx)
     assert not outcome.converged and outcome.reason == "bound"
     result = plan(problem, cache=SolverCache())
-    slow = _ipopt_only(monkeypatch, problem)
+    slow = ipopt_only(problem)
     assert result.solver.return_status == INTERIOR_CONVERGED
     assert slow.solver.return_status == "Solve_Succeeded"
     assert result.status == slow.status == "optimal"
@@ -115,13 +109,13 @@ def test_interior_point_where_newton_runs_into_a_bound(monkeypatch):
     np.testing.assert_allclose(result.curve.points, slow.curve.points, atol=1e-5)
 
 
-def test_interior_point_where_the_optimum_is_on_a_bound(monkeypatch):
+def test_interior_point_where_the_optimum_is_on_a_bound(ipopt_only):
     # Without a time weight the optimum is at the largest final time: a bound is active.
     problem = Problem.from_dict({**SEED, "weights": {"omega": 0.1, "time": 0.0}})
     result = plan(problem, cache=SolverCache())
     assert result.solver.return_status == INTERIOR_CONVERGED
     assert result.final_time == pytest.approx(Problem.from_dict(SEED).final_time_bounds[1])
-    assert result.cost == pytest.approx(_ipopt_only(monkeypatch, problem).cost, rel=1e-7)
+    assert result.cost == pytest.approx(ipopt_only(problem).cost, rel=1e-7)
 
 
 def test_fast_paths_only_without_limits():
