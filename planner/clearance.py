@@ -50,15 +50,11 @@ def certified_distance_squared(
     float
         Lower bound, m^2.
     """
-    n = points.shape[0] - 1
-    left, right = bezier.split_matrices(n, 0.5)
     pieces = np.asarray(points, dtype=float)[None]
     upper = np.inf  # smallest true value of f found so far (at piece ends)
     final_lower = np.inf  # bound from pieces that need no more refinement
     for _ in range(max_depth + 1):
-        rel = pieces - centre
-        gram = np.einsum("pid,pjd->pij", rel, rel) * bezier.product_weights(n)
-        coeffs = _antidiagonal_sums(gram)
+        coeffs = _squared_distance_coefficients(pieces - centre)
         lower = coeffs.min(axis=1)
         upper = min(upper, float(coeffs[:, 0].min()), float(coeffs[:, -1].min()))
         root_upper = np.sqrt(upper)
@@ -75,26 +71,47 @@ def certified_distance_squared(
             keep = np.argsort(lower[~settled])[:4096]
             final_lower = min(final_lower, float(np.delete(lower[~settled], keep).min()))
             pieces = pieces[keep]
-        pieces = np.concatenate(
-            [np.einsum("ij,pjd->pid", left, pieces), np.einsum("ij,pjd->pid", right, pieces)]
-        )
-    rel = pieces - centre
-    gram = np.einsum("pid,pjd->pij", rel, rel) * bezier.product_weights(n)
-    return min(final_lower, float(_antidiagonal_sums(gram).min()))
+        pieces = _halves(pieces)
+    return min(final_lower, float(_squared_distance_coefficients(pieces - centre).min()))
 
 
-def _antidiagonal_sums(gram: FloatArray) -> FloatArray:
-    """``out[p, k] = sum_{i + j = k} gram[p, i, j]``, shape (P, 2n + 1)."""
-    p, m, _ = gram.shape
-    return gram.reshape(p, -1) @ _antidiagonal_matrix(m)
+def _squared_distance_coefficients(rel: FloatArray) -> FloatArray:
+    """Bernstein coefficients of :math:`|Z(\\tau) - c|^2` for many pieces at once.
+
+    ``rel`` holds each piece's control points minus its centre, shape (P, n + 1, 2); the
+    result is (P, 2n + 1): :math:`f_k = \\sum_{i + j = k} W_{ij}\\, r_i \\cdot r_j`
+    (:func:`planner.bezier.product_weights`), as one product of the Gram matrices with a
+    fixed (n + 1)^2 x (2n + 1) matrix.
+    """
+    p, m, _ = rel.shape
+    return (rel @ rel.transpose(0, 2, 1)).reshape(p, -1) @ _product_matrix(m - 1)
 
 
 @lru_cache(maxsize=32)
-def _antidiagonal_matrix(m: int) -> FloatArray:
+def _product_matrix(degree: int) -> FloatArray:
+    """``out[i (n + 1) + j, i + j] = W_ij``: the weighted antidiagonal sums."""
+    m = degree + 1
     idx = np.add.outer(np.arange(m), np.arange(m)).ravel()
     out = np.zeros((m * m, 2 * m - 1))
-    out[np.arange(m * m), idx] = 1.0
+    out[np.arange(m * m), idx] = bezier.product_weights(degree).ravel()
+    out.setflags(write=False)
     return out
+
+
+@lru_cache(maxsize=32)
+def _halving_matrix(degree: int) -> FloatArray:
+    """The two de Casteljau halves stacked, shape (2n + 2, n + 1)."""
+    left, right = bezier.split_matrices(degree, 0.5)
+    out = np.vstack([left, right])
+    out.setflags(write=False)
+    return out
+
+
+def _halves(pieces: FloatArray) -> FloatArray:
+    """Both halves of each piece, (P, n + 1, 2) -> (2P, n + 1, 2): those of piece p at 2p
+    and 2p + 1."""
+    p, m, d = pieces.shape
+    return (_halving_matrix(m - 1) @ pieces).reshape(2 * p, m, d)
 
 
 def certified_clearance(
@@ -119,9 +136,6 @@ def certified_clearance(
     if count == 0:
         return np.zeros(0)
     points = np.asarray(points, dtype=float)
-    n = points.shape[0] - 1
-    left, right = bezier.split_matrices(n, 0.5)
-    weights = bezier.product_weights(n)
     if np.isfinite(enough):
         stop = np.where(enough > -radius, (radius + enough) ** 2, np.inf)
     else:
@@ -131,8 +145,7 @@ def certified_clearance(
     upper = np.full(count, np.inf)  # smallest true value of f per disc (at piece ends)
     final = np.full(count, np.inf)  # bound from the pieces that need no more refinement
     for depth in range(max_depth + 1):
-        rel = pieces - centre[owner][:, None, :]
-        coeffs = _antidiagonal_sums(np.einsum("pid,pjd->pij", rel, rel) * weights)
+        coeffs = _squared_distance_coefficients(pieces - centre[owner][:, None, :])
         lower = coeffs.min(axis=1)
         np.minimum.at(upper, owner, np.minimum(coeffs[:, 0], coeffs[:, -1]))
         if depth == max_depth:
@@ -152,10 +165,8 @@ def certified_clearance(
             dropped[keep] = False
             np.minimum.at(final, owner[dropped], lower[dropped])
             pieces, owner = pieces[keep], owner[keep]
-        pieces = np.concatenate(
-            [np.einsum("ij,pjd->pid", left, pieces), np.einsum("ij,pjd->pid", right, pieces)]
-        )
-        owner = np.concatenate([owner, owner])
+        pieces = _halves(pieces)
+        owner = np.repeat(owner, 2)
     return np.sqrt(np.maximum(np.minimum(final, upper), 0.0)) - radius
 
 
@@ -167,5 +178,6 @@ def sampled_clearance(
 ) -> FloatArray:
     """Smallest clearance over the given samples, per disc, m; shape (M,)."""
     c = np.asarray(centres, dtype=float).reshape(-1, 2)
-    dist = np.hypot(x[None, :] - c[:, 0:1], y[None, :] - c[:, 1:2])
-    return (dist - np.asarray(radii, dtype=float)[:, None]).min(axis=1)
+    dx, dy = x[None, :] - c[:, 0:1], y[None, :] - c[:, 1:2]
+    # The smallest distance is the root of the smallest square: one sqrt per disc.
+    return np.sqrt((dx * dx + dy * dy).min(axis=1)) - np.asarray(radii, dtype=float)

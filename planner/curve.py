@@ -220,11 +220,12 @@ def sample_normalised(curve: FlatCurve, tau: ArrayLike) -> flat.UnicycleTrajecto
     z = bezier.evaluate(points, tau)[0]
     s = tau**r0 * (1 - tau) ** r1
     ds = r0 * tau ** max(r0 - 1, 0) * (1 - tau) ** r1 - r1 * tau**r0 * (1 - tau) ** max(r1 - 1, 0)
-    norm2 = np.sum(w * w, axis=1)
+    wx, wy, dwx, dwy = w[:, 0], w[:, 1], dw[:, 0], dw[:, 1]
+    norm2 = wx * wx + wy * wy  # not np.sum(axis=1): a reduction over 2 is slow in numpy
     norm = np.sqrt(norm2)
     with np.errstate(divide="ignore", invalid="ignore"):
-        omega = (w[:, 0] * dw[:, 1] - w[:, 1] * dw[:, 0]) / norm2
-        accel = (ds * norm + s * np.sum(w * dw, axis=1) / norm) / final_time**2
+        omega = (wx * dwy - wy * dwx) / norm2
+        accel = (ds * norm + s * (wx * dwx + wy * dwy) / norm) / final_time**2
     stopped = norm2 == 0.0  # a curve that stands still: no heading to speak of
     omega[stopped] = 0.0
     accel[stopped] = 0.0

@@ -149,7 +149,12 @@ class InteriorPointResult:
 
 
 class _Constraints:
-    """c(y) >= 0 on the free variables y: the disc rows, then the finite bounds."""
+    """c(y) >= 0 on the free variables y: the disc rows, then the finite bounds.
+
+    The Jacobian lives in the lower rows of one array whose upper rows are the samples' maps
+    :math:`G_j` (x and y rows interleaved), so that the system matrix's curvature and
+    Jacobian terms are one product (:meth:`system`). Each :meth:`jacobian` call overwrites it.
+    """
 
     def __init__(
         self,
@@ -160,47 +165,43 @@ class _Constraints:
         ubx: FloatArray,
     ) -> None:
         fixed = ~free
-        self.offset = discs.offset + np.einsum(
-            "jdi,i->jd", discs.linear[:, :, fixed], x_full[fixed]
-        )
-        self.linear_x = np.ascontiguousarray(discs.linear[:, 0, free])
-        self.linear_y = np.ascontiguousarray(discs.linear[:, 1, free])
+        offset = discs.offset + np.einsum("jdi,i->jd", discs.linear[:, :, fixed], x_full[fixed])
+        self.offset = offset.ravel()  # (2J,): x and y of each sample, interleaved
+        self.linear = np.ascontiguousarray(discs.linear[:, :, free])  # (J, 2, size)
+        size = self.linear.shape[2]
         self.radius2 = discs.radius2
+        self.discs = count = discs.radius2.size
         lo, hi = lbx[free], ubx[free]
         self.lower = np.flatnonzero(np.isfinite(lo))
         self.upper = np.flatnonzero(np.isfinite(hi))
-        self.lo, self.hi = lo[self.lower], hi[self.upper]
-        self.discs = discs.radius2.size
-        size = int(free.sum())
-        bound_jac = np.zeros((self.lower.size + self.upper.size, size))
-        bound_jac[np.arange(self.lower.size), self.lower] = 1.0
-        bound_jac[self.lower.size + np.arange(self.upper.size), self.upper] = -1.0
-        self.bound_jac = bound_jac
+        # Bound rows: y_i - lo_i and hi_i - y_i, as sign * y[index] + constant.
+        self.bound_index = np.concatenate([self.lower, self.upper])
+        self.bound_sign = np.concatenate([np.ones(self.lower.size), -np.ones(self.upper.size)])
+        self.bound_constant = np.concatenate([-lo[self.lower], hi[self.upper]])
+        bounds = self.bound_index.size
+        self.stacked = np.zeros((2 * count + count + bounds, size))
+        self.stacked[: 2 * count] = self.linear.reshape(2 * count, size)
+        self.stacked[3 * count + np.arange(bounds), self.bound_index] = self.bound_sign
+        self.linear_flat = self.stacked[: 2 * count]
+        self.jac = self.stacked[2 * count :]  # a view: rows of dc/dy
 
-    def _rows(self, y: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """c(y), and the samples' offsets from their discs' centres (x and y parts)."""
-        dx = self.offset[:, 0] + self.linear_x @ y
-        dy = self.offset[:, 1] + self.linear_y @ y
-        value = np.concatenate(
-            [dx * dx + dy * dy - self.radius2, y[self.lower] - self.lo, self.hi - y[self.upper]]
-        )
-        return value, dx, dy
+    def value(self, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """c(y), and the samples' offsets from their discs' centres, shape (J, 2)."""
+        offsets = (self.offset + self.linear_flat @ y).reshape(-1, 2)
+        disc = np.einsum("jd,jd->j", offsets, offsets) - self.radius2
+        bound = self.bound_sign * y[self.bound_index] + self.bound_constant
+        return np.concatenate([disc, bound]), offsets
 
-    def value(self, y: FloatArray) -> FloatArray:
-        return self._rows(y)[0]
+    def jacobian(self, offsets: FloatArray) -> FloatArray:
+        """dc/dy, shape (rows, size), at the point with these offsets: 2 (z_j - o_j)^T G_j."""
+        np.einsum("jd,jdi->ji", 2.0 * offsets, self.linear, out=self.jac[: self.discs])
+        return self.jac
 
-    def jacobian(self, y: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """c(y) and dc/dy, shape (rows, size)."""
-        value, dx, dy = self._rows(y)
-        disc_jac = 2.0 * (dx[:, None] * self.linear_x + dy[:, None] * self.linear_y)
-        return value, np.vstack([disc_jac, self.bound_jac])
-
-    def curvature(self, lam: FloatArray) -> FloatArray:
-        """:math:`\\sum_j \\lambda_j \\nabla^2 c_j = 2 \\sum_j \\lambda_j G_j^T G_j`."""
-        weights = 2.0 * lam[: self.discs, None]
-        return self.linear_x.T @ (weights * self.linear_x) + self.linear_y.T @ (
-            weights * self.linear_y
-        )
+    def system(self, lam: FloatArray, sigma: FloatArray) -> FloatArray:
+        """:math:`J^T \\Sigma J - \\sum_j \\lambda_j \\nabla^2 c_j`, with
+        :math:`\\nabla^2 c_j = 2 G_j^T G_j`, for the Jacobian last computed."""
+        weights = np.concatenate([np.repeat(-2.0 * lam[: self.discs], 2), sigma])
+        return (self.stacked.T * weights) @ self.stacked
 
 
 def solve(
@@ -229,16 +230,20 @@ def solve(
     x = np.clip(np.array(x0, dtype=float), lbx, ubx)
     free = lbx < ubx
     index = np.flatnonzero(free)
-    block = None if bool(np.all(free)) else np.ix_(index, index)
+    all_free = bool(np.all(free))
+    block = np.ix_(index, index)
     cons = _Constraints(discs, x, free, lbx, ubx)
     y = x[index].copy()
 
     def full(y_: FloatArray) -> FloatArray:
+        if all_free:
+            return y_
         out = x.copy()
         out[index] = y_
         return out
 
-    c, jac = cons.jacobian(y)
+    c, offsets = cons.value(y)
+    jac = cons.jacobian(offsets)
     rows = c.size
     if rows == 0:  # nothing for a barrier to do: Newton's problem
         return InteriorPointResult(x, math.inf, np.zeros_like(x), np.zeros(0), 0, False, "rows")
@@ -256,41 +261,44 @@ def solve(
     value = math.inf
     reason = "iterations"
     iteration = 0
+
     for iteration in range(max_iterations + 1):
-        value, grad_full, hess_full = objective.derivatives(full(y))
-        grad = grad_full[index]
-        if not (math.isfinite(value) and np.isfinite(grad).all() and np.isfinite(c).all()):
+        value, grad, hess = objective.derivatives(full(y))
+        if not all_free:
+            grad, hess = grad[index], hess[block]
+        # One sum carries any inf or NaN of value, gradient or rows.
+        if not math.isfinite(value + grad @ grad + c.sum()):
             reason = "non_finite"
             break
-        dual = grad - jac.T @ lam
+        dual = grad - lam @ jac
         primal = c - s
         complementarity = s * lam
         # Ipopt's scaled KKT error: the dual and complementarity terms over s_d >= 1.
-        scale = max(1.0, float(np.abs(lam).sum()) / (100.0 * rows))
-        dual_error = float(np.abs(dual).max()) / scale
-        primal_error = float(np.abs(primal).max())
-        if max(dual_error, primal_error, float(complementarity.max()) / scale) <= TOLERANCE:
+        scale = max(1.0, np.abs(lam).sum() / (100.0 * rows))
+        dual_error = np.abs(dual).max() / scale
+        primal_error = np.abs(primal).max()
+        if max(dual_error, primal_error, complementarity.max() / scale) <= TOLERANCE:
             reason = "converged"
             break
         if iteration == max_iterations:
             break
         # Monotone barrier update: once the barrier problem is solved to 10 mu.
         while mu > TOLERANCE / 10:
-            centring = float(np.abs(complementarity - mu).max()) / scale
+            centring = np.abs(complementarity - mu).max() / scale
             if max(dual_error, primal_error, centring) > 10.0 * mu:
                 break
             mu = max(TOLERANCE / 10, min(0.2 * mu, mu**1.5))
             filter_.clear()  # a new barrier problem: Ipopt resets its filter
-        sigma = lam / s
-        hess = (hess_full if block is None else hess_full[block]) - cons.curvature(lam)
-        system = hess + jac.T @ (sigma[:, None] * jac)
-        rhs = -grad + jac.T @ (mu / s - sigma * primal)
+        inv_s = 1.0 / s
+        sigma = lam * inv_s
+        system = hess + cons.system(lam, sigma)
+        rhs = (mu * inv_s - sigma * primal) @ jac - grad
         step, delta_last = _regularised_solve(system, rhs, delta_last, eye)
         if step is None:
             reason = "factor"
             break
         ds = jac @ step + primal
-        dlam = mu / s - lam - sigma * ds
+        dlam = mu * inv_s - lam - sigma * ds
         tau = max(TAU_MIN, 1.0 - mu)
         alpha = _to_boundary(s, ds, tau)
         alpha_dual = _to_boundary(lam, dlam, tau)
@@ -300,13 +308,12 @@ def solve(
         if accepted is None:
             reason = "line_search"
             break
-        y, s, alpha = accepted
-        lam = lam + alpha_dual * dlam
-        c, jac = cons.jacobian(y)
+        y, s, c, offsets = accepted
+        jac = cons.jacobian(offsets)
         # Keep each multiplier within a factor 1e10 of mu / s (Ipopt's kappa_sigma).
         central = mu / s
-        lam = np.clip(lam, 1e-10 * central, 1e10 * central)
-    x_out = full(y)
+        lam = np.clip(lam + alpha_dual * dlam, 1e-10 * central, 1e10 * central)
+    x_out = full(y).copy() if all_free else full(y)
     lam_g = np.zeros(discs.constraint_count)
     lam_g[discs.rows] = -lam[: cons.discs]
     lam_x = np.zeros_like(x_out)
@@ -341,8 +348,9 @@ def _filter_search(
     grad: FloatArray,
     primal: FloatArray,
     filter_: list[tuple[float, float]],
-) -> tuple[FloatArray, FloatArray, float] | None:
-    """Ipopt's filter line search on (theta, phi), simplified; the accepted (y, s, alpha).
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """Ipopt's filter line search on (theta, phi), simplified; the accepted (y, s) with the
+    rows and disc offsets there (:meth:`_Constraints.value`).
 
     :math:`\\theta = |c - s|_1` is the infeasibility and :math:`\\phi = f - \\mu \\sum \\log s`
     the barrier objective. A trial point is accepted when the filter does not dominate it
@@ -350,28 +358,30 @@ def _filter_search(
     phi, it must instead meet Armijo's condition on phi (an "f-type" step, which leaves the
     filter alone). Other accepted steps add the current point's margins to the filter.
     """
-    theta = float(np.abs(primal).sum())
-    phi = value - mu * float(np.log(s).sum())
-    slope = float(grad @ step - mu * (ds / s).sum())  # d phi / d alpha at 0
+    theta = np.abs(primal).sum()
+    phi = value - mu * np.log(s).sum()
+    slope = grad @ step - mu * (ds / s).sum()  # d phi / d alpha at 0
     theta_min = 1e-4 * max(1.0, theta)
     theta_max = 1e4 * max(1.0, theta)
+    switching_slope = (-slope) ** 2.3 if slope < 0.0 else 0.0
     for _ in range(FILTER_BACKTRACKS):
         trial_y, trial_s = y + alpha * step, s + alpha * ds
         trial_f = objective.value(full(trial_y))
         if math.isfinite(trial_f):
-            trial_theta = float(np.abs(cons.value(trial_y) - trial_s).sum())
-            trial_phi = trial_f - mu * float(np.log(trial_s).sum())
-            switching = slope < 0.0 and alpha * (-slope) ** 2.3 > theta**1.1
+            trial_c, offsets = cons.value(trial_y)
+            trial_theta = np.abs(trial_c - trial_s).sum()
+            trial_phi = trial_f - mu * np.log(trial_s).sum()
+            switching = slope < 0.0 and alpha * switching_slope > theta**1.1
             blocked = trial_theta > theta_max or any(
                 trial_theta >= t and trial_phi >= f for t, f in filter_
             )
             if not blocked:
                 if theta <= theta_min and switching:
                     if trial_phi <= phi + ARMIJO * alpha * slope:
-                        return trial_y, trial_s, alpha
+                        return trial_y, trial_s, trial_c, offsets
                 elif trial_theta <= (1 - 1e-5) * theta or trial_phi <= phi - 1e-8 * theta:
                     filter_.append(((1 - 1e-5) * theta, phi - 1e-8 * theta))
-                    return trial_y, trial_s, alpha
+                    return trial_y, trial_s, trial_c, offsets
         alpha *= 0.5
     return None
 

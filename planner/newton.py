@@ -27,6 +27,7 @@ with Ipopt from the same starting point.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -166,8 +167,9 @@ class BoundObjective:
             ],
             axis=1,
         )  # (Q, 4, size)
+        self.jac = jac
         self.jac_flat = jac.reshape(4 * nodes, size)
-        self.jac_rows = tuple(np.ascontiguousarray(jac[:, k, :]) for k in range(4))
+        self.u0_flat = self.u0.ravel()
         self.weights = model.node_weights
 
     def value(self, x: FloatArray) -> float:
@@ -175,55 +177,55 @@ class BoundObjective:
         final_time = x[0]
         if not final_time > 0.0:
             return np.inf
-        speed = x @ self.speed_a @ x + 2.0 * self.speed_b @ x + self.speed_0
-        u = self.u0 + (self.jac_flat @ x).reshape(-1, 4)
-        cross = u[:, 0] * u[:, 3] - u[:, 1] * u[:, 2]
-        norm2 = u[:, 0] ** 2 + u[:, 1] ** 2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            turn = self.weights @ (cross**2 / norm2**2)
-        value = (speed + self.w_omega * turn) / final_time + self.w_time * final_time
-        return float(value) if np.isfinite(value) else np.inf
+        speed = x @ (self.speed_a @ x + 2.0 * self.speed_b) + self.speed_0
+        wx, wy, dwx, dwy = (self.u0_flat + self.jac_flat @ x).reshape(-1, 4).T
+        norm2 = wx * wx + wy * wy
+        if not norm2.min() > 0.0:  # a node where the curve stops: no heading, no turn rate
+            return np.inf
+        ratio = (wx * dwy - wy * dwx) / norm2
+        value = (speed + self.w_omega * (self.weights @ (ratio * ratio))) / final_time
+        value += self.w_time * final_time
+        return float(value) if math.isfinite(value) else np.inf
 
     def derivatives(self, x: FloatArray) -> tuple[float, FloatArray, FloatArray]:
         """f(x), its gradient and its Hessian (exact)."""
         final_time = x[0]
-        speed = x @ self.speed_a @ x + 2.0 * self.speed_b @ x + self.speed_0
-        speed_grad = 2.0 * (self.speed_a @ x + self.speed_b)
-        u = self.u0 + (self.jac_flat @ x).reshape(-1, 4)
-        wx, wy, dx, dy = u.T
-        cross = wx * dy - wy * dx
+        speed_ax = self.speed_a @ x
+        speed = x @ (speed_ax + 2.0 * self.speed_b) + self.speed_0
+        u = (self.u0_flat + self.jac_flat @ x).reshape(-1, 4)
+        wx, wy, dwx, dwy = u.T
+        # Per node g = c^2 / N^2 with c = u0 u3 - u1 u2, N = u0^2 + u1^2, and with
+        # dc = (u3, -u2, -u1, u0), dN = (2 u0, 2 u1, 0, 0):
+        #   dg = a dc + b dN, a = 2c/N^2, b = -2c^2/N^3,
+        #   d2g = [dc dN] M [dc dN]^T + a d2c + b d2N,
+        #   M = [[2/N^2, -4c/N^3], [-4c/N^3, 6c^2/N^4]].
+        # The turn term's Hessian is sum_q w_q J_q^T d2g_q J_q, with J_q = du_q/dx.
+        cross = wx * dwy - wy * dwx
         inv = 1.0 / (wx * wx + wy * wy)
+        ratio = cross * inv  # c / N
         w = self.weights
-        # Per node g = c^2 / N^2 with c = u0 u3 - u1 u2, N = u0^2 + u1^2:
-        #   dg = a dc + b dN, a = 2c/N^2, b = -2c^2/N^3, dc = (u3, -u2, -u1, u0),
-        #   dN = (2 u0, 2 u1, 0, 0);
-        #   d2g = 2/N^2 dc dc^T - 4c/N^3 (dc dN^T + dN dc^T) + 6c^2/N^4 dN dN^T
-        #         + a d2c + b d2N.
-        # With J_q = du_q/dx, Vc = J^T dc and Vn = J^T dN, sum_q w_q J_q^T d2g_q J_q is
-        # A^T diag(d) A + Y + Y^T with A = [Vc; Vn; J0; J1] and
-        # Y = Vc^T diag(-4wc/N^3) Vn + J0^T diag(wa) J3 - J1^T diag(wa) J2.
-        j0, j1, j2, j3 = self.jac_rows
-        vc = dy[:, None] * j0 - dx[:, None] * j1 - wy[:, None] * j2 + wx[:, None] * j3
-        vn = 2.0 * (wx[:, None] * j0 + wy[:, None] * j1)
-        c_inv2 = cross * inv * inv
-        a = 2.0 * c_inv2
-        b = -2.0 * cross * c_inv2 * inv
-        turn = float(w @ (cross * c_inv2))
-        wa, wb = w * a, w * b
-        turn_grad = vc.T @ wa + vn.T @ wb
-        stacked = np.concatenate([vc, vn, j0, j1])
-        diag = np.concatenate(
-            [2.0 * w * inv * inv, 6.0 * w * cross * c_inv2 * inv * inv, 2 * wb, 2 * wb]
-        )
-        cross_terms = np.concatenate([vc, j0, j1]).T @ np.concatenate(
-            [(-2.0 * wa * inv)[:, None] * vn, wa[:, None] * j3, -wa[:, None] * j2]
-        )
-        turn_hess = stacked.T @ (diag[:, None] * stacked) + cross_terms + cross_terms.T
+        nodes = w.size
+        coef = np.empty((nodes, 2))  # (w a, w b) per node
+        coef[:, 0] = 2.0 * w * ratio * inv
+        coef[:, 1] = -coef[:, 0] * ratio
+        wa, wb = coef.T
+        turn = float(w @ (ratio * ratio))
+        du = np.empty((nodes, 2, 4))  # dc and dN per node
+        np.multiply(u[:, ::-1], _DC_SIGNS, out=du[:, 0])
+        np.multiply(u, _DN_SCALE, out=du[:, 1])
+        m = np.empty((nodes, 2, 2))
+        m[:, 0, 0] = 2.0 * w * inv * inv
+        m[:, 0, 1] = m[:, 1, 0] = -2.0 * wa * inv
+        m[:, 1, 1] = -3.0 * wb * inv
+        node_hess = np.swapaxes(du, 1, 2) @ (m @ du) + (coef @ _D2C_D2N).reshape(nodes, 4, 4)
+        node_grad = np.einsum("qk,qkd->qd", coef, du)  # (Q, 4)
+        turn_grad = node_grad.ravel() @ self.jac_flat
+        turn_hess = self.jac_flat.T @ (node_hess @ self.jac).reshape(-1, self.size)
         # F = S + w_omega Theta; f = F / T + w_T T with T = x[0]:
         # grad f = grad F / T + (w_T - F / T^2) e0,
         # hess f = hess F / T - (grad F e0^T + e0 grad F^T) / T^2 + 2 F / T^3 e0 e0^T.
         big_f = speed + self.w_omega * turn
-        grad_f = speed_grad + self.w_omega * turn_grad
+        grad_f = 2.0 * (speed_ax + self.speed_b) + self.w_omega * turn_grad
         hess_f = 2.0 * self.speed_a + self.w_omega * turn_hess
         value = big_f / final_time + self.w_time * final_time
         grad = grad_f / final_time
@@ -233,6 +235,19 @@ class BoundObjective:
         hess[:, 0] -= grad_f / final_time**2
         hess[0, 0] += 2.0 * big_f / final_time**3
         return float(value), grad, hess
+
+
+#: dc = u[::-1] * _DC_SIGNS and dN = u * _DN_SCALE for u = (Wx, Wy, W'x, W'y).
+_DC_SIGNS = np.array([1.0, -1.0, -1.0, 1.0])
+_DN_SCALE = np.array([2.0, 2.0, 0.0, 0.0])
+#: The constant Hessians of c = u0 u3 - u1 u2 and N = u0^2 + u1^2, flattened as two rows:
+#: (a, b) @ _D2C_D2N is a d2c + b d2N.
+_D2C_D2N = np.array(
+    [
+        [[0.0, 0, 0, 1], [0, 0, -1, 0], [0, -1, 0, 0], [1, 0, 0, 0]],
+        np.diag([2.0, 2.0, 0.0, 0.0]),
+    ]
+).reshape(2, 16)
 
 
 def minimise(

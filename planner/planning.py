@@ -307,33 +307,31 @@ def place_windows(
     m = len(problem.obstacles)
     if m == 0:  # nothing to place: skip the curve's evaluation
         return DiscWindows(np.zeros((0, count)), np.zeros(0))
-    n = points.shape[0] - 1
     values = bezier.evaluate(points, _WINDOW_GRID, 1)
-    z, speed = values[0], np.linalg.norm(values[1], axis=1)
-    times = np.zeros((m, count))
-    margins = np.zeros(m)
-    for i, (d, radius) in enumerate(zip(problem.obstacles, problem.inflated_radii, strict=True)):
-        if only is not None and previous is not None and not only[i]:
-            times[i], margins[i] = previous.times[i], previous.margins[i]
-            continue
-        gap = np.hypot(z[:, 0] - d.x, z[:, 1] - d.y) - radius
-        near = gap < max(0.5 * radius, 0.1)
-        if np.any(near):
-            lo, hi = _WINDOW_GRID[near].min(), _WINDOW_GRID[near].max()
-        else:
-            lo = hi = _WINDOW_GRID[int(np.argmin(gap))]
-        pad = 0.1 * (hi - lo) + 0.03
-        lo, hi = max(0.0, lo - pad), min(1.0, hi + pad)
-        times[i] = np.linspace(lo, hi, count)
-        inside = (lo <= _WINDOW_GRID) & (hi >= _WINDOW_GRID)
-        chord = 1.2 * float(speed[inside].max(initial=0.0)) * (hi - lo) / (count - 1)
-        # A straight chord between two samples at distance R + m from the centre keeps out of
-        # the disc when (R + m)^2 >= R^2 + (l / 2)^2: m = sqrt(R^2 + l^2 / 4) - R, which is
-        # l^2 / (8 R) for a large disc and l / 2 for a tiny one.
-        margins[i] = math.sqrt(radius**2 + chord**2 / 4) - radius
-        if previous is not None:
-            margins[i] = max(margins[i], previous.margins[i])
-    del n
+    z, speed = values[0], np.hypot(values[1][:, 0], values[1][:, 1])
+    centres = np.array([(d.x, d.y) for d in problem.obstacles])
+    radii = np.asarray(problem.inflated_radii, dtype=float)
+    # Clearance of every grid point from every disc, (M, G).
+    gap = np.hypot(z[:, 0] - centres[:, 0:1], z[:, 1] - centres[:, 1:2]) - radii[:, None]
+    near = gap < np.maximum(0.5 * radii, 0.1)[:, None]
+    closest = _WINDOW_GRID[np.argmin(gap, axis=1)]
+    any_near = near.any(axis=1)
+    lo = np.where(any_near, np.where(near, _WINDOW_GRID, np.inf).min(axis=1), closest)
+    hi = np.where(any_near, np.where(near, _WINDOW_GRID, -np.inf).max(axis=1), closest)
+    pad = 0.1 * (hi - lo) + 0.03
+    lo, hi = np.maximum(0.0, lo - pad), np.minimum(1.0, hi + pad)
+    times = np.linspace(lo, hi, count, axis=1)
+    inside = (lo[:, None] <= _WINDOW_GRID) & (hi[:, None] >= _WINDOW_GRID)
+    chord = 1.2 * np.where(inside, speed, 0.0).max(axis=1) * (hi - lo) / (count - 1)
+    # A straight chord between two samples at distance R + m from the centre keeps out of
+    # the disc when (R + m)^2 >= R^2 + (l / 2)^2: m = sqrt(R^2 + l^2 / 4) - R, which is
+    # l^2 / (8 R) for a large disc and l / 2 for a tiny one.
+    margins = np.sqrt(radii**2 + chord**2 / 4) - radii
+    if previous is not None:
+        margins = np.maximum(margins, previous.margins)
+        if only is not None:
+            keep = ~np.asarray(only, dtype=bool)
+            times[keep], margins[keep] = previous.times[keep], previous.margins[keep]
     return DiscWindows(times, margins)
 
 

@@ -184,9 +184,9 @@ def _unexplained_turn(theta: FloatArray, omega: FloatArray, final_time: float) -
     not hide. Smooth motion leaves only the trapezoid rule's small error here.
     """
     step = final_time / (theta.size - 1)
-    turned = np.angle(np.exp(1j * np.diff(theta)))
+    turned = wrap_angle(np.diff(theta))
     integrated = 0.5 * step * (omega[1:] + omega[:-1])
-    return float(np.max(np.abs(np.angle(np.exp(1j * (turned - integrated)))), initial=0.0))
+    return float(np.max(np.abs(wrap_angle(turned - integrated)), initial=0.0))
 
 
 @dataclass(frozen=True)
