@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner import bezier
-from planner.newton import BoundObjective
+from planner.newton import BoundObjective, positive_definite_shift
 from planner.optimal import SolverShape, slot_parameters
 
 FloatArray = NDArray[np.float64]
@@ -401,17 +401,12 @@ def _regularised_solve(
     """Solve (system + delta I) d = rhs for the smallest delta tried that makes it positive
     definite: 0 first, then from :data:`DELTA_DECREASE` times the last iteration's delta upwards
     by 8, or from 1e-4 upwards by 100 when the last iteration needed none (Ipopt's sequence,
-    with a faster decrease). ``eye`` is the identity of the system's size."""
-    delta = 0.0
-    for attempt in range(40):
-        shifted = system + delta * eye if delta else system
-        try:
-            np.linalg.cholesky(shifted)  # positive definite, or LinAlgError
-        except np.linalg.LinAlgError:
-            if attempt == 0:
-                delta = max(1e-20, delta_last * DELTA_DECREASE) if delta_last > 0.0 else 1e-4
-            else:
-                delta *= 8.0 if delta_last > 0.0 else 100.0
-            continue
-        return np.linalg.solve(shifted, rhs), delta
-    return None, delta
+    with a faster decrease), 40 in all. ``eye`` is the identity of the system's size."""
+    if delta_last > 0.0:
+        first, growth = max(1e-20, delta_last * DELTA_DECREASE), 8.0
+    else:
+        first, growth = 1e-4, 100.0
+    delta = positive_definite_shift(system, first, growth, 40)
+    if delta is None:
+        return None, math.inf
+    return np.linalg.solve(system + delta * eye if delta else system, rhs), delta

@@ -320,16 +320,42 @@ def minimise(
 
 
 def _positive_definite(h: FloatArray) -> tuple[FloatArray | None, float]:
-    """h + lambda I for the smallest lambda tried (0, then 1e-10 max|h_ii| times 4^k) that
-    has a Cholesky factor, and lambda; None if none does."""
+    """h + lambda I for the smallest lambda tried (0, then 1e-10 max|h_ii| times 4^k, 60 in
+    all) that has a Cholesky factor, and lambda; None (and inf) if none does."""
     scale = max(1.0, float(np.max(np.abs(np.diag(h)), initial=0.0)))
-    shift = 0.0
-    shifted = h
-    for _ in range(60):
-        try:
-            np.linalg.cholesky(shifted)
-            return shifted, shift
-        except np.linalg.LinAlgError:
-            shift = 1e-10 * scale if shift == 0.0 else 4.0 * shift
-            shifted = h + shift * np.eye(h.shape[0])
-    return None, shift
+    shift = positive_definite_shift(h, 1e-10 * scale, 4.0, 60)
+    if shift is None:
+        return None, math.inf
+    return (h + shift * np.eye(h.shape[0]) if shift else h), shift
+
+
+def positive_definite_shift(
+    matrix: FloatArray, first: float, growth: float, attempts: int
+) -> float | None:
+    """The first of the shifts 0, first, first g, first g^2, ... (``attempts`` in all) at
+    which ``matrix + shift I`` has a Cholesky factor; None if none has.
+
+    The same as trying each in turn, but one symmetric eigenvalue solve skips the shifts
+    that leave an eigenvalue clearly negative (below :math:`-10^{-8} \\max |m_{ij}|`, far
+    beyond rounding), where no factor exists: each failed factorisation costs numpy an
+    exception, and a step on a far-from-convex objective can need twenty of them.
+    """
+    try:
+        np.linalg.cholesky(matrix)
+        return 0.0
+    except np.linalg.LinAlgError:
+        pass
+    if not np.isfinite(matrix).all():
+        return None  # no shift helps, and eigvalsh would raise
+    hopeless = -float(np.linalg.eigvalsh(matrix)[0]) - 1e-8 * float(np.abs(matrix).max())
+    eye = np.eye(matrix.shape[0])
+    shift = first
+    for _ in range(attempts - 1):
+        if shift >= hopeless:
+            try:
+                np.linalg.cholesky(matrix + shift * eye)
+                return shift
+            except np.linalg.LinAlgError:
+                pass
+        shift *= growth
+    return None
