@@ -340,13 +340,13 @@ def positive_definite_shift(
     beyond rounding), where no factor exists: each failed factorisation costs numpy an
     exception, and a step on a far-from-convex objective can need twenty of them.
     """
+    if not np.isfinite(matrix).all():
+        return None  # no shift helps (and numpy's Cholesky factor of NaN is NaN, not an error)
     try:
         np.linalg.cholesky(matrix)
         return 0.0
     except np.linalg.LinAlgError:
         pass
-    if not np.isfinite(matrix).all():
-        return None  # no shift helps, and eigvalsh would raise
     hopeless = -float(np.linalg.eigvalsh(matrix)[0]) - 1e-8 * float(np.abs(matrix).max())
     eye = np.eye(matrix.shape[0])
     shift = first

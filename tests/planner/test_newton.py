@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planner import Problem, guess, plan
-from planner.newton import minimise, newton_objective
+from planner.newton import minimise, newton_objective, positive_definite_shift
 from planner.optimal import SolverCache, build
 from planner.planning import _bounds, _fit, _parameters, shape_of
 from planner.result import INTERIOR_CONVERGED, NEWTON_CONVERGED
@@ -138,3 +138,35 @@ def test_newton_stops_at_its_step_limit():
     assert not outcome.converged and outcome.reason == "iterations"
     start = minimise(newton_objective(shape).bind(params), x0, np.full_like(x0, 1e3), ubx)
     assert start.reason == "start" and not start.converged
+
+
+def _first_shift_one_by_one(matrix, first, growth, attempts):
+    """The reference: try 0, first, first g, ... in turn."""
+    shift = 0.0
+    for _ in range(attempts):
+        try:
+            np.linalg.cholesky(matrix + shift * np.eye(matrix.shape[0]))
+            return shift
+        except np.linalg.LinAlgError:
+            shift = first if shift == 0.0 else shift * growth
+    return None
+
+
+def test_positive_definite_shift_is_the_first_that_factors():
+    rng = np.random.default_rng(3)
+    checked = 0
+    for size in (3, 8, 15):
+        for smallest in (-1e3, -2.0, -1e-3, -1e-9, 0.5):
+            for growth, first in ((4.0, 1e-10), (8.0, 1e-6), (100.0, 1e-4)):
+                basis, _ = np.linalg.qr(rng.normal(size=(size, size)))
+                eigenvalues = np.concatenate([[smallest], rng.uniform(0.1, 50.0, size - 1)])
+                matrix = (basis * eigenvalues) @ basis.T
+                matrix = 0.5 * (matrix + matrix.T)
+                expected = _first_shift_one_by_one(matrix, first, growth, 40)
+                assert positive_definite_shift(matrix, first, growth, 40) == expected
+                assert (expected == 0.0) == (smallest > 0)
+                checked += expected is not None
+    assert checked > 30  # most have a shift within 40 tries
+    too_few = (np.eye(4) * [-1e3, 1, 1, 1], 1e-10, 4.0, 5)
+    assert positive_definite_shift(*too_few) is None
+    assert positive_definite_shift(np.full((3, 3), np.nan), 1e-4, 100.0, 40) is None
