@@ -26,27 +26,24 @@ FloatArray = NDArray[np.float64]
 
 
 def _segments_clear(
-    a: FloatArray, b: FloatArray, centres: FloatArray, radii: FloatArray
+    start: FloatArray, ends: FloatArray, centres: FloatArray, radii: FloatArray
 ) -> NDArray[np.bool_]:
-    """Whether each segment a[i] -> b[i] keeps out of every disc; shapes (S, 2) -> (S,).
+    """Whether each segment from ``start`` to ``ends[i]`` keeps out of every disc; (S,).
 
     With d = b - a and r = c - a, the closest point of the segment to a centre c is at
     u = clip(r.d / |d|^2, 0, 1), and its squared distance is |r|^2 - 2 u r.d + u^2 |d|^2;
-    everything is an (S, M) matrix product, with no (S, M, 2) array.
+    everything is an (S, M) array of components, with no (S, M, 2) array (and no numpy
+    reduction over the two coordinates, which is slow).
     """
     if centres.shape[0] == 0:
-        return np.ones(a.shape[0], dtype=bool)
-    d = b - a  # (S, 2)
-    length2 = np.maximum(np.sum(d * d, axis=1), 1e-300)[:, None]
-    dot = d @ centres.T - np.sum(a * d, axis=1)[:, None]  # r.d, (S, M)
-    rel2 = (
-        np.sum(a * a, axis=1)[:, None]
-        + np.sum(centres * centres, axis=1)[None]
-        - 2.0 * a @ centres.T
-    )  # |r|^2
+        return np.ones(ends.shape[0], dtype=bool)
+    dx, dy = ends[:, 0] - start[0], ends[:, 1] - start[1]  # d, (S,)
+    rx, ry = centres[:, 0] - start[0], centres[:, 1] - start[1]  # r, (M,)
+    length2 = np.maximum(dx * dx + dy * dy, 1e-300)[:, None]
+    dot = dx[:, None] * rx + dy[:, None] * ry  # r.d, (S, M)
     u = np.clip(dot / length2, 0.0, 1.0)
-    dist2 = rel2 - 2.0 * u * dot + u * u * length2
-    return np.all(dist2 > radii[None, :] ** 2, axis=1)
+    dist2 = (rx * rx + ry * ry) - 2.0 * u * dot + u * u * length2
+    return np.all(dist2 > radii * radii, axis=1)
 
 
 def _shortest_path(
@@ -59,7 +56,8 @@ def _shortest_path(
     as Dijkstra's would be, while far fewer nodes are expanded (and asked for their edges).
     """
     n = nodes.shape[0]
-    remaining = np.linalg.norm(nodes - nodes[target], axis=1)
+    to_target = nodes - nodes[target]
+    remaining = np.hypot(to_target[:, 0], to_target[:, 1])
     dist = np.full(n, np.inf)
     prev = np.full(n, -1)
     dist[source] = 0.0
@@ -159,18 +157,16 @@ def graph_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
     sides = 12 if len(radii) <= 16 else 8
     angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
     ring = np.column_stack([np.cos(angles), np.sin(angles)])
-    vertices = [head[-1], tail[0]]
-    for c, r in zip(centres, radii, strict=False):
-        # A polygon circumscribing a circle of radius r' has its vertices at r' / cos(pi / K).
-        grown = (r + max(0.1 * r, 0.02 * max(distance, 1e-3))) / math.cos(math.pi / sides)
-        vertices.extend(c + grown * ring)
-    nodes = np.array(vertices)
-    if centres.shape[0]:
-        inside = np.any(
-            np.linalg.norm(nodes[:, None, :] - centres[None], axis=2) <= radii[None], axis=1
-        )
-        inside[:2] = False
-        nodes = nodes[~inside]
+    # A polygon circumscribing a circle of radius r' has its vertices at r' / cos(pi / K).
+    grown = (radii + np.maximum(0.1 * radii, 0.02 * max(distance, 1e-3))) / math.cos(
+        math.pi / sides
+    )
+    corners = (centres[:, None, :] + grown[:, None, None] * ring).reshape(-1, 2)
+    nodes = np.concatenate([[head[-1], tail[0]], corners])
+    gaps = nodes[:, None, :] - centres[None]  # (N, M, 2)
+    inside = np.any(np.hypot(gaps[..., 0], gaps[..., 1]) <= radii, axis=1)
+    inside[:2] = False
+    nodes = nodes[~inside]
     graph = _VisibilityGraph(nodes, centres, radii)
     seen: set[tuple[int, ...]] = set()
     previous: tuple[int, ...] | None = None
@@ -202,7 +198,7 @@ class _VisibilityGraph:
     def __init__(self, nodes: FloatArray, centres: FloatArray, radii: FloatArray) -> None:
         self.nodes, self.centres, self.radii = nodes, centres, radii
         n = nodes.shape[0]
-        self.lengths = np.linalg.norm(nodes[:, None, :] - nodes[None, :, :], axis=2)
+        self.lengths: dict[int, FloatArray] = {}  # node i's distances to all, when expanded
         self.visible = np.zeros((n, n), dtype=bool)
         self.tested = np.eye(n, dtype=bool)  # a node has no edge to itself
         self.penalty = np.ones((n, n))
@@ -211,13 +207,14 @@ class _VisibilityGraph:
         """Weights of node i's edges, inf where a disc blocks the segment."""
         todo = np.flatnonzero(~self.tested[i])
         if todo.size:
-            ends = self.nodes[todo]
-            clear = _segments_clear(
-                np.broadcast_to(self.nodes[i], ends.shape), ends, self.centres, self.radii
-            )
+            clear = _segments_clear(self.nodes[i], self.nodes[todo], self.centres, self.radii)
             self.visible[i, todo] = self.visible[todo, i] = clear
             self.tested[i, todo] = self.tested[todo, i] = True
-        return np.where(self.visible[i], self.lengths[i] * self.penalty[i], np.inf)
+        lengths = self.lengths.get(i)
+        if lengths is None:
+            offset = self.nodes - self.nodes[i]
+            lengths = self.lengths[i] = np.hypot(offset[:, 0], offset[:, 1])
+        return np.where(self.visible[i], lengths * self.penalty[i], np.inf)
 
 
 def path_length(polyline: FloatArray) -> float:
