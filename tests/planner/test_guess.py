@@ -7,7 +7,8 @@ import itertools
 import numpy as np
 import pytest
 
-from planner import Problem, guess
+from planner import Problem, guess, plan
+from planner.optimal import SolverCache
 from planner.suites import generate
 
 
@@ -63,3 +64,30 @@ def test_routes_keep_out_of_the_discs():
             points = a[None] + u * (b - a)[None]  # (2001, S, 2)
             gaps = np.linalg.norm(points[..., None, :] - centres, axis=-1) - radii
             assert gaps.min() > 0.0, scenario.id
+
+
+def test_u_turn_waypoints_only_where_a_moving_end_points_back():
+    behind = {"x": -2.0, "y": 1.5, "theta": np.pi}
+    at_rest = Problem.from_dict({"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": behind})
+    routes = list(guess.iter_routes(at_rest))
+    # At rest the robot turns almost in place: the straight route, as it is.
+    assert len(routes) == 1
+    np.testing.assert_array_equal(routes[0], [[0.0, 0.0], [-2.0, 1.5]])
+    moving = Problem.from_dict(
+        {"start": {"x": 0.0, "y": 0.0, "theta": 0.0, "v": 1.0}, "goal": behind}
+    )
+    loops = list(guess.iter_routes(moving))
+    # Moving, it must loop: a waypoint ahead of the start (x > 0), on either side.
+    assert len(loops) == 2
+    for route in loops:
+        assert route.shape == (3, 2) and route[1, 0] > 0.0
+    assert loops[0][1, 1] * loops[1][1, 1] < 0.0
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_turn_arounds_at_rest_plan_optimally_from_the_straight_route(seed):
+    cache = SolverCache()
+    for scenario in generate(["turnaround"], seed=seed, count=6):
+        result = plan(Problem.from_dict(scenario.problem), cache=cache)
+        assert result.status == "optimal", scenario.id
+        assert result.options["guess"] == 0, scenario.id  # the first route did it
