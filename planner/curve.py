@@ -14,6 +14,7 @@ Both convert to Bezier form, which is what clearance certification works on.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from math import comb
 from typing import Any, Protocol
 
@@ -178,6 +179,50 @@ def curve_from_dict(data: dict[str, Any]) -> BezierCurve | MonomialCurve:
     return curve
 
 
+def speed_and_turn_rate(curve: FlatCurve, tau: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """v (m/s) and omega (rad/s) at t = tau T, as :func:`sample_normalised` gives them, without
+    the position, heading and acceleration (for the cost integral's many nodes)."""
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    points = curve.bezier_points()
+    if points.shape[0] == 1:
+        return np.zeros(tau.size), np.zeros(tau.size)
+    w, dw, s, _ = _factored_hodograph(points, tau)
+    wx, wy, dwx, dwy = w[:, 0], w[:, 1], dw[:, 0], dw[:, 1]
+    norm2 = wx * wx + wy * wy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        omega = (wx * dwy - wy * dwx) / norm2
+    omega[norm2 == 0.0] = 0.0
+    return s * np.sqrt(norm2) / curve.final_time, omega / curve.final_time
+
+
+def _factored_hodograph(
+    points: FloatArray, tau: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """W and W' (N, 2), and s and s' (N,), of :math:`Z' = s W` at tau (degree n >= 1)."""
+    n = points.shape[0] - 1
+    q = n * np.diff(points, axis=0)  # hodograph control points, degree m = n - 1
+    scale = max(float(np.abs(q).max(initial=0.0)), 1e-300)
+    r0 = int(n >= 2 and float(np.abs(q[0]).max()) <= 1e-12 * scale)
+    r1 = int(n >= 2 + r0 and float(np.abs(q[-1]).max()) <= 1e-12 * scale)
+    m = n - 1
+    k = m - r0 - r1
+    # W_j = Q_{j + r0} C(m, j + r0) / C(k, j): Bernstein division by tau^r0 (1 - tau)^r1.
+    w_points = q[r0 : r0 + k + 1] * _division_factors(m, r0, k)[:, None]
+    values = bezier.evaluate(w_points, tau, 1)
+    w, dw = values[0], values[1] if k > 0 else np.zeros_like(values[0])
+    s = tau**r0 * (1 - tau) ** r1
+    ds = r0 * tau ** max(r0 - 1, 0) * (1 - tau) ** r1 - r1 * tau**r0 * (1 - tau) ** max(r1 - 1, 0)
+    return w, dw, s, ds
+
+
+@lru_cache(maxsize=64)
+def _division_factors(m: int, r0: int, k: int) -> FloatArray:
+    """C(m, j + r0) / C(k, j) for j = 0..k."""
+    out = np.array([comb(m, j + r0) / comb(k, j) for j in range(k + 1)])
+    out.setflags(write=False)
+    return out
+
+
 def sample(curve: FlatCurve, t: ArrayLike) -> flat.UnicycleTrajectory:
     """State and input along a curve at times t (s); see :func:`sample_normalised`."""
     t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -200,26 +245,14 @@ def sample_normalised(curve: FlatCurve, tau: ArrayLike) -> flat.UnicycleTrajecto
     """
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
     points = curve.bezier_points()
-    n = points.shape[0] - 1
     final_time = curve.final_time
-    if n == 0:  # a point: the robot stands still
+    if points.shape[0] == 1:  # a point: the robot stands still
         zero = np.zeros(tau.size)
         return flat.UnicycleTrajectory(
             np.full(tau.size, points[0, 0]), np.full(tau.size, points[0, 1]), zero, zero, zero, zero
         )
-    q = n * np.diff(points, axis=0)  # hodograph control points, degree m = n - 1
-    scale = max(float(np.abs(q).max(initial=0.0)), 1e-300)
-    r0 = int(n >= 2 and float(np.abs(q[0]).max()) <= 1e-12 * scale)
-    r1 = int(n >= 2 + r0 and float(np.abs(q[-1]).max()) <= 1e-12 * scale)
-    m = n - 1
-    k = m - r0 - r1
-    # W_j = Q_{j + r0} C(m, j + r0) / C(k, j): Bernstein division by tau^r0 (1 - tau)^r1.
-    w_points = np.array([q[j + r0] * comb(m, j + r0) / comb(k, j) for j in range(k + 1)])
-    values = bezier.evaluate(w_points, tau, 1)
-    w, dw = values[0], values[1] if k > 0 else np.zeros_like(values[0])
+    w, dw, s, ds = _factored_hodograph(points, tau)
     z = bezier.evaluate(points, tau)[0]
-    s = tau**r0 * (1 - tau) ** r1
-    ds = r0 * tau ** max(r0 - 1, 0) * (1 - tau) ** r1 - r1 * tau**r0 * (1 - tau) ** max(r1 - 1, 0)
     wx, wy, dwx, dwy = w[:, 0], w[:, 1], dw[:, 0], dw[:, 1]
     norm2 = wx * wx + wy * wy  # not np.sum(axis=1): a reduction over 2 is slow in numpy
     norm = np.sqrt(norm2)

@@ -100,11 +100,12 @@ def iter_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
     A route that leaves against a moving start's heading (or arrives against a moving goal's)
     would make its smoothed path stop and reverse. A waypoint a turning radius ahead and to
     the side turns it into a loop; both sides are offered, the goal's side first. An end at
-    rest needs none: there the robot can turn almost in place (the speed, and with it the
-    cost of turning, is near zero), which is what its optimal plans do, and the smoothed
-    route, which leaves along the heading and curls back onto the route, starts close to
-    that. Measured on 109 obstacle-free and turn-around scenes: the same optima as with the
-    waypoints, in 16% fewer iterations.
+    rest needs none unless the route leaves nearly straight back (:data:`STRAIGHT_BACK`):
+    there the robot can turn almost in place (the speed, and with it the cost of turning, is
+    near zero), which is what its optimal plans do, and the smoothed route, which leaves
+    along the heading and curls back onto the route, starts close to that. Measured on 109
+    obstacle-free and turn-around scenes: the same optima as with the waypoints, in 16%
+    fewer iterations.
     """
     start = np.array([problem.start.x, problem.start.y])
     goal = np.array([problem.goal.x, problem.goal.y])
@@ -113,8 +114,8 @@ def iter_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
     radius = 0.5 * float(np.linalg.norm(goal - start))
     for route in graph_routes(problem, limit):
         first, last = route[1] - route[0], route[-1] - route[-2]
-        back_start = problem.start.v > 0 and float(first @ e_start) < 0
-        back_goal = problem.goal.v > 0 and float(last @ e_goal) < 0
+        back_start = _needs_loop(first, e_start, problem.start.v)
+        back_goal = _needs_loop(last, e_goal, problem.goal.v)
         if not (back_start or back_goal):
             yield route
             continue
@@ -127,6 +128,28 @@ def iter_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
                 normal = _towards(-e_goal, start - goal) * side
                 points.insert(len(points) - 1, goal - radius * (e_goal - normal))
             yield np.array(points)
+
+
+#: At an end at rest, a route that leaves against the heading within this angle of straight
+#: back (rad) still gets the U-turn waypoints: straight back, the smoothed path has no side
+#: to turn to and stops on a cusp. Measured on a goal 3 m behind a start at rest, at 0 to 50
+#: degrees off straight back: without waypoints, 0 degrees ended on a cusp and 2 and 5
+#: degrees took 260 iterations; with them, 10 to 35 degrees took 66 to 74 iterations where
+#: the straight route took 15 to 39.
+STRAIGHT_BACK = 0.15
+
+
+def _needs_loop(segment: FloatArray, heading: FloatArray, speed: float) -> bool:
+    """Whether the route's end segment (pointing away from the end) leaves against its
+    heading in a way that needs a U-turn waypoint: always when moving, and at rest only
+    when it leaves nearly straight back."""
+    along = float(segment @ heading)
+    if along >= 0.0:
+        return False
+    if speed > 0.0:
+        return True
+    side = abs(float(segment[0] * heading[1] - segment[1] * heading[0]))
+    return side < math.sin(STRAIGHT_BACK) * float(np.hypot(*segment))
 
 
 def _towards(direction: FloatArray, target: FloatArray) -> FloatArray:

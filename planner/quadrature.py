@@ -55,9 +55,6 @@ def gauss_rule(
     end_decades : int
         If > 0, the two end intervals are further split at 10^-k of their width for
         k = 1..end_decades (one interval per decade).
-    end_decades : int
-        If > 0, the two end intervals are further split at 10^-k of their width for
-        k = 1..end_decades (one interval per decade).
 
     Returns
     -------

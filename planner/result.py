@@ -17,7 +17,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner import clearance, quadrature
-from planner.curve import BezierCurve, FlatCurve, MonomialCurve, sample, sample_normalised
+from planner.curve import (
+    BezierCurve,
+    FlatCurve,
+    MonomialCurve,
+    sample,
+    sample_normalised,
+    speed_and_turn_rate,
+)
 from planner.flat import wrap_angle
 from planner.problem import Problem
 
@@ -91,9 +98,8 @@ def accurate_effort(curve: FlatCurve, omega_weight: float) -> float:
     nodes, weights = quadrature.gauss_rule(
         ACCURATE_INTERVALS, ACCURATE_ORDER, ACCURATE_GRADING, ACCURATE_END_DECADES
     )
-    traj = sample_normalised(curve, nodes)
-    integrand = traj.v**2 + omega_weight * traj.omega**2
-    return float(curve.final_time * np.dot(weights, integrand))
+    v, omega = speed_and_turn_rate(curve, nodes)
+    return float(curve.final_time * np.dot(weights, v * v + omega_weight * omega * omega))
 
 
 def assess(problem: Problem, curve: FlatCurve) -> Assessment:

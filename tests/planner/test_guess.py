@@ -73,6 +73,13 @@ def test_u_turn_waypoints_only_where_a_moving_end_points_back():
     # At rest the robot turns almost in place: the straight route, as it is.
     assert len(routes) == 1
     np.testing.assert_array_equal(routes[0], [[0.0, 0.0], [-2.0, 1.5]])
+    # But straight back there is no side to turn to: the loops again.
+    straight_back = {"x": -3.0, "y": 0.1, "theta": np.pi}  # 1.9 degrees off
+    start = {"x": 0.0, "y": 0.0, "theta": 0.0}
+    assert (
+        len(list(guess.iter_routes(Problem.from_dict({"start": start, "goal": straight_back}))))
+        == 2
+    )
     moving = Problem.from_dict(
         {"start": {"x": 0.0, "y": 0.0, "theta": 0.0, "v": 1.0}, "goal": behind}
     )
@@ -91,3 +98,12 @@ def test_turn_arounds_at_rest_plan_optimally_from_the_straight_route(seed):
         result = plan(Problem.from_dict(scenario.problem), cache=cache)
         assert result.status == "optimal", scenario.id
         assert result.options["guess"] == 0, scenario.id  # the first route did it
+
+
+@pytest.mark.parametrize("degrees", [0, 5, 10, 20, 45])
+def test_goals_behind_a_start_at_rest_are_reached_by_a_loop_without_a_cusp(degrees):
+    angle = np.radians(degrees)
+    goal = {"x": -3.0 * np.cos(angle), "y": 3.0 * np.sin(angle), "theta": np.pi}
+    result = plan(Problem.from_dict({"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": goal}))
+    assert result.status == "optimal"
+    assert not any(v.constraint == "forward_motion" for v in result.violations)
