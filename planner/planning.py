@@ -24,6 +24,7 @@ import math
 import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, replace
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -191,15 +192,7 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
     n = shape.degree
     length = guess.path_length(polyline)
     final_time = _guess_time(problem, length)
-    tau = np.linspace(0.0, 1.0, 4 * n + 1)
-    if shape.rest_start and shape.rest_end:
-        u = 3 * tau**2 - 2 * tau**3
-    elif shape.rest_start:
-        u = tau**2
-    elif shape.rest_end:
-        u = 1 - (1 - tau) ** 2
-    else:
-        u = tau
+    tau, u = _fit_grid(n, shape.rest_start, shape.rest_end)
     target = guess.smooth_path(polyline, e_start, e_goal, u)
     size = decision_size(shape)
     # The control points are affine in the decision vector for a fixed T: evaluate them at
@@ -225,7 +218,11 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
     x = base.copy()
     if size > 1:
         columns = (curves[:, :, 1:] - offset[:, :, None]).reshape(-1, size - 1)
-        x[1:], *_ = np.linalg.lstsq(columns, (target - offset).ravel(), rcond=None)
+        residual = (target - offset).ravel()
+        try:  # the normal equations: the columns are well conditioned (about 500 at n = 11)
+            x[1:] = np.linalg.solve(columns.T @ columns, columns.T @ residual)
+        except np.linalg.LinAlgError:
+            x[1:], *_ = np.linalg.lstsq(columns, residual, rcond=None)
     mu_min = _mu_min(problem, shape)
     k = 1
     for rest in (shape.rest_start, shape.rest_end):
@@ -233,6 +230,23 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
             x[k] = max(x[k], 2.0 * mu_min, 6.0 * length / (n * (n - 1)) * 0.25)
             k += 1
     return x
+
+
+@lru_cache(maxsize=64)
+def _fit_grid(degree: int, rest_start: bool, rest_end: bool) -> tuple[FloatArray, FloatArray]:
+    """The fit's normalised times tau and arc-length fractions u(tau) (see :func:`_fit`)."""
+    tau = np.linspace(0.0, 1.0, 4 * degree + 1)
+    if rest_start and rest_end:
+        u = 3 * tau**2 - 2 * tau**3
+    elif rest_start:
+        u = tau**2
+    elif rest_end:
+        u = 1 - (1 - tau) ** 2
+    else:
+        u = tau
+    tau.setflags(write=False)
+    u.setflags(write=False)
+    return tau, u
 
 
 def _mu_min(problem: Problem, shape: SolverShape) -> float:
