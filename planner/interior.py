@@ -231,7 +231,13 @@ def solve(
     free = lbx < ubx
     index = np.flatnonzero(free)
     all_free = bool(np.all(free))
-    block = np.ix_(index, index)
+    # The free block of the Hessian: a slice when the free variables are a range (T fixed).
+    contiguous = index.size > 0 and index[-1] - index[0] + 1 == index.size
+    block = (
+        np.s_[index[0] : index[-1] + 1, index[0] : index[-1] + 1]
+        if contiguous
+        else np.ix_(index, index)
+    )
     cons = _Constraints(discs, x, free, lbx, ubx)
     y = x[index].copy()
 
@@ -262,10 +268,12 @@ def solve(
     reason = "iterations"
     iteration = 0
 
+    grad_full = np.zeros_like(x)
     for iteration in range(max_iterations + 1):
-        value, grad, hess = objective.derivatives(full(y))
+        value, grad_full, hess = objective.derivatives(full(y))
+        grad = grad_full
         if not all_free:
-            grad, hess = grad[index], hess[block]
+            grad, hess = grad_full[index], hess[block]
         # One sum carries any inf or NaN of value, gradient or rows.
         if not math.isfinite(value + grad @ grad + c.sum()):
             reason = "non_finite"
@@ -312,7 +320,7 @@ def solve(
         jac = cons.jacobian(offsets)
         # Keep each multiplier within a factor 1e10 of mu / s (Ipopt's kappa_sigma).
         central = mu / s
-        lam = np.clip(lam + alpha_dual * dlam, 1e-10 * central, 1e10 * central)
+        lam = np.minimum(np.maximum(lam + alpha_dual * dlam, 1e-10 * central), 1e10 * central)
     x_out = full(y).copy() if all_free else full(y)
     lam_g = np.zeros(discs.constraint_count)
     lam_g[discs.rows] = -lam[: cons.discs]
@@ -323,8 +331,7 @@ def solve(
     if np.isfinite(value) and reason == "converged":
         # A fixed variable's multiplier closes stationarity: grad f + J^T lam_g + lam_x = 0.
         fixed = np.flatnonzero(~free)
-        if fixed.size:
-            _, grad_full, _ = objective.derivatives(x_out)
+        if fixed.size:  # grad_full is the gradient at x_out, from the last iteration
             disc_jac_full = 2.0 * np.einsum(
                 "jd,jdi->ji", discs.offset + discs.linear @ x_out, discs.linear
             )
