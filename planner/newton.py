@@ -96,6 +96,8 @@ class NewtonObjective:
         Gauss weights of the turn integral.
     w_basis, dw_basis : ndarray, shape (Q, n + 1)
         W and W' at the Gauss nodes from the control points P.
+    stacked_basis : ndarray, shape (2Q, n + 1)
+        Both, stacked.
     """
 
     shape: SolverShape
@@ -103,6 +105,7 @@ class NewtonObjective:
     node_weights: FloatArray
     w_basis: FloatArray
     dw_basis: FloatArray
+    stacked_basis: FloatArray
 
     def bind(self, params: FloatArray) -> BoundObjective:
         """The objective of one problem, from the solver's parameter vector."""
@@ -124,7 +127,9 @@ def newton_objective(shape: SolverShape) -> NewtonObjective:
         dw_basis = bezier.basis_matrix(w_deg - 1, nodes) @ bezier.derivative_matrix(w_deg) @ reduced
     else:
         dw_basis = np.zeros_like(w_basis)
-    return NewtonObjective(shape, speed_form, np.array(weights), w_basis, dw_basis)
+    return NewtonObjective(
+        shape, speed_form, np.array(weights), w_basis, dw_basis, np.vstack([w_basis, dw_basis])
+    )
 
 
 class BoundObjective:
@@ -151,21 +156,25 @@ class BoundObjective:
         offset = stacked[:, :, 0]  # C, (n + 1, 2)
         linear = stacked[:, :, 1:] - offset[:, :, None]  # G, (n + 1, 2, size)
         self.offset, self.linear = offset, linear
-        # S(x) = x^T A x + 2 b^T x + s0 with A = sum_d G_d^T K G_d, b = sum_d G_d^T K C_d.
+        # S(x) = x^T A x + 2 b^T x + s0 with A = sum_d G_d^T K G_d, b = sum_d G_d^T K C_d
+        # (as matrix products over the flattened (point, coordinate) rows: einsum is slow here).
         form = model.speed_form
-        k_linear = np.einsum("jk,kdi->jdi", form, linear)
-        self.speed_a = np.einsum("jdi,jdk->ik", linear, k_linear)
-        self.speed_b = np.einsum("jdi,jd->i", k_linear, offset)
-        self.speed_0 = float(np.einsum("jd,jk,kd->", offset, form, offset))
+        rows = offset.size
+        linear_flat = linear.reshape(rows, size)
+        k_linear = (form @ linear.reshape(offset.shape[0], -1)).reshape(rows, size)
+        k_offset = form @ offset
+        self.speed_a = linear_flat.T @ k_linear
+        self.speed_b = k_linear.T @ offset.ravel()
+        self.speed_0 = float(offset.ravel() @ k_offset.ravel())
         # u_q = (Wx, Wy, W'x, W'y)(tau_q) = u0_q + J_q x.
         nodes = model.node_weights.size
-        self.u0 = np.hstack([model.w_basis @ offset, model.dw_basis @ offset])  # (Q, 4)
-        jac = np.concatenate(
-            [
-                np.einsum("qk,kdi->qdi", model.w_basis, linear),
-                np.einsum("qk,kdi->qdi", model.dw_basis, linear),
-            ],
-            axis=1,
+        basis = model.stacked_basis  # [W; W'] at the nodes from P, (2Q, n + 1)
+        self.u0 = (basis @ offset).reshape(2, nodes, 2).transpose(1, 0, 2).reshape(nodes, 4)
+        jac = np.ascontiguousarray(
+            (basis @ linear.reshape(offset.shape[0], -1))
+            .reshape(2, nodes, 2, size)
+            .transpose(1, 0, 2, 3)
+            .reshape(nodes, 4, size)
         )  # (Q, 4, size)
         self.jac = jac
         self.jac_flat = jac.reshape(4 * nodes, size)
