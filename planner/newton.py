@@ -180,6 +180,9 @@ class BoundObjective:
         self.jac_flat = jac.reshape(4 * nodes, size)
         self.u0_flat = self.u0.ravel()
         self.weights = model.node_weights
+        self.turn_weights = self.w_omega * self.weights  # w_omega w_q
+        self.twice_turn_weights = 2.0 * self.turn_weights
+        self.twice_speed_a = 2.0 * self.speed_a
 
     def value(self, x: FloatArray) -> float:
         """f(x); inf where it is not defined (T_f <= 0 or W = 0 at a node)."""
@@ -192,7 +195,7 @@ class BoundObjective:
         if not norm2.min() > 0.0:  # a node where the curve stops: no heading, no turn rate
             return np.inf
         ratio = (wx * dwy - wy * dwx) / norm2
-        value = (speed + self.w_omega * (self.weights @ (ratio * ratio))) / final_time
+        value = (speed + self.turn_weights @ (ratio * ratio)) / final_time
         value += self.w_time * final_time
         return float(value) if math.isfinite(value) else np.inf
 
@@ -208,41 +211,43 @@ class BoundObjective:
         #   dg = a dc + b dN, a = 2c/N^2, b = -2c^2/N^3,
         #   d2g = [dc dN] M [dc dN]^T + a d2c + b d2N,
         #   M = [[2/N^2, -4c/N^3], [-4c/N^3, 6c^2/N^4]].
-        # The turn term's Hessian is sum_q w_q J_q^T d2g_q J_q, with J_q = du_q/dx.
+        # The turn term's Hessian is sum_q w_q J_q^T d2g_q J_q, with J_q = du_q/dx; here w_q
+        # carries w_omega, so these are the derivatives of w_omega Theta.
         cross = wx * dwy - wy * dwx
         inv = 1.0 / (wx * wx + wy * wy)
         ratio = cross * inv  # c / N
-        w = self.weights
-        nodes = w.size
+        nodes = ratio.size
         coef = np.empty((nodes, 2))  # (w a, w b) per node
-        coef[:, 0] = 2.0 * w * ratio * inv
+        coef[:, 0] = self.twice_turn_weights * ratio * inv
         coef[:, 1] = -coef[:, 0] * ratio
         wa, wb = coef.T
-        turn = float(w @ (ratio * ratio))
+        turn = float(self.turn_weights @ (ratio * ratio))
         du = np.empty((nodes, 2, 4))  # dc and dN per node
         np.multiply(u[:, ::-1], _DC_SIGNS, out=du[:, 0])
         np.multiply(u, _DN_SCALE, out=du[:, 1])
         m = np.empty((nodes, 2, 2))
-        m[:, 0, 0] = 2.0 * w * inv * inv
+        m[:, 0, 0] = self.twice_turn_weights * inv * inv
         m[:, 0, 1] = m[:, 1, 0] = -2.0 * wa * inv
         m[:, 1, 1] = -3.0 * wb * inv
         node_hess = np.swapaxes(du, 1, 2) @ (m @ du) + (coef @ _D2C_D2N).reshape(nodes, 4, 4)
         node_grad = np.einsum("qk,qkd->qd", coef, du)  # (Q, 4)
-        turn_grad = node_grad.ravel() @ self.jac_flat
-        turn_hess = self.jac_flat.T @ (node_hess @ self.jac).reshape(-1, self.size)
         # F = S + w_omega Theta; f = F / T + w_T T with T = x[0]:
         # grad f = grad F / T + (w_T - F / T^2) e0,
         # hess f = hess F / T - (grad F e0^T + e0 grad F^T) / T^2 + 2 F / T^3 e0 e0^T.
-        big_f = speed + self.w_omega * turn
-        grad_f = 2.0 * (speed_ax + self.speed_b) + self.w_omega * turn_grad
-        hess_f = 2.0 * self.speed_a + self.w_omega * turn_hess
-        value = big_f / final_time + self.w_time * final_time
-        grad = grad_f / final_time
-        grad[0] += self.w_time - big_f / final_time**2
-        hess = hess_f / final_time
-        hess[0, :] -= grad_f / final_time**2
-        hess[:, 0] -= grad_f / final_time**2
-        hess[0, 0] += 2.0 * big_f / final_time**3
+        big_f = speed + turn
+        grad_f = 2.0 * (speed_ax + self.speed_b) + node_grad.ravel() @ self.jac_flat
+        hess_f = self.twice_speed_a + self.jac_flat.T @ (node_hess @ self.jac).reshape(
+            -1, self.size
+        )
+        inv_t = 1.0 / final_time
+        value = big_f * inv_t + self.w_time * final_time
+        grad = grad_f * inv_t
+        grad[0] += self.w_time - big_f * inv_t * inv_t
+        hess = hess_f * inv_t
+        corner = grad_f * (inv_t * inv_t)
+        hess[0, :] -= corner
+        hess[:, 0] -= corner
+        hess[0, 0] += 2.0 * big_f * inv_t**3
         return float(value), grad, hess
 
 
