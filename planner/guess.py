@@ -56,8 +56,7 @@ def _shortest_path(
     as Dijkstra's would be, while far fewer nodes are expanded (and asked for their edges).
     """
     n = nodes.shape[0]
-    to_target = nodes - nodes[target]
-    remaining = np.hypot(to_target[:, 0], to_target[:, 1])
+    remaining = np.linalg.norm(nodes - nodes[target], axis=1)
     dist = np.full(n, np.inf)
     prev = np.full(n, -1)
     dist[source] = 0.0
@@ -140,9 +139,12 @@ STRAIGHT_BACK = 0.15
 
 
 def _needs_loop(segment: FloatArray, heading: FloatArray, speed: float) -> bool:
-    """Whether the route's end segment (pointing away from the end) leaves against its
-    heading in a way that needs a U-turn waypoint: always when moving, and at rest only
-    when it leaves nearly straight back."""
+    """Whether a route's end segment runs against the end's heading in a way that needs a
+    U-turn waypoint: always when the end moves, and at rest only nearly straight back.
+
+    ``segment`` is the first segment at the start and the last (arriving) one at the goal,
+    both in the direction of travel, so either runs against its heading when
+    ``segment . heading < 0``."""
     along = float(segment @ heading)
     if along >= 0.0:
         return False
@@ -191,8 +193,7 @@ def graph_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
     )
     corners = (centres[:, None, :] + grown[:, None, None] * ring).reshape(-1, 2)
     nodes = np.concatenate([[head[-1], tail[0]], corners])
-    gaps = nodes[:, None, :] - centres[None]  # (N, M, 2)
-    inside = np.any(np.hypot(gaps[..., 0], gaps[..., 1]) <= radii, axis=1)
+    inside = np.any(np.linalg.norm(nodes[:, None, :] - centres[None], axis=2) <= radii, axis=1)
     inside[:2] = False
     nodes = nodes[~inside]
     graph = _VisibilityGraph(nodes, centres, radii)
@@ -239,9 +240,8 @@ class _VisibilityGraph:
             self.visible[i, todo] = self.visible[todo, i] = clear
             self.tested[i, todo] = self.tested[todo, i] = True
         lengths = self.lengths.get(i)
-        if lengths is None:
-            offset = self.nodes - self.nodes[i]
-            lengths = self.lengths[i] = np.hypot(offset[:, 0], offset[:, 1])
+        if lengths is None:  # norm, as the full matrix had it: hypot breaks ties otherwise
+            lengths = self.lengths[i] = np.linalg.norm(self.nodes - self.nodes[i], axis=1)
         return np.where(self.visible[i], lengths * self.penalty[i], np.inf)
 
 

@@ -274,8 +274,9 @@ def solve(
         grad = grad_full
         if not all_free:
             grad, hess = grad_full[index], hess[block]
-        # One sum carries any inf or NaN of value, gradient or rows.
-        if not math.isfinite(value + grad @ grad + c.sum()):
+        # One sum carries any inf or NaN of value, gradient or rows (maxima, not squares,
+        # so that a large finite gradient cannot overflow it).
+        if not math.isfinite(value + np.abs(grad).max() + np.abs(c).max()):
             reason = "non_finite"
             break
         dual = grad - lam @ jac

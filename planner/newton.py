@@ -189,14 +189,16 @@ class BoundObjective:
         final_time = x[0]
         if not final_time > 0.0:
             return np.inf
+        # The same expressions as derivatives(), so that both give the same f to the last
+        # digit (the line searches compare one with the other).
         speed = x @ (self.speed_a @ x + 2.0 * self.speed_b) + self.speed_0
         wx, wy, dwx, dwy = (self.u0_flat + self.jac_flat @ x).reshape(-1, 4).T
         norm2 = wx * wx + wy * wy
         if not norm2.min() > 0.0:  # a node where the curve stops: no heading, no turn rate
             return np.inf
-        ratio = (wx * dwy - wy * dwx) / norm2
-        value = (speed + self.turn_weights @ (ratio * ratio)) / final_time
-        value += self.w_time * final_time
+        ratio = (wx * dwy - wy * dwx) * (1.0 / norm2)
+        turn = float(self.turn_weights @ (ratio * ratio))
+        value = (speed + turn) * (1.0 / final_time) + self.w_time * final_time
         return float(value) if math.isfinite(value) else np.inf
 
     def derivatives(self, x: FloatArray) -> tuple[float, FloatArray, FloatArray]:
@@ -354,7 +356,7 @@ def positive_definite_shift(
     beyond rounding), where no factor exists: each failed factorisation costs numpy an
     exception, and a step on a far-from-convex objective can need twenty of them.
     """
-    if not np.isfinite(matrix).all():
+    if attempts < 1 or not np.isfinite(matrix).all():
         return None  # no shift helps (and numpy's Cholesky factor of NaN is NaN, not an error)
     try:
         np.linalg.cholesky(matrix)

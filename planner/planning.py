@@ -219,10 +219,7 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
     if size > 1:
         columns = (curves[:, :, 1:] - offset[:, :, None]).reshape(-1, size - 1)
         residual = (target - offset).ravel()
-        try:  # the normal equations: the columns are well conditioned (about 500 at n = 11)
-            x[1:] = np.linalg.solve(columns.T @ columns, columns.T @ residual)
-        except np.linalg.LinAlgError:
-            x[1:], *_ = np.linalg.lstsq(columns, residual, rcond=None)
+        x[1:] = _least_squares(columns, residual, n)
     mu_min = _mu_min(problem, shape)
     k = 1
     for rest in (shape.rest_start, shape.rest_end):
@@ -230,6 +227,21 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
             x[k] = max(x[k], 2.0 * mu_min, 6.0 * length / (n * (n - 1)) * 0.25)
             k += 1
     return x
+
+
+def _least_squares(columns: FloatArray, residual: FloatArray, degree: int) -> FloatArray:
+    """The least-squares fit of the free decision variables.
+
+    Up to degree 14 by the normal equations, four times faster than numpy's SVD here: the
+    columns' condition number is about 530 at the default degree 11, so that of
+    :math:`A^T A` about 3e5. Above, it grows past 1e9 (degree 17) and the SVD is used.
+    """
+    if degree <= 14:
+        try:
+            return np.linalg.solve(columns.T @ columns, columns.T @ residual)
+        except np.linalg.LinAlgError:
+            pass
+    return np.linalg.lstsq(columns, residual, rcond=None)[0]
 
 
 @lru_cache(maxsize=64)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from planner import flat
+from planner.curve import BezierCurve, sample_normalised, speed_and_turn_rate
 
 
 def test_forward_then_reverse_is_identity():
@@ -86,3 +87,24 @@ def test_wrap_angle_range():
     angles = flat.wrap_angle(np.array([math.pi, -math.pi, 3 * math.pi, 0.1, -7.0]))
     assert np.all(angles > -math.pi) and np.all(angles <= math.pi)
     assert angles[0] == pytest.approx(math.pi) and angles[1] == pytest.approx(math.pi)
+
+
+@pytest.mark.parametrize(
+    "points",
+    [
+        # rest to rest (the hodograph vanishes at both ends: the factored form is used)
+        [[0, 0], [0, 0], [1, 0], [2, 1], [3, 3], [3, 3]],
+        # moving ends
+        [[0, 0], [1, 0.5], [2, -0.5], [4, 1]],
+        # a point: standing still
+        [[1.0, 2.0]],
+    ],
+)
+def test_speed_and_turn_rate_match_the_full_sample(points):
+    curve = BezierCurve(np.array(points, dtype=float), 2.5)
+    tau = np.concatenate([[0.0, 1e-9], np.linspace(0.0, 1.0, 101), [1.0 - 1e-9, 1.0]])
+    v, omega = speed_and_turn_rate(curve, tau)
+    full = sample_normalised(curve, tau)
+    np.testing.assert_array_equal(v, full.v)
+    np.testing.assert_array_equal(omega, full.omega)
+    assert np.all(np.isfinite(v)) and np.all(np.isfinite(omega))

@@ -107,3 +107,16 @@ def test_goals_behind_a_start_at_rest_are_reached_by_a_loop_without_a_cusp(degre
     result = plan(Problem.from_dict({"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": goal}))
     assert result.status == "optimal"
     assert not any(v.constraint == "forward_motion" for v in result.violations)
+
+
+def test_a_goal_at_rest_reached_straight_back_gets_the_loops_too():
+    start = {"x": 0.0, "y": 0.0, "theta": 0.0}  # facing the goal
+    goal = {"x": 3.0, "y": 0.05, "theta": np.pi}  # to be reached facing back
+    routes = list(guess.iter_routes(Problem.from_dict({"start": start, "goal": goal})))
+    assert len(routes) == 2  # a waypoint on either side, before the goal only
+    for route in routes:
+        assert route.shape == (3, 2)
+        assert route[1, 0] > goal["x"]  # it lies beyond the goal, where the path turns back
+    assert routes[0][1, 1] * routes[1][1, 1] < 0.0
+    sideways = {"x": 3.0, "y": 1.5, "theta": np.pi}  # 0.46 rad off: no waypoint at rest
+    assert len(list(guess.iter_routes(Problem.from_dict({"start": start, "goal": sideways})))) == 1

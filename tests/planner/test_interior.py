@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planner import Problem, guess, interior, plan, planning
+from planner import Problem, bezier, guess, interior, plan, planning
 from planner.newton import newton_objective
 from planner.optimal import SolverCache, build
 from planner.planning import _bounds, _fit, _parameters, _points_of, place_windows, shape_of
@@ -202,3 +202,110 @@ def test_warm_start_with_discs_takes_fewer_iterations():
     # The same side of every disc; the margins, which the warm plan inherits, differ a little.
     assert warm.cost == pytest.approx(cold.cost, rel=1e-4)
     assert warm.assessment.certified_lower_bound >= 0.0
+
+
+def test_rows_jacobian_and_system_against_direct_formulas():
+    """c, dc/dy and J^T Sigma J - sum_j lambda_j 2 G_j^T G_j, checked by finite differences
+    and explicit sums; the Jacobian must follow the last point it was asked for."""
+    _, shape, params, x0, lbx, ubx = _nlp({**WITH_DISCS["three discs"], "final_time": 9.0})
+    lbx, ubx = lbx.copy(), ubx.copy()
+    lbx[0] = ubx[0] = 9.0  # T fixed: the rows are functions of the free variables only
+    objective = newton_objective(shape).bind(params)
+    rows = interior.disc_rows(shape, params, objective)
+    x = np.clip(x0, lbx, ubx)
+    free = lbx < ubx
+    cons = interior._Constraints(rows, x, free, lbx, ubx)
+    rng = np.random.default_rng(5)
+    y0 = x[free] + 0.05 * rng.normal(size=free.sum())
+    y1 = y0 + 0.05 * rng.normal(size=y0.size)
+    _, offsets1 = cons.value(y1)
+    jac_at_y1 = cons.jacobian(offsets1).copy()
+    c0, offsets0 = cons.value(y0)
+    jac = cons.jacobian(offsets0)  # the same array, now at y0
+    full = x.copy()
+    full[free] = y0
+    disc = np.sum((rows.offset + rows.linear @ full) ** 2, axis=1) - rows.radius2
+    lo, hi = lbx[free], ubx[free]
+    bounds = [y0[i] - lo[i] for i in np.flatnonzero(np.isfinite(lo))]
+    bounds += [hi[i] - y0[i] for i in np.flatnonzero(np.isfinite(hi))]
+    np.testing.assert_allclose(c0, np.concatenate([disc, bounds]), rtol=1e-12, atol=1e-12)
+    step = 1e-6
+    numeric = np.column_stack(
+        [
+            (cons.value(y0 + step * e)[0] - cons.value(y0 - step * e)[0]) / (2 * step)
+            for e in np.eye(y0.size)
+        ]
+    )
+    np.testing.assert_allclose(jac, numeric, rtol=1e-6, atol=1e-7)
+    assert not np.allclose(jac, jac_at_y1)  # it moved with the point
+    lam = rng.uniform(0.1, 2.0, c0.size)
+    sigma = rng.uniform(0.1, 2.0, c0.size)
+    linear = rows.linear[:, :, free]
+    disc_lam = lam[: rows.radius2.size]
+    curvature = sum(2.0 * m * g.T @ g for m, g in zip(disc_lam, linear, strict=True))
+    expected = jac.T @ np.diag(sigma) @ jac - curvature
+    np.testing.assert_allclose(cons.system(lam, sigma), expected, rtol=1e-12, atol=1e-10)
+
+
+def test_fixed_variables_multiplier_when_converged_at_once(monkeypatch):
+    """Starting at the solution, the solve stops at iteration 0 and the fixed T's multiplier
+    still closes stationarity: grad f + J^T lam_g + lam_x = 0 in that component."""
+    data = {**WITH_DISCS["one disc"], "final_time": 7.0}
+    _, shape, params, x0, lbx, ubx = _nlp(data)
+    objective = newton_objective(shape).bind(params)
+    rows = interior.disc_rows(shape, params, objective)
+    solved = interior.solve(objective, rows, x0, lbx, ubx)
+    assert solved.converged
+    monkeypatch.setattr(interior, "TOLERANCE", 1e3)  # everything counts as converged now
+    again = interior.solve(objective, rows, solved.x, lbx, ubx)
+    assert again.converged and again.iterations == 0
+    _, grad, _ = objective.derivatives(again.x)
+    offsets = rows.offset + rows.linear @ again.x
+    disc_jac = 2.0 * np.einsum("jd,jdi->ji", offsets, rows.linear)
+    stationarity = grad - disc_jac.T @ (-again.lam_g[rows.rows]) + again.lam_x
+    assert abs(stationarity[0]) < 1e-12 * max(1.0, abs(grad[0]))
+
+
+def _windows_one_disc_at_a_time(problem, points, count, only=None, previous=None):
+    """The reference: each disc's window and margin by the rule of place_windows, in a loop."""
+    grid = np.linspace(0.0, 1.0, 401)
+    z, dz = bezier.evaluate(points, grid, 1)
+    speed = np.linalg.norm(dz, axis=1)
+    times, margins = [], []
+    for i, (d, radius) in enumerate(zip(problem.obstacles, problem.inflated_radii, strict=True)):
+        if only is not None and not only[i]:
+            times.append(previous.times[i])
+            margins.append(previous.margins[i])
+            continue
+        gap = np.hypot(z[:, 0] - d.x, z[:, 1] - d.y) - radius
+        near = gap < max(0.5 * radius, 0.1)
+        lo = hi = grid[np.argmin(gap)]
+        if near.any():
+            lo, hi = grid[near].min(), grid[near].max()
+        pad = 0.1 * (hi - lo) + 0.03
+        lo, hi = max(0.0, lo - pad), min(1.0, hi + pad)
+        inside = (grid >= lo) & (grid <= hi)
+        chord = 1.2 * speed[inside].max() * (hi - lo) / (count - 1)
+        margin = math.sqrt(radius**2 + chord**2 / 4) - radius
+        times.append(np.linspace(lo, hi, count))
+        margins.append(max(margin, previous.margins[i]) if previous is not None else margin)
+    return np.array(times), np.array(margins)
+
+
+def test_windows_follow_the_curve_per_disc_and_keep_the_others():
+    problem, shape, _, x0, _, _ = _nlp(WITH_DISCS["three discs"])
+    points = _points_of(problem, shape, x0)
+    count = shape.disc_samples
+    fresh = place_windows(problem, points, count)
+    times, margins = _windows_one_disc_at_a_time(problem, points, count)
+    np.testing.assert_allclose(fresh.times, times, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(fresh.margins, margins, rtol=1e-12)
+    # Re-place only disc 1 of an older placement with larger margins: the others keep theirs.
+    older = planning.DiscWindows(fresh.times[::-1].copy(), fresh.margins + 0.05)
+    only = np.array([False, True, False])
+    again = place_windows(problem, points, count, only=only, previous=older)
+    times, margins = _windows_one_disc_at_a_time(problem, points, count, only, older)
+    np.testing.assert_allclose(again.times, times, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(again.margins, margins, rtol=1e-12)
+    np.testing.assert_array_equal(again.times[[0, 2]], older.times[[0, 2]])
+    assert again.margins[1] == pytest.approx(older.margins[1])  # never below the old margin
