@@ -48,6 +48,7 @@ def main() -> int:
         return result
 
     fast_path = planning._fast_solve
+    has_fast_path = planning.has_fast_path
     cache = SolverCache()
     fast, slow = [], []
     fast_time = slow_time = 0.0
@@ -57,6 +58,8 @@ def main() -> int:
             problem = Problem.from_dict(data)
             for use_fast, plans in ((True, fast), (False, slow)):
                 planning._fast_solve = fast_path if use_fast else (lambda *a: None)
+                # Ipopt alone starts where the planner starts Ipopt: from the loops at rest.
+                planning.has_fast_path = has_fast_path if use_fast else (lambda shape: False)
                 plan(problem, cache=cache)  # build what this shape needs
                 began = time.perf_counter()
                 plans.append(plan(problem, cache=cache))
@@ -68,6 +71,7 @@ def main() -> int:
     finally:
         interior.solve = real_solve
         planning._fast_solve = fast_path
+        planning.has_fast_path = has_fast_path
 
     print(f"{len(scenes)} scenes")
     print("statuses, fast paths:", dict(Counter(p.status for p in fast)))

@@ -93,18 +93,25 @@ def polyline_guesses(problem: Problem, count: int = 3) -> list[FloatArray]:
     return list(itertools.islice(iter_routes(problem), count))
 
 
-def iter_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
-    """Routes of :func:`graph_routes`, with U-turn waypoints where a moving end points back.
+def iter_routes(
+    problem: Problem, limit: int = 9, *, turn_at_rest: bool = True
+) -> Iterator[FloatArray]:
+    """Routes of :func:`graph_routes`, with U-turn waypoints where an end heading points back.
 
-    A route that leaves against a moving start's heading (or arrives against a moving goal's)
-    would make its smoothed path stop and reverse. A waypoint a turning radius ahead and to
-    the side turns it into a loop; both sides are offered, the goal's side first. An end at
-    rest needs none unless the route leaves nearly straight back (:data:`STRAIGHT_BACK`):
-    there the robot can turn almost in place (the speed, and with it the cost of turning, is
-    near zero), which is what its optimal plans do, and the smoothed route, which leaves
-    along the heading and curls back onto the route, starts close to that. Measured on 109
-    obstacle-free and turn-around scenes: the same optima as with the waypoints, in 16%
-    fewer iterations.
+    A route that leaves against the start heading (or arrives against the goal heading)
+    would make its smoothed path stop and reverse where the end moves. A waypoint a turning
+    radius ahead and to the side turns it into a loop; both sides are offered, the goal's
+    side first.
+
+    At an end at rest the robot can instead turn almost in place (the speed, and with it the
+    cost of turning, is near zero there), which is what its optimal plans do. With
+    ``turn_at_rest`` the route is then offered as it is first, and the loops after it: the
+    smoothed route leaves along the heading and curls back onto the route, close to that
+    optimum, unless it leaves nearly straight back (:data:`STRAIGHT_BACK`), where it would
+    stop on a cusp and only the loops are offered. Measured on 109 obstacle-free and
+    turn-around scenes, the numpy interior-point method reaches the same optima from it in
+    16% fewer iterations; Ipopt, though, went to another local minimum from it in 2 of 60
+    turn-arounds, so the planner asks for it only where the fast paths solve first.
     """
     start = np.array([problem.start.x, problem.start.y])
     goal = np.array([problem.goal.x, problem.goal.y])
@@ -113,11 +120,16 @@ def iter_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
     radius = 0.5 * float(np.linalg.norm(goal - start))
     for route in graph_routes(problem, limit):
         first, last = route[1] - route[0], route[-1] - route[-2]
-        back_start = _needs_loop(first, e_start, problem.start.v)
-        back_goal = _needs_loop(last, e_goal, problem.goal.v)
+        back_start = float(first @ e_start) < 0
+        back_goal = float(last @ e_goal) < 0
         if not (back_start or back_goal):
             yield route
             continue
+        loop_needed = _needs_loop(first, e_start, problem.start.v) or _needs_loop(
+            last, e_goal, problem.goal.v
+        )
+        if turn_at_rest and not loop_needed:
+            yield route  # the ends that point back are at rest: turn there, loop after
         for side in (1.0, -1.0):
             points = list(route)
             if back_start:

@@ -118,6 +118,13 @@ class SolverShape:
     quadrature_grading: float = 0.9
 
 
+def has_fast_path(shape: SolverShape) -> bool:
+    """Whether the numpy fast paths (:mod:`planner.newton`, :mod:`planner.interior`) solve
+    this shape's NLPs first: no limits and no safeguards, so that the only constraints are
+    discs and bounds. Otherwise Ipopt solves every one."""
+    return not shape.speed_floor and not any(shape.limits)
+
+
 def gram_matrix(degree: int) -> FloatArray:
     """Integrals of products of Bernstein polynomials over [0, 1], shape (m + 1, m + 1)."""
     m = degree
@@ -395,7 +402,7 @@ def _build(shape: SolverShape) -> CompiledSolver:
     solver = ca.nlpsol("planner", "ipopt", {"x": x, "p": p, "f": objective, "g": g}, options)
     points_fn = ca.Function("points", [x, p], [points])
     newton = None
-    if not shape.speed_floor and not any(shape.limits):
+    if has_fast_path(shape):
         from planner.newton import newton_objective  # it builds on this module
 
         newton = newton_objective(shape)

@@ -40,6 +40,7 @@ from planner.optimal import (
     SolverShape,
     control_points,
     decision_size,
+    has_fast_path,
     slots_for,
 )
 from planner.problem import Problem
@@ -218,8 +219,10 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
     x = base.copy()
     if size > 1:
         columns = (curves[:, :, 1:] - offset[:, :, None]).reshape(-1, size - 1)
-        residual = (target - offset).ravel()
-        x[1:] = _least_squares(columns, residual, n)
+        # numpy's SVD least squares, not the normal equations: four times faster here, but
+        # their last digits moved Ipopt (when it solves from this start) to another local
+        # minimum or to infeasible in 2 of 101 scenes, where it needs hundreds of iterations.
+        x[1:], *_ = np.linalg.lstsq(columns, (target - offset).ravel(), rcond=None)
     mu_min = _mu_min(problem, shape)
     k = 1
     for rest in (shape.rest_start, shape.rest_end):
@@ -227,21 +230,6 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
             x[k] = max(x[k], 2.0 * mu_min, 6.0 * length / (n * (n - 1)) * 0.25)
             k += 1
     return x
-
-
-def _least_squares(columns: FloatArray, residual: FloatArray, degree: int) -> FloatArray:
-    """The least-squares fit of the free decision variables.
-
-    Up to degree 14 by the normal equations, four times faster than numpy's SVD here: the
-    columns' condition number is about 530 at the default degree 11, so that of
-    :math:`A^T A` about 3e5. Above, it grows past 1e9 (degree 17) and the SVD is used.
-    """
-    if degree <= 14:
-        try:
-            return np.linalg.solve(columns.T @ columns, columns.T @ residual)
-        except np.linalg.LinAlgError:
-            pass
-    return np.linalg.lstsq(columns, residual, rcond=None)[0]
 
 
 @lru_cache(maxsize=64)
@@ -382,7 +370,7 @@ def _starting_points(problem: Problem, base: SolverShape, warm_start: Plan | Non
     ) == replace(base, quadrature_intervals=previous.shape.quadrature_intervals):
         yield previous
     found = False
-    for route in guess.iter_routes(problem):
+    for route in guess.iter_routes(problem, turn_at_rest=has_fast_path(base)):
         found = True
         yield route
     if not found:  # walled off: a straight line still gives the solver somewhere to start

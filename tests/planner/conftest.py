@@ -17,6 +17,8 @@ def ipopt_only(monkeypatch: pytest.MonkeyPatch) -> Callable[[Problem], Plan]:
     def solve(problem: Problem) -> Plan:
         with monkeypatch.context() as patch:
             patch.setattr(planning, "_fast_solve", lambda *args: None)
+            # and the guesses the planner gives Ipopt (loops where an end at rest points back)
+            patch.setattr(planning, "has_fast_path", lambda shape: False)
             return plan(problem, cache=SolverCache())
 
     return solve

@@ -66,20 +66,24 @@ def test_routes_keep_out_of_the_discs():
             assert gaps.min() > 0.0, scenario.id
 
 
-def test_u_turn_waypoints_only_where_a_moving_end_points_back():
+def test_an_end_at_rest_first_turns_then_loops():
     behind = {"x": -2.0, "y": 1.5, "theta": np.pi}
     at_rest = Problem.from_dict({"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": behind})
     routes = list(guess.iter_routes(at_rest))
-    # At rest the robot turns almost in place: the straight route, as it is.
-    assert len(routes) == 1
+    # At rest the robot turns almost in place: the straight route first, then the loops.
+    assert len(routes) == 3
     np.testing.assert_array_equal(routes[0], [[0.0, 0.0], [-2.0, 1.5]])
-    # But straight back there is no side to turn to: the loops again.
+    for loop in routes[1:]:
+        assert loop.shape == (3, 2) and loop[1, 0] > 0.0  # a waypoint ahead of the start
+    # For Ipopt (turn_at_rest=False), only the loops, as at a moving end.
+    loops_only = list(guess.iter_routes(at_rest, turn_at_rest=False))
+    assert len(loops_only) == 2
+    np.testing.assert_array_equal(loops_only[0], routes[1])
+    # Straight back there is no side to turn to: only the loops again.
     straight_back = {"x": -3.0, "y": 0.1, "theta": np.pi}  # 1.9 degrees off
     start = {"x": 0.0, "y": 0.0, "theta": 0.0}
-    assert (
-        len(list(guess.iter_routes(Problem.from_dict({"start": start, "goal": straight_back}))))
-        == 2
-    )
+    loops_at_rest = guess.iter_routes(Problem.from_dict({"start": start, "goal": straight_back}))
+    assert len(list(loops_at_rest)) == 2
     moving = Problem.from_dict(
         {"start": {"x": 0.0, "y": 0.0, "theta": 0.0, "v": 1.0}, "goal": behind}
     )
@@ -89,6 +93,25 @@ def test_u_turn_waypoints_only_where_a_moving_end_points_back():
     for route in loops:
         assert route.shape == (3, 2) and route[1, 0] > 0.0
     assert loops[0][1, 1] * loops[1][1, 1] < 0.0
+
+
+def test_the_planner_asks_for_the_turn_only_where_the_fast_paths_solve(monkeypatch):
+    asked = []
+    real = guess.iter_routes
+
+    def spy(problem, limit=9, *, turn_at_rest=True):
+        asked.append(turn_at_rest)
+        return real(problem, limit, turn_at_rest=turn_at_rest)
+
+    monkeypatch.setattr(guess, "iter_routes", spy)
+    start = {"x": 0.0, "y": 0.0, "theta": 0.0}
+    behind = {"start": start, "goal": {"x": -2.0, "y": 1.5, "theta": np.pi}}
+    free = plan(Problem.from_dict(behind), cache=SolverCache())
+    limited = plan(Problem.from_dict({**behind, "limits": {"v_max": 2.0}}), cache=SolverCache())
+    assert asked == [True, False]  # the fast paths turn at rest; Ipopt (limits) loops
+    assert free.status == limited.status == "optimal"
+    assert free.solver.return_status == "Interior_Point_Converged"
+    assert limited.solver.return_status == "Solve_Succeeded"
 
 
 @pytest.mark.parametrize("seed", [11, 12])
@@ -118,5 +141,6 @@ def test_a_goal_at_rest_reached_straight_back_gets_the_loops_too():
         assert route.shape == (3, 2)
         assert route[1, 0] > goal["x"]  # it lies beyond the goal, where the path turns back
     assert routes[0][1, 1] * routes[1][1, 1] < 0.0
-    sideways = {"x": 3.0, "y": 1.5, "theta": np.pi}  # 0.46 rad off: no waypoint at rest
-    assert len(list(guess.iter_routes(Problem.from_dict({"start": start, "goal": sideways})))) == 1
+    sideways = {"x": 3.0, "y": 1.5, "theta": np.pi}  # 0.46 rad off: the turn first
+    turns = list(guess.iter_routes(Problem.from_dict({"start": start, "goal": sideways})))
+    assert len(turns) == 3 and turns[0].shape == (2, 2)
