@@ -11,7 +11,7 @@ in x, so each sample is too) and f the objective of :mod:`planner.newton`. It is
 dense: 15 to 17 variables at the default degree 11, and 12 rows a disc. Ipopt takes 0.6 ms
 (one disc) to 1.6 ms (ten discs) an iteration on this machine, mostly in its linear algebra
 around MUMPS on a tiny system; here an iteration is a few dense numpy products and the
-Cholesky factor of a 15 x 15 matrix, about 0.25 ms.
+Cholesky factor of a 15 x 15 matrix, about 0.2 ms.
 
 The method is the primal-dual barrier method Ipopt implements, in its simplest form: slacks
 :math:`s = c(x)` with multipliers :math:`\\lambda`, Newton steps on the perturbed KKT

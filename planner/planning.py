@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
 
@@ -490,7 +490,7 @@ def plan_optimal(
                 attempt.windows,
             )
             options = {
-                **asdict(o),
+                **vars(o),  # its fields are numbers: no need for asdict's deep copy
                 "slots": shape.slots,
                 "guess": guess_index,
                 "quadrature_intervals": shape.quadrature_intervals,
