@@ -150,6 +150,22 @@ def iter_routes(
 STRAIGHT_BACK = 0.15
 
 
+def turns_at_rest(problem: Problem) -> bool:
+    """Whether an end at rest faces away from the other end, so that the robot turns there.
+
+    Its optimal plans turn almost in place at that end, with the slowest speed ramp the
+    planner allows: the end's ramp parameter lies on its bound at the optimum, where Newton's
+    method (which needs an interior optimum) cannot end. Measured on 45 obstacle-free such
+    problems: Newton converged in none (43 ran into the bound, 2 out of steps), against 43 of
+    60 others.
+    """
+    route = np.array([problem.goal.x - problem.start.x, problem.goal.y - problem.start.y])
+    return any(
+        end.v == 0.0 and float(route @ [math.cos(end.theta), math.sin(end.theta)]) < 0.0
+        for end in (problem.start, problem.goal)
+    )
+
+
 def _needs_loop(segment: FloatArray, heading: FloatArray, speed: float) -> bool:
     """Whether a route's end segment runs against the end's heading in a way that needs a
     U-turn waypoint: always when the end moves, and at rest only nearly straight back.

@@ -411,6 +411,9 @@ def plan_optimal(
     base = shape_of(problem)
     lbx, ubx = _bounds(problem, base)
 
+    # Newton cannot end where the optimum lies on a bound, as it does where the robot turns
+    # at rest: there the interior-point method solves from the start.
+    newton_first = not guess.turns_at_rest(problem)
     best: Plan | None = None
     solves = iterations = 0
     build_ms = 0.0
@@ -437,7 +440,9 @@ def plan_optimal(
             with cache.lease(shape) as compiled:
                 if compiled.leases == 1:  # built for this call
                     build_ms += 1e3 * compiled.build_time
-                fast = _fast_solve(compiled, attempt.x0, params, lbx, ubx, attempt.lam)
+                fast = _fast_solve(
+                    compiled, attempt.x0, params, lbx, ubx, attempt.lam, newton_first
+                )
                 # Iterations of a fast path that did not converge still count in the plan's.
                 iterations += 0 if fast is None or fast.converged else fast.iterations
                 if fast is not None and fast.converged:
@@ -574,11 +579,13 @@ def _fast_solve(
     lbx: FloatArray,
     ubx: FloatArray,
     lam: tuple[FloatArray, FloatArray] | None,
+    newton_first: bool = True,
 ) -> _FastSolve | None:
     """The numpy fast paths where the NLP's only constraints are discs.
 
-    Without discs, Newton (:mod:`planner.newton`) first; with discs, or where Newton runs
-    into a bound or does not converge, the interior-point method (:mod:`planner.interior`).
+    Without discs, Newton (:mod:`planner.newton`) first unless ``newton_first`` is False
+    (see :func:`planner.guess.turns_at_rest`); with discs, or where Newton runs into a bound
+    or does not converge, the interior-point method (:mod:`planner.interior`).
 
     Returns
     -------
@@ -592,7 +599,7 @@ def _fast_solve(
         return None
     objective = model.bind(params)
     newton_steps = 0
-    if compiled.shape.slots == 0:
+    if compiled.shape.slots == 0 and newton_first:
         outcome = minimise(objective, x0, lbx, ubx)
         if outcome.converged:
             x = outcome.x

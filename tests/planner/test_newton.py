@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planner import Problem, guess, plan
+from planner import Problem, guess, plan, planning
 from planner.newton import minimise, newton_objective, positive_definite_shift
 from planner.optimal import SolverCache, build
 from planner.planning import _bounds, _fit, _parameters, shape_of
@@ -170,3 +170,25 @@ def test_positive_definite_shift_is_the_first_that_factors():
     too_few = (np.eye(4) * [-1e3, 1, 1, 1], 1e-10, 4.0, 5)
     assert positive_definite_shift(*too_few) is None
     assert positive_definite_shift(np.full((3, 3), np.nan), 1e-4, 100.0, 40) is None
+
+
+def test_no_newton_where_the_robot_turns_at_rest(monkeypatch):
+    assert guess.turns_at_rest(Problem.from_dict(TURN_AROUND))
+    assert not guess.turns_at_rest(Problem.from_dict(SEED))
+    moving_back = {**TURN_AROUND, "start": {**TURN_AROUND["start"], "v": 1.0}}
+    assert not guess.turns_at_rest(Problem.from_dict(moving_back))  # it loops, moving
+    goal_back = {"start": SEED["start"], "goal": {"x": 5.0, "y": 5.0, "theta": 3.5}}
+    assert guess.turns_at_rest(Problem.from_dict(goal_back))  # arrives facing back at rest
+    calls = []
+    real = planning.minimise
+
+    def spy(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(planning, "minimise", spy)
+    turned = plan(Problem.from_dict(TURN_AROUND), cache=SolverCache())
+    assert turned.status == "optimal" and not calls
+    assert turned.solver.return_status == INTERIOR_CONVERGED
+    plan(Problem.from_dict(SEED), cache=SolverCache())
+    assert calls  # Newton still goes first elsewhere
