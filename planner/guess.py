@@ -101,23 +101,27 @@ def iter_routes(
     A route that leaves against the start heading (or arrives against the goal heading)
     would make its smoothed path stop and reverse where the end moves. A waypoint a turning
     radius ahead and to the side turns it into a loop; both sides are offered, the goal's
-    side first.
+    side first. The waypoints are not on the visibility graph, so a loop that crosses a disc
+    is dropped, unless no other guess is left for that route.
 
     At an end at rest the robot can instead turn almost in place (the speed, and with it the
     cost of turning, is near zero there), which is what its optimal plans do. With
     ``turn_at_rest`` the route is then offered as it is first, and the loops after it: the
     smoothed route leaves along the heading and curls back onto the route, close to that
-    optimum, unless it leaves nearly straight back (:data:`STRAIGHT_BACK`), where it would
-    stop on a cusp and only the loops are offered. Measured on 109 obstacle-free and
-    turn-around scenes, the numpy interior-point method reaches the same optima from it in
-    16% fewer iterations; Ipopt, though, went to another local minimum from it in 2 of 60
-    turn-arounds, so the planner asks for it only where the fast paths solve first.
+    optimum. Without it the loops come first and the route after them. Measured on 109
+    obstacle-free and turn-around scenes, the numpy interior-point method reaches the same
+    optima from the route in 16% fewer iterations; Ipopt, though, went to another local
+    minimum from it in 2 of 60 turn-arounds, so the planner puts it first only where the
+    fast paths solve first. A route that leaves nearly straight back (:data:`STRAIGHT_BACK`)
+    would stop on a cusp, and only the loops are offered there.
     """
     start = np.array([problem.start.x, problem.start.y])
     goal = np.array([problem.goal.x, problem.goal.y])
     e_start = np.array([math.cos(problem.start.theta), math.sin(problem.start.theta)])
     e_goal = np.array([math.cos(problem.goal.theta), math.sin(problem.goal.theta)])
     radius = 0.5 * float(np.linalg.norm(goal - start))
+    centres = np.array([[d.x, d.y] for d in problem.obstacles]).reshape(-1, 2)
+    radii = np.array(problem.inflated_radii, dtype=float)
     for route in graph_routes(problem, limit):
         first, last = route[1] - route[0], route[-1] - route[-2]
         back_start = float(first @ e_start) < 0
@@ -128,8 +132,7 @@ def iter_routes(
         loop_needed = _needs_loop(first, e_start, problem.start.v) or _needs_loop(
             last, e_goal, problem.goal.v
         )
-        if turn_at_rest and not loop_needed:
-            yield route  # the ends that point back are at rest: turn there, loop after
+        loops = []
         for side in (1.0, -1.0):
             points = list(route)
             if back_start:
@@ -138,7 +141,18 @@ def iter_routes(
             if back_goal:
                 normal = _towards(-e_goal, start - goal) * side
                 points.insert(len(points) - 1, goal - radius * (e_goal - normal))
-            yield np.array(points)
+            loops.append(np.array(points))
+        # The waypoints are not on the graph: a loop may cross a disc. Clear loops only, or
+        # all of them where the route itself cannot be used and none is clear.
+        clear = [loop for loop in loops if _polyline_clear(loop, centres, radii)]
+        if loop_needed:
+            yield from clear or loops
+        elif turn_at_rest:  # the ends that point back are at rest: turn there, loop after
+            yield route
+            yield from clear
+        else:  # Ipopt is more robust from the loops; the turn at rest comes after them
+            yield from clear
+            yield route
 
 
 #: At an end at rest, a route that leaves against the heading within this angle of straight
@@ -151,13 +165,16 @@ STRAIGHT_BACK = 0.15
 
 
 def turns_at_rest(problem: Problem) -> bool:
-    """Whether an end at rest faces away from the other end, so that the robot turns there.
+    """Whether the robot must turn at an end at rest: the start heading points away from
+    the goal, or the goal heading points back at the start.
 
-    Its optimal plans turn almost in place at that end, with the slowest speed ramp the
-    planner allows: the end's ramp parameter lies on its bound at the optimum, where Newton's
-    method (which needs an interior optimum) cannot end. Measured on 45 obstacle-free such
-    problems: Newton converged in none (43 ran into the bound, 2 out of steps), against 43 of
-    60 others.
+    Its optimal plans usually turn almost in place at that end, with the slowest speed ramp
+    the planner allows: the end's ramp parameter lies on its bound at the optimum, where
+    Newton's method (which needs an interior optimum) cannot end. Measured on 45 obstacle-free
+    such problems of the benchmark and suites: Newton converged in none (43 ran into the
+    bound, 2 out of steps), against 43 of 60 others. A sweep of 648 goals behind a start at
+    rest found 53 where it would have; skipping it costs those about 0.6 ms and saves the
+    others about 0.7 ms, with the same plans.
     """
     route = np.array([problem.goal.x - problem.start.x, problem.goal.y - problem.start.y])
     return any(
@@ -180,6 +197,14 @@ def _needs_loop(segment: FloatArray, heading: FloatArray, speed: float) -> bool:
         return True
     side = abs(float(segment[0] * heading[1] - segment[1] * heading[0]))
     return side < math.sin(STRAIGHT_BACK) * float(np.hypot(*segment))
+
+
+def _polyline_clear(polyline: FloatArray, centres: FloatArray, radii: FloatArray) -> bool:
+    """Whether every segment of a polyline keeps out of every disc."""
+    return all(
+        bool(_segments_clear(a, b[None], centres, radii)[0])
+        for a, b in itertools.pairwise(polyline)
+    )
 
 
 def _towards(direction: FloatArray, target: FloatArray) -> FloatArray:

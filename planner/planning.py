@@ -411,8 +411,8 @@ def plan_optimal(
     base = shape_of(problem)
     lbx, ubx = _bounds(problem, base)
 
-    # Newton cannot end where the optimum lies on a bound, as it does where the robot turns
-    # at rest: there the interior-point method solves from the start.
+    # Newton cannot end where the optimum lies on a bound, as it usually does where the robot
+    # turns at rest: there the interior-point method solves from the start.
     newton_first = not guess.turns_at_rest(problem)
     best: Plan | None = None
     solves = iterations = 0

@@ -75,10 +75,11 @@ def test_an_end_at_rest_first_turns_then_loops():
     np.testing.assert_array_equal(routes[0], [[0.0, 0.0], [-2.0, 1.5]])
     for loop in routes[1:]:
         assert loop.shape == (3, 2) and loop[1, 0] > 0.0  # a waypoint ahead of the start
-    # For Ipopt (turn_at_rest=False), only the loops, as at a moving end.
-    loops_only = list(guess.iter_routes(at_rest, turn_at_rest=False))
-    assert len(loops_only) == 2
-    np.testing.assert_array_equal(loops_only[0], routes[1])
+    # For Ipopt (turn_at_rest=False), the loops first and the turn after them.
+    loops_first = list(guess.iter_routes(at_rest, turn_at_rest=False))
+    assert len(loops_first) == 3
+    np.testing.assert_array_equal(loops_first[0], routes[1])
+    np.testing.assert_array_equal(loops_first[2], routes[0])
     # Straight back there is no side to turn to: only the loops again.
     straight_back = {"x": -3.0, "y": 0.1, "theta": np.pi}  # 1.9 degrees off
     start = {"x": 0.0, "y": 0.0, "theta": 0.0}
@@ -144,3 +145,33 @@ def test_a_goal_at_rest_reached_straight_back_gets_the_loops_too():
     sideways = {"x": 3.0, "y": 1.5, "theta": np.pi}  # 0.46 rad off: the turn first
     turns = list(guess.iter_routes(Problem.from_dict({"start": start, "goal": sideways})))
     assert len(turns) == 3 and turns[0].shape == (2, 2)
+
+
+def test_loops_through_a_disc_are_not_offered():
+    # A start at rest facing away from the goal, with discs where the loops' waypoints fall.
+    problem = {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+        "goal": {"x": -2.0134, "y": 5.0452, "theta": -2.3624},
+        "obstacles": [
+            {"x": 2.5601, "y": 2.7641, "radius": 0.5636},
+            {"x": 2.7462, "y": -2.1457, "radius": 0.5766},
+        ],
+    }
+    p = Problem.from_dict(problem)
+    centres = np.array([[d.x, d.y] for d in p.obstacles])
+    radii = np.array(p.inflated_radii)
+    for turn_at_rest in (True, False):
+        routes = list(guess.iter_routes(p, turn_at_rest=turn_at_rest))
+        assert routes
+        for route in routes:  # every segment keeps out of every disc
+            for a, b in itertools.pairwise(route):
+                u = np.linspace(0.0, 1.0, 2001)[:, None]
+                points = a + u * (b - a)
+                gaps = np.linalg.norm(points[:, None, :] - centres[None], axis=2) - radii
+                assert gaps.min() > 0.0
+    # Ipopt (a limit) and the fast path reach the same plan: the limit is not active.
+    free = plan(p, cache=SolverCache())
+    limited = plan(Problem.from_dict({**problem, "limits": {"v_max": 2.0}}), cache=SolverCache())
+    assert free.status == limited.status == "optimal"
+    assert limited.solver.return_status == "Solve_Succeeded"
+    assert limited.cost == pytest.approx(free.cost, rel=1e-3)
