@@ -108,12 +108,12 @@ def iter_routes(
     cost of turning, is near zero there), which is what its optimal plans do. With
     ``turn_at_rest`` the route is then offered as it is first, and the loops after it: the
     smoothed route leaves along the heading and curls back onto the route, close to that
-    optimum. Without it the loops come first and the route after them. Measured on 109
-    obstacle-free and turn-around scenes, the numpy interior-point method reaches the same
-    optima from the route in 16% fewer iterations; Ipopt, though, went to another local
-    minimum from it in 2 of 60 turn-arounds, so the planner puts it first only where the
-    fast paths solve first. A route that leaves nearly straight back (:data:`STRAIGHT_BACK`)
-    would stop on a cusp, and only the loops are offered there.
+    optimum. Without it the loops come first and the route after them. Measured on the 60
+    turn-around suite scenes (``benchmarks/turns_at_rest.py``), the fast paths reach the same
+    plans from the route in 25% fewer iterations; Ipopt alone, though, ended dearer from it in
+    1, so the planner puts it first only where the fast paths solve first. A route that
+    leaves nearly straight back (:data:`STRAIGHT_BACK`) would stop on a cusp, and only the
+    loops are offered there.
     """
     start = np.array([problem.start.x, problem.start.y])
     goal = np.array([problem.goal.x, problem.goal.y])
@@ -170,11 +170,10 @@ def turns_at_rest(problem: Problem) -> bool:
 
     Its optimal plans usually turn almost in place at that end, with the slowest speed ramp
     the planner allows: the end's ramp parameter lies on its bound at the optimum, where
-    Newton's method (which needs an interior optimum) cannot end. Measured on 45 obstacle-free
-    such problems of the benchmark and suites: Newton converged in none (43 ran into the
-    bound, 2 out of steps), against 43 of 60 others. A sweep of 648 goals behind a start at
-    rest found 53 where it would have; skipping it costs those about 0.6 ms and saves the
-    others about 0.7 ms, with the same plans.
+    Newton's method (which needs an interior optimum) cannot end. Measured by
+    ``benchmarks/turns_at_rest.py``: Newton converged in none of the 30 such scenes of the
+    turn-around suites, and in 53 of 648 goals behind a start at rest; skipping it there
+    costs those about 0.3 ms and saves the other 595 about 1.1 ms, with the same plans.
     """
     route = np.array([problem.goal.x - problem.start.x, problem.goal.y - problem.start.y])
     return any(

@@ -1,0 +1,170 @@
+"""Turns at rest: the guesses and the Newton skip where an end at rest points back.
+
+Run: ``python benchmarks/turns_at_rest.py`` (a few minutes).
+
+Backs the figures the README and :mod:`planner.guess` quote for problems where the robot must
+turn at an end at rest (:func:`planner.guess.turns_at_rest`):
+
+1. A sweep of 648 obstacle-free goals 1-6 m behind a start at rest (18 directions from 95 to
+   265 degrees, 6 goal headings), planned as the planner does (the interior-point method from
+   the start) and with Newton tried first: statuses, plans whose cost differs, how often
+   Newton would have converged, median times, and the fast path's fallbacks to Ipopt.
+2. The turn-around suites (seeds 7 and 11-14): the fast paths and Ipopt alone, each from the
+   route first (the turn at rest) and from the loops first.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import sys
+import time
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from planner import Problem, guess, plan, planning
+from planner.optimal import SolverCache
+from planner.result import INTERIOR_CONVERGED, NEWTON_CONVERGED
+from planner.suites import generate
+
+
+def _sweep() -> list[dict[str, Any]]:
+    start = {"x": 0.0, "y": 0.0, "theta": 0.0}
+    problems = []
+    for distance in range(1, 7):
+        for degrees in range(95, 266, 10):
+            angle = math.radians(degrees)
+            for heading in (0, 45, 90, 180, 225, 270):
+                goal = {"x": distance * math.cos(angle), "y": distance * math.sin(angle)}
+                goal["theta"] = math.radians(heading)
+                problems.append({"start": start, "goal": goal})
+    return problems
+
+
+def _planned(problems: list[dict[str, Any]], patches: dict[str, Any]) -> list[tuple]:
+    """(status, cost, iterations, return status, ms, Newton's outcome) of each problem,
+    planned with warm caches and ``planning`` attributes replaced by ``patches``."""
+    saved = {name: getattr(planning, name) for name in (*patches, "minimise")}
+    newton: list[str] = []
+
+    def minimise(*args: Any, **kwargs: Any) -> Any:
+        outcome = saved["minimise"](*args, **kwargs)
+        newton.append(outcome.reason)
+        return outcome
+
+    cache = SolverCache()
+    rows = []
+    try:
+        for name, value in patches.items():
+            setattr(planning, name, value)
+        planning.minimise = minimise
+        for data in problems:
+            problem = Problem.from_dict(data)
+            plan(problem, cache=cache)  # build what this shape needs
+            newton.clear()
+            began = time.perf_counter()
+            result = plan(problem, cache=cache)
+            ms = 1e3 * (time.perf_counter() - began)
+            first = newton[0] if newton else "-"
+            rows.append(
+                (
+                    result.status,
+                    result.cost,
+                    result.solver.iterations,
+                    result.solver.return_status,
+                    ms,
+                    first,
+                )
+            )
+    finally:
+        for name, value in saved.items():
+            setattr(planning, name, value)
+    return rows
+
+
+def _differ(a: list[tuple], b: list[tuple]) -> int:
+    return sum(
+        abs(x[1] - y[1]) > 1e-6 * abs(y[1]) or x[0] != y[0] for x, y in zip(a, b, strict=True)
+    )
+
+
+def main() -> int:
+    problems = _sweep()
+    assert all(guess.turns_at_rest(Problem.from_dict(p)) for p in problems)
+    skip = _planned(problems, {})
+    newton_first: Callable[[Problem], bool] = lambda problem: False  # noqa: E731
+    tried = _planned(problems, {"guess": _GuessWith(newton_first)})
+    print(f"1. {len(problems)} goals 1-6 m behind a start at rest")
+    print("   statuses, Newton skipped:", dict(Counter(r[0] for r in skip)))
+    print("   statuses, Newton first:  ", dict(Counter(r[0] for r in tried)))
+    print(f"   plans that differ (status, or cost by 1e-6): {_differ(skip, tried)}")
+    converged = [i for i, r in enumerate(tried) if r[5] == "converged"]
+    print(
+        f"   Newton first converged in {len(converged)}; their median ms: skipped "
+        f"{statistics.median(skip[i][4] for i in converged):.2f}, Newton first "
+        f"{statistics.median(tried[i][4] for i in converged):.2f}"
+    )
+    others = [i for i in range(len(problems)) if i not in set(converged)]
+    print(
+        f"   the other {len(others)}, median ms: skipped "
+        f"{statistics.median(skip[i][4] for i in others):.2f}, Newton first "
+        f"{statistics.median(tried[i][4] for i in others):.2f}"
+    )
+    fast = (INTERIOR_CONVERGED, NEWTON_CONVERGED)
+    fell = [r for r in skip if r[3] not in fast]
+    near = sum(
+        1
+        for p, r in zip(problems, skip, strict=True)
+        if r[3] not in fast and math.hypot(p["goal"]["x"], p["goal"]["y"]) < 1.5
+    )
+    print(
+        f"   fast path fell back to Ipopt in {len(fell)} ({near} at 1 m): "
+        f"{dict(Counter(r[0] for r in fell))}"
+    )
+
+    suites = [
+        s.problem
+        for seed in (7, 11, 12, 13, 14)
+        for s in generate(["turnaround"], seed=seed, count=12)
+    ]
+    at_rest = [p for p in suites if guess.turns_at_rest(Problem.from_dict(p))]
+    loops: Callable[[Any], bool] = lambda shape: False  # noqa: E731
+    no_fast: Callable[..., None] = lambda *args: None  # noqa: E731
+    newton_rows = _planned(at_rest, {"guess": _GuessWith(newton_first)})
+    print(f"\n2. turn-around suites: {len(suites)} scenes, {len(at_rest)} turn at rest")
+    print(f"   Newton first converged in {sum(r[5] == 'converged' for r in newton_rows)} of them")
+    route = _planned(suites, {})
+    loop = _planned(suites, {"has_fast_path": loops})
+    print(
+        f"   fast paths: iterations from the route first {sum(r[2] for r in route)}, from the "
+        f"loops first {sum(r[2] for r in loop)}; plans that differ: {_differ(route, loop)}"
+    )
+    ipopt_route = _planned(suites, {"_fast_solve": no_fast})
+    ipopt_loop = _planned(suites, {"_fast_solve": no_fast, "has_fast_path": loops})
+    dearer = sum(
+        x[1] > y[1] * (1 + 1e-6) or x[0] != y[0]
+        for x, y in zip(ipopt_route, ipopt_loop, strict=True)
+    )
+    print(
+        f"   Ipopt alone: plans that differ {_differ(ipopt_route, ipopt_loop)}, of which from the "
+        f"route dearer or of another status: {dearer}"
+    )
+    return 0
+
+
+class _GuessWith:
+    """``planner.guess`` with another ``turns_at_rest``."""
+
+    def __init__(self, turns_at_rest: Callable[[Problem], bool]) -> None:
+        self.turns_at_rest = turns_at_rest
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(guess, name)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
