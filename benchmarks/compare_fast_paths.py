@@ -22,8 +22,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.scenes import named_scenes, random_fields
-from planner import Problem, interior, plan, planning
+from planner import Problem, interior
 from planner.optimal import SolverCache
+from planner.planning import plan_optimal
 from planner.suites import generate
 
 
@@ -42,13 +43,11 @@ def main() -> int:
 
     def counted(*a, **k):  # type: ignore[no-untyped-def]
         result = real_solve(*a, **k)
-        outcomes[result.reason] += 1
+        outcomes[result.status] += 1
         if result.converged:
             iterations.append(result.iterations)
         return result
 
-    fast_path = planning._fast_solve
-    has_fast_path = planning.has_fast_path
     cache = SolverCache()
     fast, slow = [], []
     fast_time = slow_time = 0.0
@@ -57,12 +56,10 @@ def main() -> int:
         for data in scenes:
             problem = Problem.from_dict(data)
             for use_fast, plans in ((True, fast), (False, slow)):
-                planning._fast_solve = fast_path if use_fast else (lambda *a: None)
                 # Ipopt alone starts where the planner starts Ipopt: from the loops at rest.
-                planning.has_fast_path = has_fast_path if use_fast else (lambda shape: False)
-                plan(problem, cache=cache)  # build what this shape needs
+                plan_optimal(problem, cache=cache, fast_paths=use_fast)  # build its shapes
                 began = time.perf_counter()
-                plans.append(plan(problem, cache=cache))
+                plans.append(plan_optimal(problem, cache=cache, fast_paths=use_fast))
                 spent = time.perf_counter() - began
                 if use_fast:
                     fast_time += spent
@@ -70,8 +67,6 @@ def main() -> int:
                     slow_time += spent
     finally:
         interior.solve = real_solve
-        planning._fast_solve = fast_path
-        planning.has_fast_path = has_fast_path
 
     print(f"{len(scenes)} scenes")
     print("statuses, fast paths:", dict(Counter(p.status for p in fast)))

@@ -26,6 +26,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import planner.newton
 from planner import Problem, guess, plan, planning
 from planner.optimal import SolverCache
 from planner.result import INTERIOR_CONVERGED, NEWTON_CONVERGED
@@ -48,12 +49,13 @@ def _sweep() -> list[dict[str, Any]]:
 def _planned(problems: list[dict[str, Any]], patches: dict[str, Any]) -> list[tuple]:
     """(status, cost, iterations, return status, ms, Newton's outcome) of each problem,
     planned with warm caches and ``planning`` attributes replaced by ``patches``."""
-    saved = {name: getattr(planning, name) for name in (*patches, "minimise")}
+    saved = {name: getattr(planning, name) for name in patches}
     newton: list[str] = []
+    newton_solve = planner.newton.solve
 
-    def minimise(*args: Any, **kwargs: Any) -> Any:
-        outcome = saved["minimise"](*args, **kwargs)
-        newton.append(outcome.reason)
+    def spied(*args: Any, **kwargs: Any) -> Any:
+        outcome = newton_solve(*args, **kwargs)
+        newton.append(outcome.status)
         return outcome
 
     cache = SolverCache()
@@ -61,7 +63,7 @@ def _planned(problems: list[dict[str, Any]], patches: dict[str, Any]) -> list[tu
     try:
         for name, value in patches.items():
             setattr(planning, name, value)
-        planning.minimise = minimise
+        planner.newton.solve = spied
         for data in problems:
             problem = Problem.from_dict(data)
             plan(problem, cache=cache)  # build what this shape needs
@@ -83,6 +85,7 @@ def _planned(problems: list[dict[str, Any]], patches: dict[str, Any]) -> list[tu
     finally:
         for name, value in saved.items():
             setattr(planning, name, value)
+        planner.newton.solve = newton_solve
     return rows
 
 
@@ -102,7 +105,7 @@ def main() -> int:
     print("   statuses, Newton skipped:", dict(Counter(r[0] for r in skip)))
     print("   statuses, Newton first:  ", dict(Counter(r[0] for r in tried)))
     print(f"   plans that differ (status, or cost by 1e-6): {_differ(skip, tried)}")
-    converged = [i for i, r in enumerate(tried) if r[5] == "converged"]
+    converged = [i for i, r in enumerate(tried) if r[5] == NEWTON_CONVERGED]
     print(
         f"   Newton first converged in {len(converged)}; their median ms: skipped "
         f"{statistics.median(skip[i][4] for i in converged):.2f}, Newton first "
@@ -133,18 +136,23 @@ def main() -> int:
     ]
     at_rest = [p for p in suites if guess.turns_at_rest(Problem.from_dict(p))]
     loops: Callable[[Any], bool] = lambda shape: False  # noqa: E731
-    no_fast: Callable[..., None] = lambda *args: None  # noqa: E731
+    # Ipopt alone, from the fast paths' guesses (the route first) unless has_fast_path says no.
+    no_fast: Callable[..., planning.SolverChain] = lambda fast_paths, newton_first: (  # noqa: E731
+        planning.SolverChain(False, newton_first)
+    )
     newton_rows = _planned(at_rest, {"guess": _GuessWith(newton_first)})
     print(f"\n2. turn-around suites: {len(suites)} scenes, {len(at_rest)} turn at rest")
-    print(f"   Newton first converged in {sum(r[5] == 'converged' for r in newton_rows)} of them")
+    print(
+        f"   Newton first converged in {sum(r[5] == NEWTON_CONVERGED for r in newton_rows)} of them"
+    )
     route = _planned(suites, {})
     loop = _planned(suites, {"has_fast_path": loops})
     print(
         f"   fast paths: iterations from the route first {sum(r[2] for r in route)}, from the "
         f"loops first {sum(r[2] for r in loop)}; plans that differ: {_differ(route, loop)}"
     )
-    ipopt_route = _planned(suites, {"_fast_solve": no_fast})
-    ipopt_loop = _planned(suites, {"_fast_solve": no_fast, "has_fast_path": loops})
+    ipopt_route = _planned(suites, {"SolverChain": no_fast})
+    ipopt_loop = _planned(suites, {"SolverChain": no_fast, "has_fast_path": loops})
     dearer = sum(
         x[1] > y[1] * (1 + 1e-6) or x[0] != y[0]
         for x, y in zip(ipopt_route, ipopt_loop, strict=True)

@@ -38,14 +38,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 from planner import bezier
 from planner.newton import BoundObjective, positive_definite_shift
-from planner.optimal import SolverShape, slot_parameters
+from planner.nlp import Multipliers, Nlp, SolveResult, SolverShape
+from planner.result import INTERIOR_CONVERGED
 
 FloatArray = NDArray[np.float64]
 
@@ -106,7 +107,7 @@ class DiscRows:
 
 def disc_rows(shape: SolverShape, params: FloatArray, objective: BoundObjective) -> DiscRows:
     """The active discs' samples of a parameter vector, as affine maps of x."""
-    centres, radii, active, times = slot_parameters(shape, params)
+    centres, radii, active, times = shape.parameters.slot_table(params)
     samples = times.shape[1]
     slots = np.flatnonzero(active)
     tau = times[slots].ravel()
@@ -116,36 +117,6 @@ def disc_rows(shape: SolverShape, params: FloatArray, objective: BoundObjective)
     rows = (slots[:, None] * samples + np.arange(samples)).ravel()
     radius2 = np.repeat(radii[slots] ** 2, samples)
     return DiscRows(offset, linear, radius2, rows, shape.slots * samples)
-
-
-@dataclass(frozen=True)
-class InteriorPointResult:
-    """The outcome of a fast-path solve.
-
-    Attributes
-    ----------
-    x : ndarray, shape (size,)
-        Last iterate (the optimum if ``converged``).
-    f : float
-        Objective at ``x``.
-    lam_x, lam_g : ndarray
-        Multipliers of the bounds and of the NLP's constraint rows in CasADi's convention
-        (negative at an active lower bound), so that Ipopt can warm start from them.
-    iterations : int
-    converged : bool
-        Scaled KKT error below :data:`TOLERANCE`.
-    reason : str
-        ``converged``, ``iterations``, ``non_finite``, ``factor``, ``line_search``, or ``rows``
-        (no constraint rows at all: nothing for the barrier method to do).
-    """
-
-    x: FloatArray
-    f: float
-    lam_x: FloatArray
-    lam_g: FloatArray
-    iterations: int
-    converged: bool
-    reason: str
 
 
 class _Constraints:
@@ -179,6 +150,8 @@ class _Constraints:
         self.bound_sign = np.concatenate([np.ones(self.lower.size), -np.ones(self.upper.size)])
         self.bound_constant = np.concatenate([-lo[self.lower], hi[self.upper]])
         bounds = self.bound_index.size
+        self.rows = count + bounds
+        self.eye = np.eye(size)
         self.stacked = np.zeros((2 * count + count + bounds, size))
         self.stacked[: 2 * count] = self.linear.reshape(2 * count, size)
         self.stacked[3 * count + np.arange(bounds), self.bound_index] = self.bound_sign
@@ -205,141 +178,230 @@ class _Constraints:
 
 
 def solve(
-    objective: BoundObjective,
-    discs: DiscRows,
+    nlp: Nlp,
     x0: FloatArray,
-    lbx: FloatArray,
-    ubx: FloatArray,
-    lam_g0: FloatArray | None = None,
+    warm: Multipliers | None = None,
+    *,
     max_iterations: int = MAX_ITERATIONS,
-) -> InteriorPointResult:
-    """Minimise f subject to the disc rows and the bounds, from ``x0``.
+) -> SolveResult:
+    """Minimise f subject to the disc rows and the bounds of ``nlp``, from ``x0``.
 
     Parameters
     ----------
-    objective : BoundObjective
-        f with its gradient and Hessian (:mod:`planner.newton`).
-    discs : DiscRows
-    x0, lbx, ubx : ndarray, shape (size,)
-        Start and bounds (T_f in s, mu in m; infinite where unbounded). Variables with
-        equal bounds stay fixed. ``x0`` need not be feasible.
-    lam_g0 : ndarray, optional
-        Multipliers of the NLP's constraint rows from a previous solve (CasADi's sign); the
-        solve then starts with a small barrier parameter, as Ipopt's warm start does.
-    """
-    x = np.clip(np.array(x0, dtype=float), lbx, ubx)
-    free = lbx < ubx
-    index = np.flatnonzero(free)
-    all_free = bool(np.all(free))
-    # The free block of the Hessian: a slice when the free variables are a range (T fixed).
-    contiguous = index.size > 0 and index[-1] - index[0] + 1 == index.size
-    block = (
-        np.s_[index[0] : index[-1] + 1, index[0] : index[-1] + 1]
-        if contiguous
-        else np.ix_(index, index)
-    )
-    cons = _Constraints(discs, x, free, lbx, ubx)
-    y = x[index].copy()
+    nlp : Nlp
+        A shape with fast paths (:func:`planner.nlp.has_fast_path`).
+    x0 : ndarray, shape (size,)
+        Start (T_f in s, mu in m). Variables with equal bounds stay fixed. ``x0`` need not
+        be feasible.
+    warm : Multipliers, optional
+        From a previous solve of the same shape (CasADi's sign); the solve then starts
+        with a small barrier parameter, as Ipopt's warm start does.
+    max_iterations : int
+        Iterations before it gives up (status ``iterations``).
 
-    def full(y_: FloatArray) -> FloatArray:
-        if all_free:
-            return y_
-        out = x.copy()
-        out[index] = y_
+    Returns
+    -------
+    SolveResult
+        Status :data:`planner.result.INTERIOR_CONVERGED` when the scaled KKT error is below
+        :data:`TOLERANCE`; otherwise ``iterations``, ``non_finite``, ``factor``,
+        ``line_search``, or ``rows`` (no constraint rows at all: nothing for the barrier
+        method to do).
+    """
+    objective = nlp.objective
+    discs = disc_rows(nlp.shape, nlp.params, objective)
+    lam_g0 = None if warm is None else warm.constraints
+    x = np.clip(np.array(x0, dtype=float), nlp.lbx, nlp.ubx)
+    free = _FreeVariables(x, nlp.lbx < nlp.ubx)
+    cons = _Constraints(discs, x, free.mask, nlp.lbx, nlp.ubx)
+    if cons.rows == 0:  # nothing for a barrier to do: Newton's problem
+        return SolveResult(
+            x, math.inf, Multipliers(np.zeros_like(x), np.zeros(0)), 0, "rows", False
+        )
+    state = _start(cons, free.of(x), lam_g0, discs)
+    reason, iteration = "iterations", 0
+    for iteration in range(max_iterations + 1):
+        reason = _iterate(objective, cons, free, state, last=iteration == max_iterations)
+        if reason:
+            break
+    x_out = free.full(state.y).copy() if free.all_free else free.full(state.y)
+    multipliers = _multipliers(state, cons, discs, free, x_out, reason == "converged")
+    converged = reason == "converged"
+    return SolveResult(
+        x_out,
+        float(state.value),
+        multipliers,
+        iteration,
+        INTERIOR_CONVERGED if converged else reason,
+        converged,
+    )
+
+
+class _FreeVariables:
+    """The variables that move (lbx < ubx): y = x[index], with the fixed ones kept in x."""
+
+    def __init__(self, x: FloatArray, mask: NDArray[np.bool_]) -> None:
+        self.x, self.mask = x, mask
+        self.index = np.flatnonzero(mask)
+        self.all_free = bool(np.all(mask))
+        index = self.index
+        # The free block of the Hessian: a slice when the free variables are a range (T fixed).
+        contiguous = index.size > 0 and index[-1] - index[0] + 1 == index.size
+        self.block = (
+            np.s_[index[0] : index[-1] + 1, index[0] : index[-1] + 1]
+            if contiguous
+            else np.ix_(index, index)
+        )
+
+    def of(self, x: FloatArray) -> FloatArray:
+        return x[self.index].copy()
+
+    def full(self, y: FloatArray) -> FloatArray:
+        if self.all_free:
+            return y
+        out = self.x.copy()
+        out[self.index] = y
         return out
 
+
+@dataclass
+class _State:
+    """The primal-dual iterate: free variables y, slacks s, multipliers lam, barrier mu, the
+    rows c and their Jacobian at y, and the objective with its gradient at the last point."""
+
+    y: FloatArray
+    s: FloatArray
+    lam: FloatArray
+    mu: float
+    c: FloatArray
+    jac: FloatArray
+    value: float = math.inf
+    grad_full: FloatArray | None = None
+    delta_last: float = 0.0
+    filter_: list[tuple[float, float]] = field(default_factory=list)
+
+
+def _start(cons: _Constraints, y: FloatArray, lam_g0: FloatArray | None, discs: DiscRows) -> _State:
+    """Slacks at c pushed 1% inside (Ipopt's bound_push), multipliers on the central path;
+    a warm start keeps the given disc multipliers where they are larger."""
     c, offsets = cons.value(y)
     jac = cons.jacobian(offsets)
-    rows = c.size
-    if rows == 0:  # nothing for a barrier to do: Newton's problem
-        return InteriorPointResult(x, math.inf, np.zeros_like(x), np.zeros(0), 0, False, "rows")
     warm = lam_g0 is not None and cons.discs > 0 and lam_g0.size == discs.constraint_count
     mu = MU_WARM if warm else (MU_INIT if cons.discs else MU_INIT_BOUNDS_ONLY)
-    # Slacks start at c pushed 1% inside (Ipopt's bound_push), multipliers on the central path.
     s = np.maximum(c, 1e-2 * np.maximum(1.0, np.abs(c)))
     lam = mu / s
     if warm:
         assert lam_g0 is not None
         lam[: cons.discs] = np.maximum(-lam_g0[discs.rows], lam[: cons.discs])
-    filter_: list[tuple[float, float]] = []
-    eye = np.eye(y.size)
-    delta_last = 0.0
-    value = math.inf
-    reason = "iterations"
-    iteration = 0
+    return _State(y, s, lam, mu, c, jac)
 
-    grad_full = np.zeros_like(x)
-    for iteration in range(max_iterations + 1):
-        value, grad_full, hess = objective.derivatives(full(y))
-        grad = grad_full
-        if not all_free:
-            grad, hess = grad_full[index], hess[block]
-        # One sum carries any inf or NaN of value, gradient or rows (maxima, not squares,
-        # so that a large finite gradient cannot overflow it).
-        if not math.isfinite(value + np.abs(grad).max() + np.abs(c).max()):
-            reason = "non_finite"
+
+def _iterate(
+    objective: BoundObjective, cons: _Constraints, free: _FreeVariables, st: _State, last: bool
+) -> str:
+    """One interior-point iteration on ``st`` in place; the reason to stop, or ''."""
+    st.value, st.grad_full, hess = objective.derivatives(free.full(st.y))
+    grad = st.grad_full
+    if not free.all_free:
+        grad, hess = st.grad_full[free.index], hess[free.block]
+    # One sum carries any inf or NaN of value, gradient or rows (maxima, not squares,
+    # so that a large finite gradient cannot overflow it).
+    if not math.isfinite(st.value + np.abs(grad).max() + np.abs(st.c).max()):
+        return "non_finite"
+    primal = st.c - st.s
+    complementarity = st.s * st.lam
+    # Ipopt's scaled KKT error: the dual and complementarity terms over s_d >= 1.
+    scale = max(1.0, np.abs(st.lam).sum() / (100.0 * cons.rows))
+    dual_error = np.abs(grad - st.lam @ st.jac).max() / scale
+    primal_error = np.abs(primal).max()
+    if max(dual_error, primal_error, complementarity.max() / scale) <= TOLERANCE:
+        return "converged"
+    if last:
+        return "iterations"
+    # Monotone barrier update: once the barrier problem is solved to 10 mu.
+    while st.mu > TOLERANCE / 10:
+        centring = np.abs(complementarity - st.mu).max() / scale
+        if max(dual_error, primal_error, centring) > 10.0 * st.mu:
             break
-        dual = grad - lam @ jac
-        primal = c - s
-        complementarity = s * lam
-        # Ipopt's scaled KKT error: the dual and complementarity terms over s_d >= 1.
-        scale = max(1.0, np.abs(lam).sum() / (100.0 * rows))
-        dual_error = np.abs(dual).max() / scale
-        primal_error = np.abs(primal).max()
-        if max(dual_error, primal_error, complementarity.max() / scale) <= TOLERANCE:
-            reason = "converged"
-            break
-        if iteration == max_iterations:
-            break
-        # Monotone barrier update: once the barrier problem is solved to 10 mu.
-        while mu > TOLERANCE / 10:
-            centring = np.abs(complementarity - mu).max() / scale
-            if max(dual_error, primal_error, centring) > 10.0 * mu:
-                break
-            mu = max(TOLERANCE / 10, min(0.2 * mu, mu**1.5))
-            filter_.clear()  # a new barrier problem: Ipopt resets its filter
-        inv_s = 1.0 / s
-        sigma = lam * inv_s
-        system = hess + cons.system(lam, sigma)
-        rhs = (mu * inv_s - sigma * primal) @ jac - grad
-        step, delta_last = _regularised_solve(system, rhs, delta_last, eye)
-        if step is None:
-            reason = "factor"
-            break
-        ds = jac @ step + primal
-        dlam = mu * inv_s - lam - sigma * ds
-        tau = max(TAU_MIN, 1.0 - mu)
-        alpha = _to_boundary(s, ds, tau)
-        alpha_dual = _to_boundary(lam, dlam, tau)
-        accepted = _filter_search(
-            objective, cons, full, y, s, step, ds, alpha, mu, value, grad, primal, filter_
-        )
-        if accepted is None:
-            reason = "line_search"
-            break
-        y, s, c, offsets = accepted
-        jac = cons.jacobian(offsets)
-        # Keep each multiplier within a factor 1e10 of mu / s (Ipopt's kappa_sigma).
-        central = mu / s
-        lam = np.minimum(np.maximum(lam + alpha_dual * dlam, 1e-10 * central), 1e10 * central)
-    x_out = full(y).copy() if all_free else full(y)
+        st.mu = max(TOLERANCE / 10, min(0.2 * st.mu, st.mu**1.5))
+        st.filter_.clear()  # a new barrier problem: Ipopt resets its filter
+    return _step(objective, cons, free, st, grad, hess, primal)
+
+
+def _step(
+    objective: BoundObjective,
+    cons: _Constraints,
+    free: _FreeVariables,
+    st: _State,
+    grad: FloatArray,
+    hess: FloatArray,
+    primal: FloatArray,
+) -> str:
+    """The Newton step on the perturbed KKT conditions, cut to the boundary and accepted
+    by the filter line search; the reason to stop, or ''."""
+    mu, s, lam = st.mu, st.s, st.lam
+    inv_s = 1.0 / s
+    sigma = lam * inv_s
+    system = hess + cons.system(lam, sigma)
+    rhs = (mu * inv_s - sigma * primal) @ st.jac - grad
+    step, st.delta_last = _regularised_solve(system, rhs, st.delta_last, cons.eye)
+    if step is None:
+        return "factor"
+    ds = st.jac @ step + primal
+    dlam = mu * inv_s - lam - sigma * ds
+    tau = max(TAU_MIN, 1.0 - mu)
+    alpha = _to_boundary(s, ds, tau)
+    alpha_dual = _to_boundary(lam, dlam, tau)
+    accepted = _filter_search(
+        objective,
+        cons,
+        free.full,
+        st.y,
+        s,
+        step,
+        ds,
+        alpha,
+        mu,
+        st.value,
+        grad,
+        primal,
+        st.filter_,
+    )
+    if accepted is None:
+        return "line_search"
+    st.y, st.s, st.c, offsets = accepted
+    st.jac = cons.jacobian(offsets)
+    # Keep each multiplier within a factor 1e10 of mu / s (Ipopt's kappa_sigma).
+    central = mu / st.s
+    st.lam = np.minimum(np.maximum(lam + alpha_dual * dlam, 1e-10 * central), 1e10 * central)
+    return ""
+
+
+def _multipliers(
+    st: _State,
+    cons: _Constraints,
+    discs: DiscRows,
+    free: _FreeVariables,
+    x_out: FloatArray,
+    converged: bool,
+) -> Multipliers:
+    """The rows' and bounds' multipliers in CasADi's convention, on the NLP's rows."""
+    lam = st.lam
     lam_g = np.zeros(discs.constraint_count)
     lam_g[discs.rows] = -lam[: cons.discs]
     lam_x = np.zeros_like(x_out)
     bounds = lam[cons.discs :]
-    lam_x[index[cons.lower]] -= bounds[: cons.lower.size]
-    lam_x[index[cons.upper]] += bounds[cons.lower.size :]
-    if np.isfinite(value) and reason == "converged":
+    lam_x[free.index[cons.lower]] -= bounds[: cons.lower.size]
+    lam_x[free.index[cons.upper]] += bounds[cons.lower.size :]
+    if np.isfinite(st.value) and converged:
         # A fixed variable's multiplier closes stationarity: grad f + J^T lam_g + lam_x = 0.
-        fixed = np.flatnonzero(~free)
+        fixed = np.flatnonzero(~free.mask)
         if fixed.size:  # grad_full is the gradient at x_out, from the last iteration
+            assert st.grad_full is not None
             disc_jac_full = 2.0 * np.einsum(
                 "jd,jdi->ji", discs.offset + discs.linear @ x_out, discs.linear
             )
-            lam_x[fixed] = -(grad_full - disc_jac_full.T @ lam[: cons.discs])[fixed]
-    return InteriorPointResult(
-        x_out, float(value), lam_x, lam_g, iteration, reason == "converged", reason
-    )
+            lam_x[fixed] = -(st.grad_full - disc_jac_full.T @ lam[: cons.discs])[fixed]
+    return Multipliers(lam_x, lam_g)
 
 
 def _filter_search(

@@ -34,14 +34,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner import bezier, quadrature
-from planner.optimal import (
+from planner.nlp import (
     GAUSS_ORDER,
+    Multipliers,
+    Nlp,
+    SolveResult,
     SolverShape,
     control_points,
-    decision_size,
     gram_matrix,
     reduced_hodograph_matrix,
 )
+from planner.result import NEWTON_CONVERGED
 
 FloatArray = NDArray[np.float64]
 
@@ -139,19 +142,19 @@ class BoundObjective:
     ----------
     model : NewtonObjective
     params : ndarray
-        The solver's parameter vector (:func:`planner.optimal.parameter_size` long).
+        The solver's parameter vector (:class:`planner.nlp.ParameterLayout`).
     """
 
     def __init__(self, model: NewtonObjective, params: FloatArray) -> None:
         shape = model.shape
-        size = decision_size(shape)
+        size = shape.decision.size
         self.size = size
-        start, goal, e_start, e_goal = (params[k : k + 2, None] for k in (0, 2, 4, 6))
-        v_start, v_goal = params[8], params[9]
-        self.w_omega, self.w_time = float(params[10]), float(params[11])
+        layout = shape.parameters
+        self.w_omega = float(layout.get(params, "w_omega"))
+        self.w_time = float(layout.get(params, "w_time"))
         # P is affine in x: evaluate it at x = 0 and at each unit vector (columns).
         steps = np.hstack([np.zeros((size, 1)), np.eye(size)])
-        pts = control_points(shape, steps, start, goal, e_start, e_goal, v_start, v_goal)
+        pts = control_points(shape, steps, params)
         stacked = np.stack(np.broadcast_arrays(*pts))  # (n + 1, 2, size + 1)
         offset = stacked[:, :, 0]  # C, (n + 1, 2)
         linear = stacked[:, :, 1:] - offset[:, :, None]  # G, (n + 1, 2, size)
@@ -264,6 +267,29 @@ _D2C_D2N = np.array(
         np.diag([2.0, 2.0, 0.0, 0.0]),
     ]
 ).reshape(2, 16)
+
+
+def solve(
+    nlp: Nlp,
+    x0: FloatArray,
+    warm: Multipliers | None = None,
+    *,
+    max_iterations: int = MAX_ITERATIONS,
+) -> SolveResult:
+    """Damped Newton (:func:`minimise`) on an NLP without constraint rows, from ``x0``.
+
+    ``warm`` is accepted for the common solver contract and unused: Newton has no
+    multipliers to start from. On convergence the status is
+    :data:`planner.result.NEWTON_CONVERGED` and every multiplier is zero (the optimum is
+    strictly inside the bounds); otherwise the status is the reason Newton stopped.
+    """
+    del warm
+    outcome = minimise(nlp.objective, x0, nlp.lbx, nlp.ubx, max_iterations)
+    multipliers = Multipliers(np.zeros_like(outcome.x), np.zeros(nlp.constraint_count))
+    status = NEWTON_CONVERGED if outcome.converged else outcome.reason
+    return SolveResult(
+        outcome.x, outcome.f, multipliers, outcome.iterations, status, outcome.converged
+    )
 
 
 def minimise(

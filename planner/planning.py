@@ -23,31 +23,31 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from planner import bezier, guess, interior
+from planner import bezier, guess, interior, newton, optimal
 from planner.cubic import plan_cubic
 from planner.curve import BezierCurve
-from planner.newton import minimise
-from planner.optimal import (
-    DEFAULT_CACHE,
-    SolverCache,
+from planner.nlp import (
+    Multipliers,
+    Nlp,
+    SolveResult,
     SolverShape,
     control_points,
-    decision_size,
     has_fast_path,
+    problem_parameters,
     slots_for,
 )
+from planner.optimal import DEFAULT_CACHE, SolverCache
 from planner.problem import Problem
 from planner.result import (
     CONVERGED,
-    INTERIOR_CONVERGED,
-    NEWTON_CONVERGED,
+    Assessment,
     Plan,
     SolverStats,
     assess,
@@ -70,8 +70,7 @@ class WarmStart:
 
     shape: SolverShape
     x: FloatArray
-    lam_x: FloatArray
-    lam_g: FloatArray
+    multipliers: Multipliers
     windows: DiscWindows
 
 
@@ -129,6 +128,32 @@ def _ends(problem: Problem) -> tuple[FloatArray, ...]:
     )
 
 
+def _problem_parameters(problem: Problem) -> FloatArray:
+    """The problem-wide part of the solver's parameter vector (:mod:`planner.nlp`)."""
+    start, goal, e_start, e_goal = _ends(problem)
+    lim = problem.limits
+    distance = float(np.linalg.norm(goal - start))
+    inactive = 1.0  # the value of a limit the shape does not impose
+    return problem_parameters(
+        {
+            "start": start,
+            "goal": goal,
+            "e_start": e_start,
+            "e_goal": e_goal,
+            "v_start": problem.start.v,
+            "v_goal": problem.goal.v,
+            "w_omega": problem.weights.omega,
+            "w_time": problem.weights.time,
+            "w_min": SPEED_FLOOR * distance,
+            "v_max": inactive if lim.v_max is None else lim.v_max,
+            "omega_max": inactive if lim.omega_max is None else lim.omega_max,
+            "a_max": inactive if lim.a_max is None else lim.a_max,
+            "wheel_speed_max": inactive if lim.wheel_speed_max is None else lim.wheel_speed_max,
+            "half_track": 0.5 * (lim.track_width if lim.track_width is not None else 0.0),
+        }
+    )
+
+
 def _parameters(
     problem: Problem,
     shape: SolverShape,
@@ -136,37 +161,17 @@ def _parameters(
     limit_scale: dict[str, float],
     windows: FloatArray,
 ) -> FloatArray:
-    start, goal, e_start, e_goal = _ends(problem)
-    lim = problem.limits
-    distance = float(np.linalg.norm(goal - start))
-
-    def limit(name: str, value: float | None) -> float:
-        return 1.0 if value is None else value * limit_scale.get(name, 1.0)
-
-    params = [
-        *start,
-        *goal,
-        *e_start,
-        *e_goal,
-        problem.start.v,
-        problem.goal.v,
-        problem.weights.omega,
-        problem.weights.time,
-        SPEED_FLOOR * distance,
-        limit("v_max", lim.v_max),
-        limit("omega_max", lim.omega_max),
-        limit("a_max", lim.a_max),
-        limit("wheel_speed_max", lim.wheel_speed_max),
-        0.5 * (lim.track_width if lim.track_width is not None else 0.0),
-    ]
-    idle = np.linspace(0.0, 1.0, shape.disc_samples)
-    for i in range(shape.slots):
-        if i < len(problem.obstacles):
-            d = problem.obstacles[i]
-            params += [d.x, d.y, d.radius + problem.robot_radius + margins[i], 1.0, *windows[i]]
-        else:
-            params += [0.0, 0.0, 0.0, 0.0, *idle]
-    return np.array(params, dtype=float)
+    """The solver's parameter vector: the problem, the limits tightened by ``limit_scale``,
+    and each disc with its ``margins`` (m) and sample ``windows`` (normalised times)."""
+    fixed = _problem_parameters(problem)
+    layout = shape.parameters
+    for name, scale in limit_scale.items():
+        index = layout.index(name)
+        fixed[index] = fixed[index] * scale
+    count = len(problem.obstacles)
+    centres = np.array([(d.x, d.y) for d in problem.obstacles]).reshape(count, 2)
+    radii = np.array([d.radius for d in problem.obstacles]) + problem.robot_radius
+    return layout.pack(fixed, centres, radii + np.asarray(margins)[:count], windows[:count])
 
 
 def _time_bounds(problem: Problem) -> tuple[float, float]:
@@ -189,29 +194,20 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
     The arc-length fraction follows the end speeds: u = 3 tau^2 - 2 tau^3 from rest to rest,
     u = tau^2 or 1 - (1 - tau)^2 with one rest end, u = tau with none.
     """
-    start, goal, e_start, e_goal = _ends(problem)
+    _, _, e_start, e_goal = _ends(problem)
     n = shape.degree
     length = guess.path_length(polyline)
     final_time = _guess_time(problem, length)
     tau, u = _fit_grid(n, shape.rest_start, shape.rest_end)
     target = guess.smooth_path(polyline, e_start, e_goal, u)
-    size = decision_size(shape)
+    size = shape.decision.size
     # The control points are affine in the decision vector for a fixed T: evaluate them at
     # the base point and at each unit step in one call (columns of a matrix).
     base = np.zeros(size)
     base[0] = final_time
     steps = np.tile(base[:, None], (1, size))
     steps[1:, 1:] += np.eye(size - 1)
-    pts = control_points(
-        shape,
-        steps,
-        start[:, None],
-        goal[:, None],
-        e_start[:, None],
-        e_goal[:, None],
-        problem.start.v,
-        problem.goal.v,
-    )
+    pts = control_points(shape, steps, _problem_parameters(problem))
     stacked = np.stack(np.broadcast_arrays(*pts))  # (n + 1, 2, size)
     basis = bezier.basis_matrix(n, tau)
     curves = np.einsum("jk,kdc->jdc", basis, stacked)  # (samples, 2, size)
@@ -224,11 +220,8 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
         # minimum or to infeasible in 2 of 101 scenes, where it needs hundreds of iterations.
         x[1:], *_ = np.linalg.lstsq(columns, (target - offset).ravel(), rcond=None)
     mu_min = _mu_min(problem, shape)
-    k = 1
-    for rest in (shape.rest_start, shape.rest_end):
-        if rest:
-            x[k] = max(x[k], 2.0 * mu_min, 6.0 * length / (n * (n - 1)) * 0.25)
-            k += 1
+    for k in shape.decision.mu:
+        x[k] = max(x[k], 2.0 * mu_min, 6.0 * length / (n * (n - 1)) * 0.25)
     return x
 
 
@@ -257,13 +250,12 @@ def _mu_min(problem: Problem, shape: SolverShape) -> float:
 
 
 def _bounds(problem: Problem, shape: SolverShape) -> tuple[FloatArray, FloatArray]:
-    size = decision_size(shape)
-    lbx = np.full(size, -np.inf)
-    ubx = np.full(size, np.inf)
-    lbx[0], ubx[0] = _time_bounds(problem)
-    mu_min = _mu_min(problem, shape)
-    for k in range(1, 1 + shape.rest_start + shape.rest_end):
-        lbx[k] = mu_min
+    layout = shape.decision
+    lbx = np.full(layout.size, -np.inf)
+    ubx = np.full(layout.size, np.inf)
+    lbx[layout.final_time], ubx[layout.final_time] = _time_bounds(problem)
+    for k in layout.mu:
+        lbx[k] = _mu_min(problem, shape)
     return lbx, ubx
 
 
@@ -354,7 +346,7 @@ class _Attempt:
     """The state of one line of solves from one starting point."""
 
     x0: FloatArray
-    lam: tuple[FloatArray, FloatArray] | None
+    warm: Multipliers | None
     windows: DiscWindows
     shape: SolverShape
     limit_scale: dict[str, float]
@@ -362,7 +354,74 @@ class _Attempt:
     deficit: float = math.inf  # the smallest total clearance deficit of its solves so far, m
 
 
-def _starting_points(problem: Problem, base: SolverShape, warm_start: Plan | None) -> Iterator[Any]:
+@dataclass
+class Budget:
+    """What one plan may spend, and has spent: solves, iterations and wall time.
+
+    Solver builds (the first plan of a shape in a process) do not count against the wall
+    time, so that a plan does not depend on whether its solver was already in the cache.
+    """
+
+    max_solves: int
+    max_wall_time: float
+    began: float = field(default_factory=time.perf_counter)
+    solves: int = 0
+    iterations: int = 0
+    build_ms: float = 0.0
+
+    def spent(self) -> float:
+        """Seconds of the budget used."""
+        return time.perf_counter() - self.began - 1e-3 * self.build_ms
+
+    def allows_solve(self) -> bool:
+        """Within the solve count and, after the first solve, the wall time."""
+        in_time = self.solves == 0 or self.spent() < self.max_wall_time
+        return self.solves < self.max_solves and in_time
+
+    def charge(self, solved: SolveResult) -> None:
+        self.solves += 1
+        self.iterations += solved.iterations
+
+
+@dataclass(frozen=True)
+class SolverChain:
+    """Which solvers try an NLP, in order: Newton (no discs), the interior-point method,
+    then Ipopt on whatever they leave.
+
+    Attributes
+    ----------
+    fast_paths : bool
+        Whether the numpy fast paths run at all (Ipopt alone otherwise).
+    newton_first : bool
+        Whether Newton runs before the interior-point method on NLPs without discs. Newton
+        cannot end where the optimum lies on a bound, as it usually does where the robot
+        turns at rest (:func:`planner.guess.turns_at_rest`).
+    """
+
+    fast_paths: bool = True
+    newton_first: bool = True
+
+    def solve(self, nlp: Nlp, x0: FloatArray, warm: Multipliers | None) -> SolveResult:
+        """The first converged solve of the chain, or Ipopt's; its ``iterations`` count
+        those of the solvers that did not converge before it."""
+        spent = 0
+        if self.fast_paths and nlp.compiled.newton is not None:
+            if nlp.shape.slots == 0 and self.newton_first:
+                solved = newton.solve(nlp, x0)
+                if solved.converged:
+                    return solved
+                spent = solved.iterations
+            solved = interior.solve(nlp, x0, warm)
+            if solved.converged:
+                return replace(solved, iterations=spent + solved.iterations)
+            spent += solved.iterations
+        solved = optimal.solve(nlp, x0, warm)
+        return replace(solved, iterations=spent + solved.iterations)
+
+
+def _starting_points(
+    problem: Problem, base: SolverShape, warm_start: Plan | None, fast_paths: bool
+) -> Iterator[Any]:
     """A compatible warm start first, then the graph's routes, each computed when needed."""
     previous = warm_start.warm if warm_start is not None else None
     if isinstance(previous, WarmStart) and replace(
@@ -370,7 +429,8 @@ def _starting_points(problem: Problem, base: SolverShape, warm_start: Plan | Non
     ) == replace(base, quadrature_intervals=previous.shape.quadrature_intervals):
         yield previous
     found = False
-    for route in guess.iter_routes(problem, turn_at_rest=has_fast_path(base)):
+    turn_at_rest = fast_paths and has_fast_path(base)
+    for route in guess.iter_routes(problem, turn_at_rest=turn_at_rest):
         found = True
         yield route
     if not found:  # walled off: a straight line still gives the solver somewhere to start
@@ -386,9 +446,7 @@ def _attempt_from(
         windows = start.windows
         if windows.times.shape[0] != len(problem.obstacles):  # other discs: place anew
             windows = place_windows(problem, _points_of(problem, base, x0), base.disc_samples)
-        return _Attempt(
-            x0, (start.lam_x, start.lam_g), windows, replace(start.shape, warm=False), {}
-        )
+        return _Attempt(x0, start.multipliers, windows, replace(start.shape, warm=False), {})
     x0 = _fit(problem, base, start)
     points = _points_of(problem, base, x0)
     return _Attempt(x0, None, place_windows(problem, points, base.disc_samples), base, {})
@@ -396,235 +454,175 @@ def _attempt_from(
 
 def _points_of(problem: Problem, shape: SolverShape, x: FloatArray) -> FloatArray:
     """Control points (n + 1, 2) of a decision vector."""
-    start, goal, e_start, e_goal = _ends(problem)
-    pts = control_points(shape, x, start, goal, e_start, e_goal, problem.start.v, problem.goal.v)
+    pts = control_points(shape, x, _problem_parameters(problem))
     return np.stack(np.broadcast_arrays(*pts)).astype(float).reshape(-1, 2)
 
 
 def plan_optimal(
-    problem: Problem, *, warm_start: Plan | None = None, cache: SolverCache | None = None
+    problem: Problem,
+    *,
+    warm_start: Plan | None = None,
+    cache: SolverCache | None = None,
+    fast_paths: bool = True,
 ) -> Plan:
-    """The optimal planner's solve loop (see the module docstring)."""
-    began = time.perf_counter()
+    """The optimal planner's solve loop (see the module docstring).
+
+    ``fast_paths=False`` leaves every NLP to Ipopt (for comparisons and tests).
+    """
     cache = DEFAULT_CACHE if cache is None else cache
-    o = problem.options
     base = shape_of(problem)
-    lbx, ubx = _bounds(problem, base)
-
-    # Newton cannot end where the optimum lies on a bound, as it usually does where the robot
-    # turns at rest: there the interior-point method solves from the start.
-    newton_first = not guess.turns_at_rest(problem)
+    bounds = _bounds(problem, base)
+    budget = Budget(problem.options.max_attempts, problem.options.max_wall_time)
+    chain = SolverChain(fast_paths, newton_first=not guess.turns_at_rest(problem))
     best: Plan | None = None
-    solves = iterations = 0
-    build_ms = 0.0
-
-    def spent() -> float:
-        """Seconds of the budget used: solver builds do not count, so a plan does not depend
-        on whether its solver was already in the cache."""
-        return time.perf_counter() - began - 1e-3 * build_ms
-
-    def may_solve() -> bool:
-        """Within the attempt count and, after the first solve, the time budget."""
-        in_time = solves == 0 or spent() < o.max_wall_time
-        return solves < o.max_attempts and in_time
-
-    for guess_index, start in enumerate(_starting_points(problem, base, warm_start)):
-        if not may_solve():
+    for guess_index, start in enumerate(_starting_points(problem, base, warm_start, fast_paths)):
+        if not budget.allows_solve():
             break
-        attempt = _attempt_from(problem, base, start, lbx, ubx)
-        while may_solve():
-            shape = replace(attempt.shape, warm=attempt.lam is not None)
-            params = _parameters(
-                problem, shape, attempt.windows.margins, attempt.limit_scale, attempt.windows.times
-            )
-            with cache.lease(shape) as compiled:
-                if compiled.leases == 1:  # built for this call
-                    build_ms += 1e3 * compiled.build_time
-                fast = _fast_solve(
-                    compiled, attempt.x0, params, lbx, ubx, attempt.lam, newton_first
-                )
-                # Iterations of a fast path that did not converge still count in the plan's.
-                iterations += 0 if fast is None or fast.converged else fast.iterations
-                if fast is not None and fast.converged:
-                    x = fast.x
-                    result = {"f": fast.f, "lam_x": fast.lam_x, "lam_g": fast.lam_g}
-                    stats = {
-                        "iter_count": fast.iterations,
-                        "return_status": fast.return_status,
-                        "success": True,
-                    }
-                    broke = False
-                    pts = _points_of(problem, shape, x)
-                else:
-                    kwargs: dict[str, Any] = {
-                        "x0": attempt.x0,
-                        "p": params,
-                        "lbx": lbx,
-                        "ubx": ubx,
-                        "lbg": 0.0,
-                        "ubg": np.inf,
-                    }
-                    if attempt.lam is not None and attempt.lam[1].size == compiled.constraint_count:
-                        kwargs["lam_x0"], kwargs["lam_g0"] = attempt.lam
-                    result = compiled.solver(**kwargs)
-                    stats = compiled.solver.stats()
-                    x = np.asarray(result["x"], dtype=float).ravel()
-                    broke = not np.all(np.isfinite(x))
-                    if broke:  # a NaN from the solver: judge the starting point instead
-                        x = attempt.x0
-                    pts = np.asarray(compiled.points(x, params), dtype=float)
-            solves += 1
-            iterations += int(stats.get("iter_count", 0))
-            return_status = "Invalid_Number_Detected" if broke else str(stats["return_status"])
-            curve = BezierCurve(pts, float(x[0]))
-            assessment = assess(problem, curve)
-            status = solver_status(return_status, bool(stats["success"]), assessment)
-            value = float(result["f"])
-            objective = value if np.isfinite(value) and not broke else None
-            accurate = assessment.effort + problem.weights.time * curve.final_time
-            fooled = objective is not None and abs(objective - accurate) > OBJECTIVE_GAP * max(
-                abs(accurate), 1e-9
-            )
-            if fooled and status == "optimal":
-                status = "feasible"  # constraints hold, but the optimum was of a wrong cost
-            state = WarmStart(
-                shape,
-                x,
-                np.asarray(result["lam_x"], dtype=float).ravel(),
-                np.asarray(result["lam_g"], dtype=float).ravel(),
-                attempt.windows,
-            )
-            options = {
-                **vars(o),  # its fields are numbers: no need for asdict's deep copy
-                "slots": shape.slots,
-                "guess": guess_index,
-                "quadrature_intervals": shape.quadrature_intervals,
-                "speed_floor": shape.speed_floor,
-                "margins": [float(m) for m in attempt.windows.margins],
-                "limit_scale": dict(attempt.limit_scale),
-            }
-            solver = SolverStats(
-                iterations=iterations,
-                wall_time_ms=0.0,
-                return_status=return_status,
-                solves=solves,
-                objective=objective,
-                build_time_ms=build_ms,
-            )
-            candidate = make_plan(
-                problem, "optimal", curve, status, solver, options, assessment, state
-            )
-            if best is None or (_RANK[candidate.status], candidate.cost) < (
-                _RANK[best.status],
-                best.cost,
-            ):
-                best = candidate
-            if status in ("optimal", "timeout"):
-                break
-            reversed_ = any(v.constraint == "forward_motion" for v in assessment.violations)
-            if (fooled or reversed_) and attempt.refinements < 2:
-                # The quadrature missed a fast turn, or the curve reverses: add the speed
-                # floor, double the nodes, and re-solve from this point.
-                attempt.refinements += 1
-                attempt.shape = replace(
-                    attempt.shape,
-                    speed_floor=True,
-                    quadrature_intervals=2 * attempt.shape.quadrature_intervals,
-                )
-                attempt.x0, attempt.lam = x, None
-                continue
-            if return_status not in (*CONVERGED, "Solved_To_Acceptable_Level"):
-                break  # the solver did not converge from this guess: try the next one
-            # Sum of the discs' certified deficits: sum_i max(0, -bound_i), m.
-            deficit = float(np.sum(np.maximum(0.0, -assessment.per_disc_certified)))
-            if deficit > 0.0 and deficit >= attempt.deficit:
-                break  # refining made the curve cross discs no better: try the next route
-            attempt.deficit = min(attempt.deficit, deficit)
-            if not _tighten(problem, assessment, pts, attempt):
-                break
-            attempt.x0, attempt.lam = x, (state.lam_x, state.lam_g)
-        if best is not None and best.status == "optimal":
+        attempt = _attempt_from(problem, base, start, *bounds)
+        best = _follow(problem, attempt, guess_index, bounds, budget, cache, chain, best)
+        if best.status == "optimal":
             break
     assert best is not None and best.solver is not None
-    if best.status in ("infeasible", "failed") and spent() >= o.max_wall_time:
+    if best.status in ("infeasible", "failed") and budget.spent() >= budget.max_wall_time:
         best.status = "timeout"  # the budget ran out before anything was proven
     # Report the work of the whole call, whichever attempt won.
     best.solver = replace(
         best.solver,
-        iterations=iterations,
-        solves=solves,
-        wall_time_ms=1e3 * (time.perf_counter() - began),
-        build_time_ms=build_ms,
+        iterations=budget.iterations,
+        solves=budget.solves,
+        wall_time_ms=1e3 * (time.perf_counter() - budget.began),
+        build_time_ms=budget.build_ms,
     )
     return best
 
 
+def _follow(
+    problem: Problem,
+    attempt: _Attempt,
+    guess_index: int,
+    bounds: tuple[FloatArray, FloatArray],
+    budget: Budget,
+    cache: SolverCache,
+    chain: SolverChain,
+    best: Plan | None,
+) -> Plan:
+    """Solve, judge and refine from one starting point until it is proven or stuck; the
+    best plan so far, this line's included."""
+    while budget.allows_solve():
+        shape = replace(attempt.shape, warm=attempt.warm is not None)
+        params = _parameters(
+            problem, shape, attempt.windows.margins, attempt.limit_scale, attempt.windows.times
+        )
+        with cache.lease(shape) as compiled:
+            if compiled.leases == 1:  # built for this call
+                budget.build_ms += 1e3 * compiled.build_time
+            solved = chain.solve(Nlp(compiled, params, *bounds), attempt.x0, attempt.warm)
+        budget.charge(solved)
+        judged = _judge(problem, shape, solved)
+        candidate = _candidate(problem, attempt, guess_index, shape, solved, judged, budget)
+        if best is None or (_RANK[candidate.status], candidate.cost) < (
+            _RANK[best.status],
+            best.cost,
+        ):
+            best = candidate
+        if not _refine(problem, attempt, solved, judged):
+            break
+    assert best is not None
+    return best
+
+
 @dataclass(frozen=True)
-class _FastSolve:
-    """A fast-path solve, in the terms of an Ipopt result."""
+class _Judgement:
+    """A solve's curve, judged independently of the solver."""
 
-    x: FloatArray
-    f: float
-    lam_x: FloatArray
-    lam_g: FloatArray
-    iterations: int
-    return_status: str
-    converged: bool
+    points: FloatArray
+    curve: BezierCurve
+    assessment: Assessment
+    status: str
+    objective: float | None
+    fooled: bool  # the solver's objective is not the accurate cost of its curve
 
 
-def _fast_solve(
-    compiled: Any,
-    x0: FloatArray,
-    params: FloatArray,
-    lbx: FloatArray,
-    ubx: FloatArray,
-    lam: tuple[FloatArray, FloatArray] | None,
-    newton_first: bool = True,
-) -> _FastSolve | None:
-    """The numpy fast paths where the NLP's only constraints are discs.
-
-    Without discs, Newton (:mod:`planner.newton`) first unless ``newton_first`` is False
-    (see :func:`planner.guess.turns_at_rest`); with discs, or where Newton runs into a bound
-    or does not converge, the interior-point method (:mod:`planner.interior`).
-
-    Returns
-    -------
-    _FastSolve or None
-        None when the shape has no fast path. Otherwise the outcome, whose ``converged`` is
-        False when neither method converged (to a strict local minimum, for Newton): Ipopt
-        must then solve from ``x0``, and ``iterations`` counts the work spent here.
-    """
-    model = getattr(compiled, "newton", None)
-    if model is None:
-        return None
-    objective = model.bind(params)
-    newton_steps = 0
-    if compiled.shape.slots == 0 and newton_first:
-        outcome = minimise(objective, x0, lbx, ubx)
-        if outcome.converged:
-            x = outcome.x
-            size = compiled.constraint_count
-            return _FastSolve(
-                x,
-                outcome.f,
-                np.zeros_like(x),
-                np.zeros(size),
-                outcome.iterations,
-                NEWTON_CONVERGED,
-                True,
-            )
-        newton_steps = outcome.iterations
-    discs = interior.disc_rows(compiled.shape, params, objective)
-    solved = interior.solve(objective, discs, x0, lbx, ubx, None if lam is None else lam[1])
-    return _FastSolve(
-        solved.x,
-        solved.f,
-        solved.lam_x,
-        solved.lam_g,
-        newton_steps + solved.iterations,
-        INTERIOR_CONVERGED if solved.converged else solved.reason,
-        solved.converged,
+def _judge(problem: Problem, shape: SolverShape, solved: SolveResult) -> _Judgement:
+    points = _points_of(problem, shape, solved.x)
+    curve = BezierCurve(points, float(solved.x[shape.decision.final_time]))
+    assessment = assess(problem, curve)
+    status = solver_status(solved.status, solved.converged, assessment)
+    objective = solved.f if np.isfinite(solved.f) else None
+    accurate = assessment.effort + problem.weights.time * curve.final_time
+    fooled = objective is not None and abs(objective - accurate) > OBJECTIVE_GAP * max(
+        abs(accurate), 1e-9
     )
+    if fooled and status == "optimal":
+        status = "feasible"  # constraints hold, but the optimum was of a wrong cost
+    return _Judgement(points, curve, assessment, status, objective, fooled)
+
+
+def _candidate(
+    problem: Problem,
+    attempt: _Attempt,
+    guess_index: int,
+    shape: SolverShape,
+    solved: SolveResult,
+    judged: _Judgement,
+    budget: Budget,
+) -> Plan:
+    """The plan of one solve, with the options and work that led to it."""
+    options = {
+        **vars(problem.options),  # its fields are numbers: no need for asdict's deep copy
+        "slots": shape.slots,
+        "guess": guess_index,
+        "quadrature_intervals": shape.quadrature_intervals,
+        "speed_floor": shape.speed_floor,
+        "margins": [float(m) for m in attempt.windows.margins],
+        "limit_scale": dict(attempt.limit_scale),
+    }
+    stats = SolverStats(
+        iterations=budget.iterations,
+        wall_time_ms=0.0,
+        return_status=solved.status,
+        solves=budget.solves,
+        objective=judged.objective,
+        build_time_ms=budget.build_ms,
+    )
+    state = WarmStart(shape, solved.x, solved.multipliers, attempt.windows)
+    return make_plan(
+        problem, "optimal", judged.curve, judged.status, stats, options, judged.assessment, state
+    )
+
+
+def _refine(problem: Problem, attempt: _Attempt, solved: SolveResult, judged: _Judgement) -> bool:
+    """Change the attempt for its next solve; False when this line of solves is done.
+
+    Done when proven or out of time, when the solver did not converge, or when refining
+    crosses the discs no less. If the quadrature missed a fast turn, or the curve reverses,
+    the safeguards go on and the quadrature nodes double; otherwise the windows, margins and
+    limits are tightened where the certificate failed (:func:`_tighten`).
+    """
+    if judged.status in ("optimal", "timeout"):
+        return False
+    assessment = judged.assessment
+    reversed_ = any(v.constraint == "forward_motion" for v in assessment.violations)
+    if (judged.fooled or reversed_) and attempt.refinements < 2:
+        attempt.refinements += 1
+        attempt.shape = replace(
+            attempt.shape,
+            speed_floor=True,
+            quadrature_intervals=2 * attempt.shape.quadrature_intervals,
+        )
+        attempt.x0, attempt.warm = solved.x, None
+        return True
+    if solved.status not in (*CONVERGED, "Solved_To_Acceptable_Level"):
+        return False  # the solver did not converge from this guess: try the next one
+    # Sum of the discs' certified deficits: sum_i max(0, -bound_i), m.
+    deficit = float(np.sum(np.maximum(0.0, -assessment.per_disc_certified)))
+    if deficit > 0.0 and deficit >= attempt.deficit:
+        return False  # refining made the curve cross discs no better: try the next route
+    attempt.deficit = min(attempt.deficit, deficit)
+    if not _tighten(problem, assessment, judged.points, attempt):
+        return False
+    attempt.x0, attempt.warm = solved.x, solved.multipliers
+    return True
 
 
 def _tighten(problem: Problem, assessment: Any, points: FloatArray, attempt: _Attempt) -> bool:

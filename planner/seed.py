@@ -35,7 +35,8 @@ import numpy as np
 
 from planner import quadrature
 from planner.curve import MonomialCurve
-from planner.optimal import BUILD_LOCK, IPOPT_WALL_TIME, SolverCache, slots_for
+from planner.nlp import slots_for
+from planner.optimal import BUILD_LOCK, IPOPT_WALL_TIME, SolverCache
 from planner.problem import Problem
 from planner.result import Plan, SolverStats, assess, make_plan, solver_status
 

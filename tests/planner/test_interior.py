@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import pytest
 
 from planner import Problem, bezier, guess, interior, plan, planning
-from planner.newton import newton_objective
+from planner.nlp import Multipliers, Nlp
 from planner.optimal import SolverCache, build
 from planner.planning import _bounds, _fit, _parameters, _points_of, place_windows, shape_of
 from planner.result import INTERIOR_CONVERGED
@@ -52,6 +53,14 @@ def _nlp(data: dict, straight: bool = False):
     return problem, shape, params, x0, lbx, ubx
 
 
+_compiled = functools.cache(build)
+
+
+def _bound(shape, params, lbx, ubx) -> Nlp:
+    """The NLP of one problem, on a solver built once per shape for these tests."""
+    return Nlp(_compiled(shape), params, lbx, ubx)
+
+
 @pytest.mark.parametrize("name", list(WITH_DISCS))
 def test_fast_path_gives_ipopts_plan(name, ipopt_only):
     problem = Problem.from_dict(WITH_DISCS[name])
@@ -76,9 +85,8 @@ def test_solution_meets_the_kkt_conditions_of_the_casadi_nlp(name, straight):
     straight line through the discs (not through the one disc: that start is symmetric, and
     the line search stops there, which the fallback test covers)."""
     _, shape, params, x0, lbx, ubx = _nlp(WITH_DISCS[name], straight)
-    objective = newton_objective(shape).bind(params)
-    solved = interior.solve(objective, interior.disc_rows(shape, params, objective), x0, lbx, ubx)
-    assert solved.converged, solved.reason
+    solved = interior.solve(_bound(shape, params, lbx, ubx), x0)
+    assert solved.converged, solved.status
     compiled = build(shape)
     x = solved.x
     g = np.asarray(compiled.solver.get_function("nlp_g")(x, params)).ravel()
@@ -88,12 +96,12 @@ def test_solution_meets_the_kkt_conditions_of_the_casadi_nlp(name, straight):
     assert solved.f == pytest.approx(f, rel=1e-12)
     assert g.min() >= -1e-8  # every disc row holds
     # Stationarity in CasADi's convention: grad f + J^T lam_g + lam_x = 0.
-    residual = grad_f + jac_g.T @ solved.lam_g + solved.lam_x
+    residual = grad_f + jac_g.T @ solved.multipliers.constraints + solved.multipliers.bounds
     assert np.abs(residual).max() <= 1e-6 * max(1.0, np.abs(grad_f).max())
     # Complementarity: a row with a multiplier is active.
-    assert np.abs(solved.lam_g * g).max() <= 1e-6
+    assert np.abs(solved.multipliers.constraints * g).max() <= 1e-6
     assert np.all(x >= lbx - 1e-12) and np.all(x <= ubx + 1e-12)
-    assert np.any(solved.lam_g < -1e-3)  # a disc is active at the optimum
+    assert np.any(solved.multipliers.constraints < -1e-3)  # a disc is active at the optimum
     if straight:
         start_rows = np.asarray(compiled.solver.get_function("nlp_g")(x0, params)).ravel()
         assert start_rows.min() < 0.0  # it really started inside a disc
@@ -102,8 +110,7 @@ def test_solution_meets_the_kkt_conditions_of_the_casadi_nlp(name, straight):
 def test_ipopt_warm_started_from_its_multipliers_stops_at_once():
     """The multipliers are CasADi's: Ipopt started from them is already at the optimum."""
     _, shape, params, x0, lbx, ubx = _nlp(WITH_DISCS["one disc"])
-    objective = newton_objective(shape).bind(params)
-    solved = interior.solve(objective, interior.disc_rows(shape, params, objective), x0, lbx, ubx)
+    solved = interior.solve(_bound(shape, params, lbx, ubx), x0)
     assert solved.converged
     warm = build(planning.replace(shape, warm=True))
     result = warm.solver(
@@ -113,8 +120,8 @@ def test_ipopt_warm_started_from_its_multipliers_stops_at_once():
         ubx=ubx,
         lbg=0.0,
         ubg=np.inf,
-        lam_x0=solved.lam_x,
-        lam_g0=solved.lam_g,
+        lam_x0=solved.multipliers.bounds,
+        lam_g0=solved.multipliers.constraints,
     )
     stats = warm.solver.stats()
     assert stats["return_status"] == "Solve_Succeeded"
@@ -145,11 +152,11 @@ def test_a_warm_start_without_discs_is_a_cold_start():
     _, shape, params, x0, lbx, ubx = _nlp(
         {"start": SEED["start"], "goal": {"x": -2.0, "y": 1.5, "theta": math.pi}}
     )
-    objective = newton_objective(shape).bind(params)
-    rows = interior.disc_rows(shape, params, objective)
+    nlp = _bound(shape, params, lbx, ubx)
+    rows = interior.disc_rows(shape, params, nlp.objective)
     assert rows.constraint_count == 0
-    cold = interior.solve(objective, rows, x0, lbx, ubx)
-    warm = interior.solve(objective, rows, x0, lbx, ubx, lam_g0=np.zeros(0))
+    cold = interior.solve(nlp, x0)
+    warm = interior.solve(nlp, x0, Multipliers(np.zeros_like(x0), np.zeros(0)))
     assert cold.converged and warm.converged
     assert warm.iterations == cold.iterations
     np.testing.assert_array_equal(warm.x, cold.x)
@@ -157,10 +164,8 @@ def test_a_warm_start_without_discs_is_a_cold_start():
 
 def test_iteration_limit_is_reported():
     _, shape, params, x0, lbx, ubx = _nlp(WITH_DISCS["three discs"])
-    objective = newton_objective(shape).bind(params)
-    rows = interior.disc_rows(shape, params, objective)
-    solved = interior.solve(objective, rows, x0, lbx, ubx, max_iterations=1)
-    assert not solved.converged and solved.reason == "iterations"
+    solved = interior.solve(_bound(shape, params, lbx, ubx), x0, max_iterations=1)
+    assert not solved.converged and solved.status == "iterations"
     assert solved.iterations == 1
 
 
@@ -168,7 +173,7 @@ def test_disc_rows_follow_the_parameter_layout():
     """The affine maps reproduce the curve at each sample, and only active slots have rows."""
     _, shape, params, x0, _, _ = _nlp(WITH_DISCS["three discs"])
     assert shape.slots == 3
-    objective = newton_objective(shape).bind(params)
+    objective = _compiled(shape).newton.bind(params)
     rows = interior.disc_rows(shape, params, objective)
     assert rows.constraint_count == 3 * shape.disc_samples
     compiled = build(shape)
@@ -184,7 +189,7 @@ def test_disc_rows_follow_the_parameter_layout():
     ]
     _, shape5, params5, *_ = _nlp(five)
     assert shape5.slots == 6
-    rows5 = interior.disc_rows(shape5, params5, newton_objective(shape5).bind(params5))
+    rows5 = interior.disc_rows(shape5, params5, _compiled(shape5).newton.bind(params5))
     assert rows5.radius2.size == 5 * shape5.disc_samples
     assert rows5.constraint_count == 6 * shape5.disc_samples
     assert rows5.rows.max() < 5 * shape5.disc_samples
@@ -210,7 +215,7 @@ def test_rows_jacobian_and_system_against_direct_formulas():
     _, shape, params, x0, lbx, ubx = _nlp({**WITH_DISCS["three discs"], "final_time": 9.0})
     lbx, ubx = lbx.copy(), ubx.copy()
     lbx[0] = ubx[0] = 9.0  # T fixed: the rows are functions of the free variables only
-    objective = newton_objective(shape).bind(params)
+    objective = _compiled(shape).newton.bind(params)
     rows = interior.disc_rows(shape, params, objective)
     x = np.clip(x0, lbx, ubx)
     free = lbx < ubx
@@ -252,17 +257,19 @@ def test_fixed_variables_multiplier_when_converged_at_once(monkeypatch):
     still closes stationarity: grad f + J^T lam_g + lam_x = 0 in that component."""
     data = {**WITH_DISCS["one disc"], "final_time": 7.0}
     _, shape, params, x0, lbx, ubx = _nlp(data)
-    objective = newton_objective(shape).bind(params)
+    nlp = _bound(shape, params, lbx, ubx)
+    objective = nlp.objective
     rows = interior.disc_rows(shape, params, objective)
-    solved = interior.solve(objective, rows, x0, lbx, ubx)
+    solved = interior.solve(nlp, x0)
     assert solved.converged
     monkeypatch.setattr(interior, "TOLERANCE", 1e3)  # everything counts as converged now
-    again = interior.solve(objective, rows, solved.x, lbx, ubx)
+    again = interior.solve(nlp, solved.x)
     assert again.converged and again.iterations == 0
     _, grad, _ = objective.derivatives(again.x)
     offsets = rows.offset + rows.linear @ again.x
     disc_jac = 2.0 * np.einsum("jd,jdi->ji", offsets, rows.linear)
-    stationarity = grad - disc_jac.T @ (-again.lam_g[rows.rows]) + again.lam_x
+    lam = again.multipliers
+    stationarity = grad - disc_jac.T @ (-lam.constraints[rows.rows]) + lam.bounds
     assert abs(stationarity[0]) < 1e-12 * max(1.0, abs(grad[0]))
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from planner import Problem, guess, plan, planning
+from planner import Problem, guess, newton, plan
 from planner.newton import minimise, newton_objective, positive_definite_shift
 from planner.optimal import SolverCache, build
 from planner.planning import _bounds, _fit, _parameters, shape_of
@@ -81,7 +81,8 @@ def test_fast_path_gives_ipopts_plan(name, ipopt_only):
     assert fast.final_time == pytest.approx(slow.final_time, rel=1e-6)
     np.testing.assert_allclose(fast.curve.points, slow.curve.points, atol=1e-5)
     assert fast.violations == ()
-    assert fast.warm.lam_x.shape == fast.warm.x.shape and not np.any(fast.warm.lam_x)
+    bounds = fast.warm.multipliers.bounds
+    assert bounds.shape == fast.warm.x.shape and not np.any(bounds)
 
 
 def test_warm_start_from_a_fast_plan():
@@ -180,13 +181,13 @@ def test_no_newton_where_the_robot_turns_at_rest(monkeypatch):
     goal_back = {"start": SEED["start"], "goal": {"x": 5.0, "y": 5.0, "theta": 3.5}}
     assert guess.turns_at_rest(Problem.from_dict(goal_back))  # arrives facing back at rest
     calls = []
-    real = planning.minimise
+    real = newton.solve
 
     def spy(*args, **kwargs):
         calls.append(1)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(planning, "minimise", spy)
+    monkeypatch.setattr(newton, "solve", spy)
     turned = plan(Problem.from_dict(TURN_AROUND), cache=SolverCache())
     assert turned.status == "optimal" and not calls
     assert turned.solver.return_status == INTERIOR_CONVERGED
