@@ -108,10 +108,10 @@ def iter_routes(
     cost of turning, is near zero there), which is what its optimal plans do. With
     ``turn_at_rest`` the route is then offered as it is first, and the loops after it: the
     smoothed route leaves along the heading and curls back onto the route, close to that
-    optimum. Without it the loops come first and the route after them. Measured on the 60
-    turn-around suite scenes (``benchmarks/turns_at_rest.py``), the fast paths reach the same
-    plans from the route in 25% fewer iterations; Ipopt alone, though, ended dearer from it in
-    1, so the planner puts it first only where the fast paths solve first. A route that
+    optimum. Without it the loops come first and the route after them: the fast paths reach
+    the same plans from the route in fewer iterations, but Ipopt alone is more robust from
+    the loops (docs/tuning.md), so the planner puts the route first only where the fast
+    paths solve first. A route that
     leaves nearly straight back (:data:`STRAIGHT_BACK`) would stop on a cusp, and only the
     loops are offered there.
     """
@@ -157,10 +157,7 @@ def iter_routes(
 
 #: At an end at rest, a route that leaves against the heading within this angle of straight
 #: back (rad) still gets the U-turn waypoints: straight back, the smoothed path has no side
-#: to turn to and stops on a cusp. Measured on a goal 3 m behind a start at rest, at 0 to 50
-#: degrees off straight back: without waypoints, 0 degrees ended on a cusp and 2 and 5
-#: degrees took 260 iterations; with them, 10 to 35 degrees took 66 to 74 iterations where
-#: the straight route took 15 to 39.
+#: to turn to and stops on a cusp, or takes hundreds of iterations (docs/tuning.md).
 STRAIGHT_BACK = 0.15
 
 
@@ -170,10 +167,8 @@ def turns_at_rest(problem: Problem) -> bool:
 
     Its optimal plans usually turn almost in place at that end, with the slowest speed ramp
     the planner allows: the end's ramp parameter lies on its bound at the optimum, where
-    Newton's method (which needs an interior optimum) cannot end. Measured by
-    ``benchmarks/turns_at_rest.py``: Newton converged in none of the 30 such scenes of the
-    turn-around suites, and in 53 of 648 goals behind a start at rest; skipping it there
-    costs those about 0.3 ms and saves the other 595 about 1.1 ms, with the same plans.
+    Newton's method (which needs an interior optimum) rarely ends, so the planner skips it
+    there (docs/tuning.md).
     """
     route = np.array([problem.goal.x - problem.start.x, problem.goal.y - problem.start.y])
     return any(

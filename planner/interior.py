@@ -1,6 +1,6 @@
 """The fast path for problems whose only constraints are discs: a dense interior-point solve.
 
-With discs but no limits or safeguards, the optimal planner's NLP (:mod:`planner.optimal`) is
+With discs but no limits or safeguards, the optimal planner's NLP (:mod:`planner.nlp`) is
 
 .. math::
     \\min_x f(x) \\quad \\text{s.t.} \\quad
@@ -8,10 +8,10 @@ With discs but no limits or safeguards, the optimal planner's NLP (:mod:`planner
 
 with :math:`z_j(x) = a_j + G_j x` the curve at disc sample j (the control points are affine
 in x, so each sample is too) and f the objective of :mod:`planner.newton`. It is small and
-dense: 15 to 17 variables at the default degree 11, and 12 rows a disc. Ipopt takes 0.6 ms
-(one disc) to 1.6 ms (ten discs) an iteration on this machine, mostly in its linear algebra
-around MUMPS on a tiny system; here an iteration is a few dense numpy products and the
-Cholesky factor of a 15 x 15 matrix, about 0.2 ms.
+dense: 15 to 17 variables at the default degree 11, and 12 rows a disc. Ipopt's iteration
+is mostly its linear algebra around MUMPS on a tiny system; here an iteration is a few
+dense numpy products and the Cholesky factor of a 15 x 15 matrix, several times cheaper
+(docs/tuning.md).
 
 The method is the primal-dual barrier method Ipopt implements, in its simplest form: slacks
 :math:`s = c(x)` with multipliers :math:`\\lambda`, Newton steps on the perturbed KKT
@@ -52,21 +52,17 @@ FloatArray = NDArray[np.float64]
 
 #: Converged when the scaled KKT error is below this (Ipopt's ``tol`` in the NLP).
 TOLERANCE = 1e-8
-#: Iterations before the fast path gives up and leaves the problem to Ipopt. The slowest
-#: converged solve of the tuning runs below took 37.
+#: Iterations before the fast path gives up and leaves the problem to Ipopt: a solve that
+#: needs more is cheaper in Ipopt (the values of these constants: docs/tuning.md).
 MAX_ITERATIONS = 50
-#: Initial barrier parameter, and the one after a warm start. Measured on 101 scenes (the
-#: benchmark's and a standard suite): 0.1 (Ipopt's ``mu_init``) needs 40% more iterations
-#: than 3e-3 and ends in a worse local minimum more often; 0.01 gave one plan that ended
-#: infeasible.
+#: Initial barrier parameter, and the one after a warm start. Smaller than Ipopt's 0.1: the
+#: guesses start near the optimum's homotopy class, and a large barrier pushes them off it.
 MU_INIT = 3e-3
 MU_WARM = 1e-4
 #: Initial barrier parameter without discs (only the bounds of T_f and mu): there a large
 #: barrier keeps mu_0 and mu_f, which set the speed next to a rest end, off their lower
 #: bounds in the first steps, where a small mu lets the curve head for a near-stop (a cusp
-#: that the planner would reject) and the solve ends in Ipopt. Measured on the turn-around
-#: suite (seed 11, the 16 scenes Newton leaves): 1.0 solved 14 and left 2 to Ipopt, 0.1
-#: solved 9 and 3e-3 solved 10.
+#: that the planner would reject) and the solve ends in Ipopt.
 MU_INIT_BOUNDS_ONLY = 1.0
 #: Fraction of the way to the boundary a step may go, at least (Ipopt's ``tau_min``).
 TAU_MIN = 0.99
@@ -74,9 +70,9 @@ TAU_MIN = 0.99
 ARMIJO = 1e-4
 #: Halvings of a step before the line search gives up.
 FILTER_BACKTRACKS = 30
-#: The Hessian shift of one iteration starts from the last one times this. Ipopt's 1/3
-#: left long runs of over-damped steps on the turn-arounds (the objective is far from convex
-#: there); 0.01 cut the solves that did not converge in the tuning runs from 6 to 2.
+#: The Hessian shift of one iteration starts from the last one times this, faster than
+#: Ipopt's 1/3: on the far-from-convex turn-arounds a slowly decaying shift leaves long
+#: runs of over-damped steps.
 DELTA_DECREASE = 0.01
 
 

@@ -1,13 +1,13 @@
 """The fast path for problems with no constraints: a damped Newton solve of the same NLP.
 
-Without discs, limits or safeguards the optimal planner's NLP (:mod:`planner.optimal`) has no
+Without discs, limits or safeguards the optimal planner's NLP (:mod:`planner.nlp`) has no
 constraint function; its only bounds are on T_f and on the rest-end parameters mu, and they
 are usually inactive at the optimum. Then the optimum is a point where the gradient of
 
 .. math:: f(x) = \\frac{S(P(x)) + w_\\omega\\, \\Theta(P(x))}{T_f} + w_T T_f
 
 vanishes and the Hessian is positive definite, and a Newton iteration finds it in a handful
-of steps at a fraction of Ipopt's overhead (about 0.25 ms an iteration on this machine).
+of steps at a fraction of Ipopt's overhead.
 Here everything is plain numpy, so the fast path needs no CasADi call and no lock:
 
 - the control points are affine in the decision vector, :math:`P = C + G x` (with T_f in x
@@ -50,9 +50,9 @@ FloatArray = NDArray[np.float64]
 
 #: Converged when the largest gradient component is below this times max(1, |f|).
 GRADIENT_TOLERANCE = 1e-9
-#: Newton steps before the fast path gives up and leaves the problem to Ipopt. Measured on
-#: 150 random obstacle-free problems: every solve that converged within 10 steps ended at
-#: Ipopt's optimum but one (at a lower cost); among those that took 12 to 30, half did not.
+#: Newton steps before the fast path gives up and leaves the problem to Ipopt. Few on
+#: purpose: a solve that needs many tends to end in another local minimum than Ipopt's
+#: (docs/tuning.md).
 MAX_ITERATIONS = 10
 #: Steps cut short by a bound before the fast path gives up (the optimum is on a bound).
 MAX_BOUND_HITS = 2

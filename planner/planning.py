@@ -1,21 +1,25 @@
 """``plan(problem)``: the one entry point, and the optimal planner's solve loop.
 
-The optimal planner (NLP in :mod:`planner.optimal`) runs this loop:
+The optimal planner's NLP is :mod:`planner.nlp`. :func:`plan_optimal` reads as its loop,
+within a :class:`Budget` of solves and wall time:
 
-1. Initial guesses: the tangent-graph shortest path, then alternatives in other homotopy
-   classes (:mod:`planner.guess`), each fitted by least squares with a Bezier curve that
-   already meets the end conditions.
-2. Solve: the numpy fast paths first where the NLP's only constraints are discs
-   (:mod:`planner.newton`, :mod:`planner.interior`), Ipopt otherwise or where they do not
-   converge. Assess the final curve independently (:func:`planner.result.assess`).
-3. If a disc's certified clearance is negative, move that disc's samples to where the curve
-   passes it, or raise its margin by 1.5 times the deficit where the samples already cover
-   the violation, and re-solve from the last solution (warm start); likewise tighten a limit
-   that the dense grid finds exceeded between samples. If the solver's objective disagrees
-   with the accurate cost, or the curve reverses, add the safeguards (speed floor, motion
-   along the end headings) and double the quadrature nodes.
-4. Stop at the first plan that is proven (``optimal``); otherwise return the best attempt,
-   ranked by status and then cost, with its violations stated.
+1. **Guesses** (:func:`_starting_points`): a compatible warm start, then the tangent-graph
+   shortest path and alternatives in other homotopy classes (:mod:`planner.guess`), each
+   fitted by least squares with a Bezier curve that already meets the end conditions.
+2. **Solve** (:class:`SolverChain`): the numpy fast paths first where the NLP's only
+   constraints are discs (:mod:`planner.newton`, :mod:`planner.interior`), Ipopt
+   (:func:`planner.optimal.solve`) otherwise or where they do not converge.
+3. **Judge** (:func:`_judge`): assess the final curve independently of the solver
+   (:func:`planner.result.assess`).
+4. **Refine** (:func:`_refine`): if a disc's certified clearance is negative, move its
+   samples or widen its margin (:mod:`planner.windows`) and re-solve from the last solution
+   (warm start); likewise tighten a limit that the dense grid finds exceeded between
+   samples. If the solver's objective disagrees with the accurate cost, or the curve
+   reverses, add the safeguards (speed floor, motion along the end headings) and double the
+   quadrature nodes.
+
+It stops at the first plan that is proven (``optimal``); otherwise it returns the best
+attempt, ranked by status and then cost, with its violations stated.
 """
 
 from __future__ import annotations
@@ -55,6 +59,7 @@ from planner.result import (
     solver_status,
 )
 from planner.seed import plan_seed
+from planner.windows import DiscWindows, place_windows, widen
 
 FloatArray = NDArray[np.float64]
 
@@ -215,9 +220,8 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
     x = base.copy()
     if size > 1:
         columns = (curves[:, :, 1:] - offset[:, :, None]).reshape(-1, size - 1)
-        # numpy's SVD least squares, not the normal equations: four times faster here, but
-        # their last digits moved Ipopt (when it solves from this start) to another local
-        # minimum or to infeasible in 2 of 101 scenes, where it needs hundreds of iterations.
+        # SVD least squares, not the faster normal equations: Ipopt is chaotic on its hard
+        # cases, and their last digits moved it to other minima (docs/tuning.md).
         x[1:], *_ = np.linalg.lstsq(columns, (target - offset).ravel(), rcond=None)
     mu_min = _mu_min(problem, shape)
     for k in shape.decision.mu:
@@ -262,83 +266,6 @@ def _bounds(problem: Problem, shape: SolverShape) -> tuple[FloatArray, FloatArra
 #: The solver's objective must match the accurate cost of its curve to this relative gap;
 #: beyond it the quadrature was fooled (a near-stop), and the speed floor is switched on.
 OBJECTIVE_GAP = 1e-4
-
-
-#: Grid on which windows are placed (normalised time).
-_WINDOW_GRID = np.linspace(0.0, 1.0, 401)
-
-
-@dataclass(frozen=True)
-class DiscWindows:
-    """Where each disc's clearance is imposed, and the margins that absorb the dip between.
-
-    Attributes
-    ----------
-    times : ndarray, shape (M, K)
-        Normalised sample times per disc.
-    margins : ndarray, shape (M,)
-        Extra radius per disc, m.
-    """
-
-    times: FloatArray
-    margins: FloatArray
-
-
-def place_windows(
-    problem: Problem,
-    points: FloatArray,
-    count: int,
-    only: FloatArray | None = None,
-    previous: DiscWindows | None = None,
-) -> DiscWindows:
-    """Put each disc's K samples where a curve passes near it, with a margin for the gaps.
-
-    A disc's window spans the normalised times where the curve's clearance from it is below
-    ``max(R / 2, 0.1 m)`` (or the closest approach if it never is), padded by 10% and 0.03.
-    A straight chord ``l`` between two samples at distance R + m from the centre keeps out of
-    the disc when :math:`m = \\sqrt{R^2 + l^2/4} - R` (about :math:`l^2 / (8 R)` for a large
-    disc), with :math:`l \\approx 1.2 |Z'| \\Delta\\tau`; that is the initial margin.
-    Certification afterwards decides.
-
-    Parameters
-    ----------
-    problem : Problem
-    points : ndarray, shape (n + 1, 2)
-        Control points of the curve (a guess or the last solution).
-    count : int
-        Samples per disc.
-    only : bool ndarray, shape (M,), optional
-        Re-place only these discs and keep the others from ``previous``.
-    """
-    m = len(problem.obstacles)
-    if m == 0:  # nothing to place: skip the curve's evaluation
-        return DiscWindows(np.zeros((0, count)), np.zeros(0))
-    values = bezier.evaluate(points, _WINDOW_GRID, 1)
-    z, speed = values[0], np.hypot(values[1][:, 0], values[1][:, 1])
-    centres = np.array([(d.x, d.y) for d in problem.obstacles])
-    radii = np.asarray(problem.inflated_radii, dtype=float)
-    # Clearance of every grid point from every disc, (M, G).
-    gap = np.hypot(z[:, 0] - centres[:, 0:1], z[:, 1] - centres[:, 1:2]) - radii[:, None]
-    near = gap < np.maximum(0.5 * radii, 0.1)[:, None]
-    closest = _WINDOW_GRID[np.argmin(gap, axis=1)]
-    any_near = near.any(axis=1)
-    lo = np.where(any_near, np.where(near, _WINDOW_GRID, np.inf).min(axis=1), closest)
-    hi = np.where(any_near, np.where(near, _WINDOW_GRID, -np.inf).max(axis=1), closest)
-    pad = 0.1 * (hi - lo) + 0.03
-    lo, hi = np.maximum(0.0, lo - pad), np.minimum(1.0, hi + pad)
-    times = np.linspace(lo, hi, count, axis=1)
-    inside = (lo[:, None] <= _WINDOW_GRID) & (hi[:, None] >= _WINDOW_GRID)
-    chord = 1.2 * np.where(inside, speed, 0.0).max(axis=1) * (hi - lo) / (count - 1)
-    # A straight chord between two samples at distance R + m from the centre keeps out of
-    # the disc when (R + m)^2 >= R^2 + (l / 2)^2: m = sqrt(R^2 + l^2 / 4) - R, which is
-    # l^2 / (8 R) for a large disc and l / 2 for a tiny one.
-    margins = np.sqrt(radii**2 + chord**2 / 4) - radii
-    if previous is not None:
-        margins = np.maximum(margins, previous.margins)
-        if only is not None:
-            keep = ~np.asarray(only, dtype=bool)
-            times[keep], margins[keep] = previous.times[keep], previous.margins[keep]
-    return DiscWindows(times, margins)
 
 
 @dataclass
@@ -625,34 +552,18 @@ def _refine(problem: Problem, attempt: _Attempt, solved: SolveResult, judged: _J
     return True
 
 
-def _tighten(problem: Problem, assessment: Any, points: FloatArray, attempt: _Attempt) -> bool:
+def _tighten(
+    problem: Problem, assessment: Assessment, points: FloatArray, attempt: _Attempt
+) -> bool:
     """Fix what failed between samples; False if nothing can be changed.
 
-    A disc whose certified clearance is negative gets its samples moved to where the curve
-    now passes it, if the violation lies outside its window; inside, its margin grows by 1.5
-    times the deficit. A limit exceeded on the dense grid is tightened by 1.5 times the excess.
+    Discs whose certified clearance is negative get their windows moved or their margins
+    widened (:func:`planner.windows.widen`). A limit exceeded on the dense grid is tightened
+    by 1.5 times the excess.
     """
     changed = False
-    windows = attempt.windows
-    violated = assessment.per_disc_certified < 0.0
-    if np.any(violated):
-        margins = windows.margins.copy()
-        move = np.zeros_like(violated)
-        grid = np.linspace(0.0, 1.0, 2001)
-        z = bezier.evaluate(points, grid)[0]
-        for i in np.flatnonzero(violated):
-            d = problem.obstacles[i]
-            worst = grid[int(np.argmin(np.hypot(z[:, 0] - d.x, z[:, 1] - d.y)))]
-            if windows.times[i, 0] <= worst <= windows.times[i, -1]:
-                margins[i] += 1.5 * (-assessment.per_disc_certified[i]) + 1e-6
-            else:
-                move[i] = True
-        windows = DiscWindows(windows.times, margins)
-        if np.any(move):
-            windows = place_windows(
-                problem, points, windows.times.shape[1], only=move, previous=windows
-            )
-        attempt.windows = windows
+    if np.any(assessment.per_disc_certified < 0.0):
+        attempt.windows = widen(problem, attempt.windows, assessment.per_disc_certified, points)
         changed = True
     lim = problem.limits
     for v in assessment.violations:

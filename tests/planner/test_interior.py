@@ -11,8 +11,9 @@ import pytest
 from planner import Problem, bezier, guess, interior, plan, planning
 from planner.nlp import Multipliers, Nlp
 from planner.optimal import SolverCache, build
-from planner.planning import _bounds, _fit, _parameters, _points_of, place_windows, shape_of
+from planner.planning import _bounds, _fit, _parameters, _points_of, shape_of
 from planner.result import INTERIOR_CONVERGED
+from planner.windows import DiscWindows, place_windows
 
 SEED = {"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": {"x": 5.0, "y": 5.0, "theta": 0.0}}
 DISC = {"x": 2.5, "y": 2.5, "radius": 1.0}
@@ -308,7 +309,7 @@ def test_windows_follow_the_curve_per_disc_and_keep_the_others():
     np.testing.assert_allclose(fresh.times, times, rtol=0, atol=1e-15)
     np.testing.assert_allclose(fresh.margins, margins, rtol=1e-12)
     # Re-place only disc 1 of an older placement with larger margins: the others keep theirs.
-    older = planning.DiscWindows(fresh.times[::-1].copy(), fresh.margins + 0.05)
+    older = DiscWindows(fresh.times[::-1].copy(), fresh.margins + 0.05)
     only = np.array([False, True, False])
     again = place_windows(problem, points, count, only=only, previous=older)
     times, margins = _windows_one_disc_at_a_time(problem, points, count, only, older)

@@ -20,7 +20,8 @@ from planner.nlp import (
     control_points,
 )
 from planner.optimal import build
-from planner.planning import _bounds, _fit, _parameters, _points_of, place_windows, shape_of
+from planner.planning import _bounds, _fit, _parameters, _points_of, shape_of
+from planner.windows import place_windows
 
 SEED = {"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": {"x": 5.0, "y": 5.0, "theta": 0.0}}
 #: One scene per kind of end condition, with and without discs.
