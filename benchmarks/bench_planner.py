@@ -2,11 +2,12 @@
 
 Run: ``python benchmarks/bench_planner.py`` (needs ``pip install -e '.[bench]'``).
 
-For each scene: cold build time (fresh solver cache), median and p95 of warm solves, Ipopt
-iterations, status, cost, certified clearance; the cost gap to a dense multiple-shooting
-solve of the same continuous problem (started from our plan, so in its homotopy class); the
-cubic baseline at our final time; and python-control's flatsys on the same problem with T_f
-fixed to ours.
+For each scene: cold build time (fresh solver cache), median and p95 of warm solves,
+iterations, status, cost, certified clearance; the median with Ipopt alone (no numpy fast
+paths), which says what the fast paths' second encoding of the NLP buys; the cost gap to a
+dense multiple-shooting solve of the same continuous problem (started from our plan, so in
+its homotopy class); the cubic baseline at our final time; and python-control's flatsys on
+the same problem with T_f fixed to ours.
 """
 
 from __future__ import annotations
@@ -23,17 +24,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.reference import multiple_shooting, python_control
 from benchmarks.scenes import named_scenes, random_fields
-from planner import Problem, plan
+from planner import Plan, Problem, plan
 from planner.optimal import SolverCache
+from planner.planning import plan_optimal
 
 
-def _timed(problem: Problem, cache: SolverCache, repeats: int) -> tuple[list[float], object]:
+def _timed(
+    problem: Problem, cache: SolverCache, repeats: int, fast_paths: bool = True
+) -> tuple[list[float], Plan]:
+    """Warm plans of ``problem`` (its solvers built first), in ms, and the last plan."""
+    plan_optimal(problem, cache=cache, fast_paths=fast_paths)
     times = []
     result = None
     for _ in range(repeats):
         began = time.perf_counter()
-        result = plan(problem, cache=cache)
+        result = plan_optimal(problem, cache=cache, fast_paths=fast_paths)
         times.append(1e3 * (time.perf_counter() - began))
+    assert result is not None
     return times, result
 
 
@@ -41,60 +48,48 @@ def _p95(values: list[float]) -> float:
     return float(np.percentile(values, 95))
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=30, help="warm solves per scene")
-    parser.add_argument("--fields", type=int, default=40, help="random disc fields")
-    parser.add_argument(
-        "--control-repeats", type=int, default=3, help="python-control solves per scene (slow)"
-    )
-    args = parser.parse_args()
+HEADER = (
+    "| scene | cold build | median | p95 | iters | status | cost | certified clearance "
+    "| reference cost | gap | Ipopt alone | fast paths buy | cubic cost | cubic clearance "
+    "| python-control ms | speed-up | python-control cost |"
+)
 
-    print(f"# planner benchmark, {args.repeats} warm solves per scene, medians in ms\n")
-    header = (
-        "| scene | cold build | median | p95 | iters | status | cost | certified clearance "
-        "| reference cost | gap | cubic cost | cubic clearance | python-control ms | "
-        "speed-up | python-control cost |"
-    )
-    print(header)
-    print("|" + "---|" * (header.count("|") - 1))
-    for name, data in named_scenes().items():
-        problem = Problem.from_dict(data)
-        cache = SolverCache()
-        began = time.perf_counter()
-        first = plan(problem, cache=cache)
-        cold = 1e3 * (time.perf_counter() - began)
-        times, result = _timed(problem, cache, args.repeats)
-        median = statistics.median(times)
-        reference = multiple_shooting(problem, result)
-        gap = 100 * (result.cost / reference.cost - 1)
-        cubic = plan(
-            Problem.from_dict({**data, "method": "cubic", "final_time": result.final_time})
-        )
-        fixed = Problem.from_dict({**data, "final_time": result.final_time})
-        fixed_cache = SolverCache()
-        plan(fixed, cache=fixed_cache)
-        fixed_times, fixed_result = _timed(fixed, fixed_cache, args.repeats)
-        pc_times, pc = [], None
-        for _ in range(args.control_repeats):
-            pc = python_control(problem, result.final_time)
-            pc_times.append(pc.wall_time_ms)
-        pc_median = statistics.median(pc_times)
-        fixed_median = statistics.median(fixed_times)
-        clear = result.assessment.certified_lower_bound
-        cubic_clear = cubic.assessment.certified_lower_bound
-        print(
-            f"| {name} | {cold:.0f} | {median:.1f} | {_p95(times):.1f} | "
-            f"{result.solver.iterations} | {result.status} | {result.cost:.4f} | "
-            f"{'-' if clear is None else f'{clear:.4f}'} | {reference.cost:.4f} | "
-            f"{gap:+.2f}% | {cubic.cost:.2f} | "
-            f"{'-' if cubic_clear is None else f'{cubic_clear:.3f}'} | {pc_median:.0f} | "
-            f"{pc_median / fixed_median:.0f}x | {pc.cost:.4f} ({pc.status}; ours fixed-T "
-            f"{fixed_result.cost:.4f}) |"
-        )
-        del first
 
-    fields = random_fields(args.fields)
+def _scene_row(name: str, data: dict, repeats: int, control_repeats: int) -> str:
+    """One scene's row of the table (see the module docstring)."""
+    problem = Problem.from_dict(data)
+    began = time.perf_counter()
+    plan(problem, cache=SolverCache())
+    cold = 1e3 * (time.perf_counter() - began)
+    times, result = _timed(problem, SolverCache(), repeats)
+    median = statistics.median(times)
+    ipopt_median = statistics.median(_timed(problem, SolverCache(), repeats, False)[0])
+    reference = multiple_shooting(problem, result)
+    gap = 100 * (result.cost / reference.cost - 1)
+    cubic = plan(Problem.from_dict({**data, "method": "cubic", "final_time": result.final_time}))
+    fixed_times, fixed_result = _timed(
+        Problem.from_dict({**data, "final_time": result.final_time}), SolverCache(), repeats
+    )
+    pc_runs = [python_control(problem, result.final_time) for _ in range(control_repeats)]
+    pc_median = statistics.median(run.wall_time_ms for run in pc_runs)
+    pc = pc_runs[-1]
+    fixed_median = statistics.median(fixed_times)
+    clear = result.assessment.certified_lower_bound
+    cubic_clear = cubic.assessment.certified_lower_bound
+    return (
+        f"| {name} | {cold:.0f} | {median:.1f} | {_p95(times):.1f} | "
+        f"{result.solver.iterations} | {result.status} | {result.cost:.4f} | "
+        f"{'-' if clear is None else f'{clear:.4f}'} | {reference.cost:.4f} | "
+        f"{gap:+.2f}% | {ipopt_median:.1f} | {ipopt_median / median:.1f}x | "
+        f"{cubic.cost:.2f} | {'-' if cubic_clear is None else f'{cubic_clear:.3f}'} | "
+        f"{pc_median:.0f} | {pc_median / fixed_median:.0f}x | {pc.cost:.4f} ({pc.status}; "
+        f"ours fixed-T {fixed_result.cost:.4f}) |"
+    )
+
+
+def _random_fields_line(count: int) -> str:
+    """Certified share, statuses and warm plan times over the random fields."""
+    fields = random_fields(count)
     cache = SolverCache()
     certified = 0
     times = []
@@ -110,11 +105,27 @@ def main() -> int:
         if result.status in ("optimal", "feasible") and bound is not None and bound >= 0:
             certified += 1
     share = 100 * certified / len(fields)
-    print(
+    return (
         f"\nRandom fields: {len(fields)} fields of 5-15 discs with a path; certified "
         f"collision-free: {certified}/{len(fields)} = {share:.0f}%; statuses {statuses}; "
         f"solve median {statistics.median(times):.1f} ms, p95 {_p95(times):.1f} ms"
     )
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=30, help="warm solves per scene")
+    parser.add_argument("--fields", type=int, default=40, help="random disc fields")
+    parser.add_argument(
+        "--control-repeats", type=int, default=3, help="python-control solves per scene (slow)"
+    )
+    args = parser.parse_args()
+    print(f"# planner benchmark, {args.repeats} warm solves per scene, medians in ms\n")
+    print(HEADER)
+    print("|" + "---|" * (HEADER.count("|") - 1))
+    for name, data in named_scenes().items():
+        print(_scene_row(name, data, args.repeats, args.control_repeats))
+    print(_random_fields_line(args.fields))
     return 0
 
 
