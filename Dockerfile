@@ -11,11 +11,12 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
 RUN useradd --create-home --uid 10001 uniplan
 WORKDIR /app
 
-# Runtime dependencies only: the same install command CI runs, without the test extra.
+# The library and the service with its runtime dependencies only (the service extra); the
+# tools (uniplan/) and the test extra stay out of the image.
 COPY pyproject.toml README.md ./
 COPY planner ./planner
 COPY api ./api
-RUN python -m venv /opt/venv && /opt/venv/bin/pip install .
+RUN python -m venv /opt/venv && /opt/venv/bin/pip install '.[service]'
 ENV PATH=/opt/venv/bin:$PATH
 
 USER uniplan

@@ -24,9 +24,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from api.loopback import LoopbackServer
 from benchmarks.scenes import named_scenes
 from planner import Problem, plan
+from uniplan.loopback import LoopbackServer
 
 
 def _in_process_ms(data: dict, repeats: int) -> float:

@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.scenes import named_scenes, random_fields
 from planner import Problem, interior, plan, planning
 from planner.optimal import SolverCache
-from planner.suites import generate
+from uniplan.suites import generate
 
 
 def main() -> int:

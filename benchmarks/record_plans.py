@@ -22,11 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.scenes import named_scenes, random_fields
 from planner import Problem, plan
-
-try:  # the suites moved from the library to the tools
-    from uniplan.suites import generate
-except ImportError:  # pragma: no cover - the layout before the move
-    from planner.suites import generate  # type: ignore[no-redef]
+from uniplan.suites import generate
 
 
 def scenes(fields: int, suite_seed: int, count: int) -> dict[str, dict[str, Any]]:

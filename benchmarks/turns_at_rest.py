@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from planner import Problem, guess, plan, planning
 from planner.optimal import SolverCache
 from planner.result import INTERIOR_CONVERGED, NEWTON_CONVERGED
-from planner.suites import generate
+from uniplan.suites import generate
 
 
 def _sweep() -> list[dict[str, Any]]:

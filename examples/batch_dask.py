@@ -10,8 +10,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from planner.batch import DaskBackend, run_batch, summarise, summary_table, tasks_for
-from planner.suites import generate
+from uniplan.batch import DaskBackend, run_batch, summarise, summary_table, tasks_for
+from uniplan.suites import generate
 
 if __name__ == "__main__":  # Dask starts worker processes that import this file
     scheduler = sys.argv[1] if len(sys.argv) > 1 else "local"

@@ -11,7 +11,7 @@ import sys
 from contextlib import nullcontext
 
 from api.client import InvalidProblemError, PlannerClient
-from api.loopback import LoopbackServer
+from uniplan.loopback import LoopbackServer
 
 PROBLEM = {
     "start": {"x": 0, "y": 0, "theta": 0},

@@ -12,7 +12,7 @@ import numpy as np
 
 from planner import Problem, plan
 from planner.curve import sample
-from planner.suites import generate
+from uniplan.suites import generate
 
 seed = int(sys.argv[1]) if len(sys.argv) > 1 else 0
 scenario = generate(["random-dense"], seed=seed, count=1)[0]
@@ -36,7 +36,7 @@ gaps = [
 print(f"smallest distance on a 20001-point grid: {np.min(gaps):.4f} m")
 
 try:
-    from planner import plot
+    from uniplan import plot
 except ImportError:
     print("(no picture: pip install -e '.[plot]')")
 else:

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from planner import Problem, plan
-from planner.plot import plan_figure, save
+from uniplan.plot import plan_figure, save
 
 PROBLEM = {
     "start": {"x": 0.0, "y": 0.0, "theta": 0.0},

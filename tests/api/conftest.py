@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from api.loopback import LoopbackServer
 from api.main import create_app
 from api.settings import Settings
+from uniplan.loopback import LoopbackServer
 
 ROOT = Path(__file__).resolve().parents[2]
 SEED = {"start": {"x": 0, "y": 0, "theta": 0}, "goal": {"x": 5, "y": 5, "theta": 0}}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
 import venv
 from pathlib import Path
@@ -22,19 +23,32 @@ def test_dockerfile_shape():
 
 
 def test_dockerfile_install_step_gives_a_working_service(tmp_path: Path):
-    # The RUN line installs the package (runtime extras only) into a fresh venv: do the same.
+    # The COPY lines bring the library and the service, and the RUN line installs them with
+    # the service extra into a fresh venv: do the same, from a copy of what the image holds.
     run = re.search(
-        r"^RUN python -m venv /opt/venv && /opt/venv/bin/pip install \.$", DOCKERFILE, re.M
+        r"^RUN python -m venv /opt/venv && /opt/venv/bin/pip install '\.\[service\]'$",
+        DOCKERFILE,
+        re.M,
     )
     assert run, "the Dockerfile's install step changed: update this test with it"
+    app = tmp_path / "app"
+    app.mkdir()
+    for line in re.findall(r"^COPY (.+)$", DOCKERFILE, re.M):
+        *sources, destination = line.split()
+        for source in sources:
+            target_path = app / destination / (Path(source).name if destination == "./" else "")
+            copy = shutil.copytree if (ROOT / source).is_dir() else shutil.copyfile
+            copy(ROOT / source, target_path)
     target = tmp_path / "venv"
     venv.create(target, with_pip=True)
     python = target / "bin" / "python"
-    subprocess.run([str(python), "-m", "pip", "install", "-q", str(ROOT)], check=True, cwd=tmp_path)
+    subprocess.run([str(python), "-m", "pip", "install", "-q", ".[service]"], check=True, cwd=app)
     # The image's HEALTHCHECK and CMD rely on these imports working from the install alone.
     check = (
         "import api.main, api.__main__, planner, fastapi, uvicorn, pydantic_settings;"
         "import importlib.util as u; assert u.find_spec('pytest') is None;"
+        # Neither the tools nor their extras ship in the service.
+        "assert u.find_spec('uniplan') is None and u.find_spec('matplotlib') is None;"
         # The planning page's files are package data: they must land in the install.
         "from api.routers.page import STATIC_DIR as s;"
         "assert 'site-packages' in str(s), s;"

@@ -9,7 +9,7 @@ import pytest
 
 from planner import Problem, guess, plan
 from planner.optimal import SolverCache
-from planner.suites import generate
+from uniplan.suites import generate
 
 
 def _dijkstra_lengths(weights: np.ndarray, source: int) -> np.ndarray:

@@ -16,10 +16,10 @@ import httpx
 import numpy as np
 import pytest
 
-from api.loopback import free_port
 from planner import Problem, plan
 from planner.flat import wrap_angle
 from tests.conftest import check_png
+from uniplan.loopback import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 UNIPLAN = Path(sys.executable).parent / "uniplan"
@@ -27,7 +27,7 @@ QUICK = ["--start", "0,0,0", "--goal", "5,5,0", "--obstacle", "2.5,2.5,1", "--sa
 
 
 def run(*args: str, stdin: str | None = None, module: bool = False) -> subprocess.CompletedProcess:
-    command = [sys.executable, "-m", "planner"] if module else [str(UNIPLAN)]
+    command = [sys.executable, "-m", "uniplan"] if module else [str(UNIPLAN)]
     return subprocess.run(
         [*command, *args], input=stdin, capture_output=True, text=True, cwd=ROOT, timeout=300
     )
@@ -60,7 +60,7 @@ def test_plan_from_flags_is_the_library_plan(plan_json: dict) -> None:
     assert (traj["x"][-1], traj["y"][-1]) == pytest.approx((5, 5), abs=1e-9)
 
 
-def test_python_m_planner_and_stdin_give_the_same_plan(plan_json: dict) -> None:
+def test_python_m_uniplan_and_stdin_give_the_same_plan(plan_json: dict) -> None:
     problem = {
         "start": {"x": 0, "y": 0, "theta": 0},
         "goal": {"x": 5, "y": 5, "theta": 0},
@@ -274,6 +274,34 @@ def test_plot_flags_write_figures(tmp_path: Path, plan_json: dict) -> None:
     done = run("rollout", str(plan_file), "--initial-error", "0.2,0,0", "--plot", str(picture))
     assert done.returncode == 0, done.stderr
     check_png(picture, (9.0, 4.0), 150)
+
+
+@pytest.mark.parametrize(
+    ("missing", "args", "message"),
+    [
+        ("uvicorn", ["serve"],
+         "serve needs uvicorn, an optional extra: pip install 'uniplan[service]'"),
+        ("distributed", ["bench", "run", "--output", "r.jsonl", "--scheduler", "local"],
+         "--scheduler needs distributed, an optional extra: pip install 'uniplan[batch]'"),
+        ("httpx", ["bench", "run", "--output", "r.jsonl", "--url", "http://127.0.0.1:1"],
+         "--url needs httpx, an optional extra: pip install 'uniplan[batch]'"),
+        ("matplotlib", ["plan", *QUICK, "--output", "plan.json", "--plot", "plan.png"],
+         "uniplan.plot needs matplotlib, an optional extra: pip install 'uniplan[plot]'"),
+    ],
+)  # fmt: skip
+def test_a_missing_extra_is_named_not_a_traceback(
+    tmp_path: Path, missing: str, args: list[str], message: str
+) -> None:
+    code = (
+        f"import sys; sys.modules[{missing!r}] = None\n"
+        f"from uniplan.cli import main\nsys.exit(main({args!r}))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 2
+    assert done.stderr.strip() == f"uniplan: {message}"
+    assert not (tmp_path / "r.jsonl").exists()
 
 
 def test_demo_prints_the_exercise_and_draws_it(tmp_path: Path) -> None:

@@ -1,4 +1,4 @@
-"""planner.plot: every figure writes a PNG of the promised size that is not blank, and
+"""uniplan.plot: every figure writes a PNG of the promised size that is not blank, and
 draws what it says (the exact path, discs true and inflated, the errors it names)."""
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ import matplotlib.pyplot as plt
 from matplotlib.patches import Circle
 
 from planner import Problem, RolloutRequest, curve_from_dict, plan, rollout
-from planner import plot as P
 from planner.curve import sample_normalised
 from tests.conftest import check_png
+from uniplan import plot as P
 
 ROOT = Path(__file__).resolve().parents[2]
 PROBLEM = {
@@ -240,7 +240,7 @@ def test_import_planner_does_not_import_matplotlib():
 def test_missing_matplotlib_names_the_extra():
     code = (
         "import sys; sys.modules['matplotlib'] = None\n"
-        "try:\n    import planner.plot\nexcept ImportError as exc:\n    print(exc)\n"
+        "try:\n    import uniplan.plot\nexcept ImportError as exc:\n    print(exc)\n"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], check=True, cwd=ROOT, capture_output=True, text=True

@@ -35,7 +35,7 @@ try:
     from matplotlib.transforms import offset_copy
 except ImportError as exc:  # pragma: no cover - exercised in a subprocess by the tests
     raise ImportError(
-        "planner.plot needs matplotlib, an optional extra: pip install 'uniplan[plot]'"
+        "uniplan.plot needs matplotlib, an optional extra: pip install 'uniplan[plot]'"
     ) from exc
 
 from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample_normalised
@@ -759,7 +759,7 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
     Two panels of box plots with every record drawn over them, coloured by status: the
     wall time of each record (ms, log scale when it spans more than a decade and a half), and
     ``cost / cubic_cost``, the cost ratio to the cubic baseline at the same final time, for
-    every plan with a cost, as in :func:`planner.batch.summarise` (the colour tells a plan
+    every plan with a cost, as in :func:`uniplan.batch.summarise` (the colour tells a plan
     that breaks a constraint). Records missing a value, or with None, are left out of that
     panel only.
 

@@ -1,4 +1,4 @@
-"""The ``uniplan`` command (also ``python -m planner``).
+"""The ``uniplan`` command (also ``python -m uniplan``).
 
 Subcommands: ``plan``, ``rollout``, ``serve``, ``bench`` (``generate``, ``run``,
 ``summary``) and ``demo``; ``uniplan COMMAND --help`` describes each.
@@ -11,6 +11,7 @@ or ``failed``; it is still written); 2 invalid input, with the bad field named o
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
 import os
@@ -21,7 +22,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from planner.batch import (
+from planner.errors import InvalidProblem
+from planner.planning import plan
+from planner.problem import Problem
+from planner.tracking import RolloutRequest, rollout
+from uniplan.batch import (
     METHODS,
     DaskBackend,
     ProcessBackend,
@@ -36,12 +41,8 @@ from planner.batch import (
     summary_table,
     tasks_for,
 )
-from planner.errors import InvalidProblem
-from planner.export import FORMATS, render
-from planner.planning import plan
-from planner.problem import Problem
-from planner.suites import Scenario, SuiteFormatError, generate, read_suite
-from planner.tracking import RolloutRequest, rollout
+from uniplan.export import FORMATS, render
+from uniplan.suites import Scenario, SuiteFormatError, generate, read_suite
 
 EXIT_UNSAFE = 1
 EXIT_INVALID = 2
@@ -54,6 +55,23 @@ class UsageError(Exception):
 
 def _fail(message: str) -> NoReturn:
     raise UsageError(message)
+
+
+def _require(extra: str, what: str, *modules: str) -> None:
+    """Fail naming the extra to install when ``what`` needs a module that is missing.
+
+    Parameters
+    ----------
+    extra
+        The optional extra that installs the modules (``service``, ``batch``).
+    what
+        What needs them, for the message (``serve``, ``--scheduler``).
+    *modules
+        Top-level modules to look for, without importing them.
+    """
+    for module in modules:
+        if importlib.util.find_spec(module) is None:
+            _fail(f"{what} needs {module}, an optional extra: pip install 'uniplan[{extra}]'")
 
 
 # --- input ---------------------------------------------------------------------------------
@@ -154,10 +172,10 @@ def _write(text: str, output: str | None) -> None:
 
 
 def _save(figure: Any, path: str | Path) -> None:
-    """Write a figure made by :mod:`planner.plot` and free it."""
+    """Write a figure made by :mod:`uniplan.plot` and free it."""
     from matplotlib import pyplot
 
-    from planner import plot
+    from uniplan import plot
 
     plot.save(figure, path)
     pyplot.close(figure)
@@ -170,7 +188,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     document = result.to_dict()
     _write(render(document, args.format, args.frame_id), args.output)
     if args.plot:
-        from planner import plot
+        from uniplan import plot
 
         _save(plot.plan_figure(document, problem), args.plot)
     if result.status in ("optimal", "feasible"):
@@ -223,7 +241,7 @@ def cmd_rollout(args: argparse.Namespace) -> int:
     if args.output:
         _write(render(document, args.format), args.output)
     if args.plot:
-        from planner import plot
+        from uniplan import plot
 
         epsilon = request["controller"]["epsilon"]
         _save(plot.plot_rollout(run, problem=request, epsilon=epsilon)[0].figure, args.plot)
@@ -238,6 +256,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         value = getattr(args, flag)
         if value is not None:
             os.environ[f"UNIPLAN_{flag.upper()}"] = str(value)
+    _require("service", "serve", "fastapi", "uvicorn", "pydantic_settings")
     import uvicorn
 
     from api.settings import get_settings
@@ -314,14 +333,16 @@ def _backend(args: argparse.Namespace) -> DaskBackend | ProcessBackend | Service
     if len(chosen) > 1:
         _fail("--scheduler and --url: choose one backend")
     if args.scheduler:
+        _require("batch", "--scheduler", "distributed")
         return DaskBackend(args.scheduler)
     if args.url:
+        _require("batch", "--url", "httpx", "pydantic")
         return ServiceBackend(args.url, jobs=args.jobs, api_key=args.api_key)
     return ProcessBackend(args.workers)
 
 
 def _write_batch_plots(records: list[dict[str, Any]], folder: str) -> None:
-    from planner import plot
+    from uniplan import plot
 
     out = Path(folder)
     try:
@@ -400,7 +421,7 @@ def cmd_bench_summary(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from planner.demo import run_demo
+    from uniplan.demo import run_demo
 
     run_demo(args.output)
     return 0

@@ -15,8 +15,8 @@ from typing import Any
 from planner.planning import plan
 from planner.problem import Problem
 from planner.result import Plan
-from planner.suites import SEED_DISC, SEED_PROBLEM
 from planner.tracking import RolloutRequest, rollout
+from uniplan.suites import SEED_DISC, SEED_PROBLEM
 
 INITIAL_ERROR = {"x": -0.3, "y": 0.3, "theta": 0.3}  # m, m, rad
 
@@ -100,7 +100,7 @@ def run_demo(picture: str | Path | None = "uniplan-demo.png") -> dict[str, Any]:
 
     if picture is not None:
         try:
-            from planner import plot
+            from uniplan import plot
         except ImportError as exc:
             print(f"\nno picture: {exc}")
         else:
@@ -117,7 +117,7 @@ def demo_figure(optimal: Plan, problem: dict[str, Any], run: Any) -> Any:
     """The plan around the disc, its profiles, and the robot tracking it, side by side."""
     from matplotlib import pyplot
 
-    from planner import plot
+    from uniplan import plot
 
     figure = pyplot.figure(figsize=(15.0, 5.6), layout="constrained")
     left, middle, right = figure.subfigures(1, 3, width_ratios=[1.0, 1.0, 0.9])

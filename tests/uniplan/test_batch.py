@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import planner
-from api.loopback import LoopbackServer, free_port
-from planner.batch import (
+from tests.conftest import check_png
+from uniplan.batch import (
     DaskBackend,
     ProcessBackend,
     RecordsFileError,
@@ -30,14 +30,14 @@ from planner.batch import (
     summary_table,
     tasks_for,
 )
-from planner.suites import (
+from uniplan.loopback import LoopbackServer, free_port
+from uniplan.suites import (
     SuiteFormatError,
     generate,
     parse_suite,
     read_suite,
     write_suite,
 )
-from tests.conftest import check_png
 
 ROOT = Path(__file__).resolve().parents[2]
 UNIPLAN = Path(sys.executable).parent / "uniplan"

@@ -52,7 +52,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from planner.suites import SUITES, Scenario
+from uniplan.suites import SUITES, Scenario
 
 METHODS = ("optimal", "seed", "cubic")
 STOP_GRACE_S = 30.0  # how long a stopped run waits for its running tasks, s
@@ -521,13 +521,13 @@ def _group_order(suite: str, method: str) -> tuple[bool, int, str, int]:
 
 
 def record_order(record: Record) -> tuple[tuple[bool, int, str, int], str]:
-    """Sort key of records: suites in :data:`~planner.suites.SUITES` order, methods in
+    """Sort key of records: suites in :data:`~uniplan.suites.SUITES` order, methods in
     :data:`METHODS` order, then scenario id."""
     return _group_order(record["suite"], record["method"]), record["scenario"]
 
 
 def summarise(records: Iterable[Record]) -> list[SummaryRow]:
-    """One row per (suite, method), suites in :data:`~planner.suites.SUITES` order, then one
+    """One row per (suite, method), suites in :data:`~uniplan.suites.SUITES` order, then one
     ``all`` row per method."""
     groups: dict[tuple[str, str], list[Record]] = {}
     for record in records:
