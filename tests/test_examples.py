@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -33,12 +35,14 @@ def test_obstacle_field_agrees_with_its_own_grid_check(tmp_path: Path) -> None:
     assert 0 <= proven <= sampled + 1e-4  # printed to 4 decimals
 
 
+@pytest.mark.service
 def test_client_against_a_server_it_starts(tmp_path: Path) -> None:
     out = run_example("client_server.py", cwd=tmp_path)
     assert ": optimal, T_f = " in out
     assert "refused with 422: [('start', 'lies inside obstacle 0" in out
 
 
+@pytest.mark.slow
 def test_batch_on_a_dask_local_cluster(tmp_path: Path) -> None:
     out = run_example("batch_dask.py", "local", "1", cwd=tmp_path)
     assert "7 planned now, 0 already done" in out

@@ -49,6 +49,7 @@ def keyed_server():
     s.stop()
 
 
+@pytest.mark.service
 def test_sync_client_against_a_real_server(keyed_server):
     with PlannerClient(keyed_server.url, api_key="s3cret") as client:
         plan = client.plan({**SEED, "obstacles": [DISC]})
@@ -60,6 +61,7 @@ def test_sync_client_against_a_real_server(keyed_server):
         assert info.value.errors[0].field == "limits.v_max"
 
 
+@pytest.mark.service
 def test_wrong_or_missing_key_is_unauthorized(keyed_server):
     for key in (None, "wrong"):
         with (

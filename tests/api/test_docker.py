@@ -8,6 +8,8 @@ import subprocess
 import venv
 from pathlib import Path
 
+import pytest
+
 from tests.api.conftest import ROOT
 
 DOCKERFILE = (ROOT / "Dockerfile").read_text()
@@ -22,6 +24,7 @@ def test_dockerfile_shape():
     assert "[test]" not in DOCKERFILE  # runtime dependencies only
 
 
+@pytest.mark.slow
 def test_dockerfile_install_step_gives_a_working_service(tmp_path: Path):
     # The COPY lines bring the library and the service, and the RUN line installs them with
     # the service extra into a fresh venv: do the same, from a copy of what the image holds.

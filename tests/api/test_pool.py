@@ -8,6 +8,7 @@ import math
 import os
 import signal
 
+import pytest
 import uvloop
 
 from api.pool import SolverPool
@@ -49,6 +50,7 @@ def test_large_answers_under_uvloop_leave_every_worker_alive():
     assert answered == 12 and set(lengths) == {10001}
 
 
+@pytest.mark.slow
 def test_a_stopped_worker_is_replaced_at_the_deadline_and_the_loop_stays_free():
     # SIGSTOP freezes the worker mid-job; the deadline must still fire (the loop never waits
     # on a pipe), the frozen process be ended, and its replacement serve.

@@ -6,6 +6,7 @@ import asyncio
 import time
 
 import httpx
+import pytest
 import schemathesis
 from hypothesis import HealthCheck, given, settings
 from schemathesis.checks import not_a_server_error
@@ -13,6 +14,8 @@ from schemathesis.specs.openapi.checks import ignored_auth, positive_data_accept
 
 from api.models import Plan
 from tests.api.conftest import DISC, SEED
+
+pytestmark = pytest.mark.service
 
 
 def test_fuzzing_finds_no_5xx_and_no_schema_breach(server):

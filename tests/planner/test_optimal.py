@@ -224,6 +224,7 @@ def test_fixed_and_bounded_final_time(seed_problem_dict):
     assert fixed.cost > plan(Problem.from_dict(seed_problem_dict)).cost
 
 
+@pytest.mark.slow
 def test_walled_off_goal_is_reported_not_faked():
     ring = [
         {"x": 5 + 1.6 * math.cos(a), "y": 5 + 1.6 * math.sin(a), "radius": 0.75}

@@ -139,6 +139,7 @@ def _assert_same_results(expected: list[dict], actual: list[dict]) -> None:
                 assert other[field] == pytest.approx(record[field], rel=0, abs=1e-6), (key, field)
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_records(
     small_suite: Path, process_records: list[dict], tmp_path: Path
 ) -> None:
@@ -156,6 +157,7 @@ def test_dask_local_cluster_gives_the_same_records(
     assert {r["worker"] for r in records} <= workers
 
 
+@pytest.mark.service
 def test_service_gives_the_same_records(
     small_suite: Path, process_records: list[dict], tmp_path: Path
 ) -> None:
@@ -170,6 +172,7 @@ def test_service_gives_the_same_records(
     assert broken["status"] == "invalid" and "start" in broken["error"]
 
 
+@pytest.mark.slow
 def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
     suite, out = tmp_path / "suite.jsonl", tmp_path / "records.jsonl"
     write_suite(suite, generate(["random-dense"], seed=1, count=16))
@@ -238,6 +241,7 @@ def test_bench_run_refuses_bad_flags_naming_them(tmp_path: Path) -> None:
     assert done.returncode == 2 and "suite.jsonl:1: scenario.format: 9" in done.stderr
 
 
+@pytest.mark.service
 def test_service_deadline_is_recorded_as_timeout(tmp_path: Path) -> None:
     # A walled-off goal with heavy options: every attempt runs to Ipopt's iteration cap, far
     # past the server's 1 s deadline, so the service answers 504 and the record says timeout.
@@ -412,6 +416,7 @@ def test_a_method_named_twice_runs_once() -> None:
     assert [t.key for t in tasks] == [("seed/000", "cubic"), ("seed/001", "cubic")]
 
 
+@pytest.mark.slow
 def test_an_unreachable_service_stops_the_batch_and_records_nothing(tmp_path: Path) -> None:
     out = tmp_path / "records.jsonl"
     url = f"http://127.0.0.1:{free_port()}"  # nothing listens there

@@ -201,6 +201,7 @@ def test_rollout_errors_name_the_field(tmp_path: Path, plan_json: dict) -> None:
     assert done.returncode == 2 and "plan.flat_outputs" in done.stderr
 
 
+@pytest.mark.service
 def test_serve_answers_on_the_given_port_and_opens_the_page(tmp_path: Path) -> None:
     port = free_port()
     opened = tmp_path / "opened.txt"
@@ -263,6 +264,7 @@ def test_help_everywhere() -> None:
         assert "usage: uniplan" in done.stdout
 
 
+@pytest.mark.slow
 def test_plot_flags_write_figures(tmp_path: Path, plan_json: dict) -> None:
     picture = tmp_path / "plan.png"
     done = run("plan", *QUICK, "--plot", str(picture))
@@ -304,6 +306,7 @@ def test_a_missing_extra_is_named_not_a_traceback(
     assert not (tmp_path / "r.jsonl").exists()
 
 
+@pytest.mark.slow
 def test_demo_prints_the_exercise_and_draws_it(tmp_path: Path) -> None:
     picture = tmp_path / "demo.png"
     done = run("demo", "--output", str(picture))
@@ -317,6 +320,7 @@ def test_demo_prints_the_exercise_and_draws_it(tmp_path: Path) -> None:
     check_png(picture, (15.0, 5.6), 150)
 
 
+@pytest.mark.slow
 def test_negative_values_need_no_equals_sign_and_theta_defaults_to_zero() -> None:
     done = run("plan", "--start", "-1,0", "--goal", "-4,2,3", "--obstacle", "-2,1,0.5",
                "--samples", "3")  # fmt: skip
