@@ -25,7 +25,7 @@ from benchmarks.scenes import named_scenes, random_fields
 from planner import Problem, interior
 from planner.optimal import SolverCache
 from planner.planning import plan_optimal
-from planner.suites import generate
+from uniplan.suites import generate
 
 
 def main() -> int:

@@ -30,7 +30,7 @@ import planner.newton
 from planner import Problem, guess, plan, planning
 from planner.optimal import SolverCache
 from planner.result import INTERIOR_CONVERGED, NEWTON_CONVERGED
-from planner.suites import generate
+from uniplan.suites import generate
 
 
 def _sweep() -> list[dict[str, Any]]:
