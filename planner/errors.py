@@ -27,3 +27,9 @@ class InvalidProblem(ValueError):
     def field(self) -> str:
         """The first bad field."""
         return self.errors[0].field
+
+
+def raise_if_any(errors: list[FieldError]) -> None:
+    """Raise :class:`InvalidProblem` listing ``errors``, if there are any."""
+    if errors:
+        raise InvalidProblem(errors)

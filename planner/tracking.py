@@ -31,16 +31,19 @@ plan's final time on the grid (see :func:`time_grid`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from planner import schema
 from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample
-from planner.errors import FieldError, InvalidProblem
+from planner.errors import FieldError, InvalidProblem, raise_if_any
 from planner.flat import wrap_angle
-from planner.problem import MAX_OBSTACLES, Disc
+from planner.problem import Disc
+from planner.schema import CONTROLLER, NOISE, ROLLOUT, ROLLOUT_LIMITS
 
 FloatArray = NDArray[np.float64]
 
@@ -84,8 +87,8 @@ class FeedbackLinearization:
         K of the outer loop, 1/s (>= 0): the P error decays as exp(-K t).
     """
 
-    epsilon: float = 0.1
-    gain: float = 2.0
+    epsilon: float = CONTROLLER["epsilon"].default
+    gain: float = CONTROLLER["gain"].default
 
     def point(self, x: float, y: float, theta: float) -> tuple[float, float]:
         """Point P of a pose, m."""
@@ -128,9 +131,9 @@ class Noise:
     seed : int
     """
 
-    position_std: float = 0.0
-    heading_std: float = 0.0
-    seed: int = 0
+    position_std: float = NOISE["position_std"].default
+    heading_std: float = NOISE["heading_std"].default
+    seed: int = NOISE["seed"].default
 
 
 @dataclass(frozen=True)
@@ -162,19 +165,19 @@ class RolloutRequest:
     curve: BezierCurve | MonomialCurve
     controller: FeedbackLinearization = field(default_factory=FeedbackLinearization)
     initial_error: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    dt: float = 0.01
-    sample_time: float | None = None
-    duration: float | None = None
+    dt: float = ROLLOUT["dt"].default
+    sample_time: float | None = ROLLOUT["sample_time"].default
+    duration: float | None = ROLLOUT["duration"].default
     noise: Noise = field(default_factory=Noise)
-    v_max: float | None = None
-    omega_max: float | None = None
+    v_max: float | None = ROLLOUT_LIMITS["v_max"].default
+    omega_max: float | None = ROLLOUT_LIMITS["omega_max"].default
     obstacles: tuple[Disc, ...] = ()
-    robot_radius: float = 0.0
+    robot_radius: float = ROLLOUT["robot_radius"].default
 
     def __post_init__(self) -> None:
-        errors = _check(self)
-        if errors:
-            raise InvalidProblem(errors)
+        # Built in Python: its numbers are read against the same table as the wire's.
+        _, errors = schema.read(ROLLOUT, _wire_view(self))
+        raise_if_any(errors or _conflicts(self))
 
     @property
     def total_time(self) -> float:
@@ -200,8 +203,42 @@ class RolloutRequest:
 
     @classmethod
     def from_dict(cls, data: Any) -> RolloutRequest:
-        """Build from the contract's Rollout request JSON; raises InvalidProblem."""
-        return _parse(data)
+        """Build from the contract's Rollout request JSON.
+
+        Raises
+        ------
+        InvalidProblem
+            Naming every bad field (``dt``, ``plan.flat_outputs``, ``obstacles.0.radius``).
+        """
+        if not isinstance(data, dict):
+            raise InvalidProblem(FieldError("body", "must be an object"))
+        values, errors = schema.read(ROLLOUT, {k: v for k, v in data.items() if k != "plan"})
+        if "plan" not in data:
+            errors.insert(0, FieldError("plan", "field required"))
+            raise InvalidProblem(errors)
+        try:
+            curve = curve_of_plan(data["plan"])
+        except InvalidProblem as exc:
+            raise InvalidProblem(exc.errors + errors) from None
+        raise_if_any(errors)
+        return cls.from_valid_fields(curve=curve, **_fields_of(values))
+
+    @classmethod
+    def from_valid_fields(cls, **fields: Any) -> RolloutRequest:
+        """Build from dataclass fields whose every number already meets ``planner.schema``.
+
+        For a caller that has checked the numbers against the same tables (the service's
+        pydantic models do): only what the tables cannot say is checked here, the step and
+        the controller's period against the plan and the gain, and the step budget.
+
+        Raises
+        ------
+        InvalidProblem
+            Naming the field to change (``dt``, ``controller.gain``, ``duration``, ...).
+        """
+        request = schema.without_checks(cls, fields)
+        raise_if_any(_conflicts(request))
+        return request
 
 
 @dataclass(frozen=True)
@@ -268,83 +305,167 @@ def rollout(request: RolloutRequest, controller: Controller | None = None) -> Ro
     """
     law: Controller = request.controller if controller is None else controller
     t = time_grid(request.curve.final_time, request.total_time, request.dt)
-    steps = t.size - 1
-    # The reference at every step and midpoint, from the exact flat outputs.
-    # One-sided at the plan's end: a step that starts at T already sees the held pose.
-    ref_grid = _reference(request.curve, t)
-    ref_start = _reference(request.curve, t[:-1], leaving=True)
-    ref_mid = _reference(request.curve, 0.5 * (t[:-1] + t[1:]))
+    plan = _PlanOnGrid.of(request.curve, t)
+    state, inputs, saturated = _simulate(request, law, t, plan)
+    reference = np.stack(plan.grid)
+    p_error = _p_error(request.controller.epsilon, state, reference)
+    metrics = _metrics(state, reference, inputs, saturated, p_error)
+    metrics["min_clearance"] = _min_clearance(state, request.obstacles, request.robot_radius)
+    state[2] = wrap_angle(state[2])
+    reference[2] = wrap_angle(reference[2])
+    return Rollout(t, state, reference, inputs, p_error, saturated, metrics)
 
-    def ref_at(k: int, where: str) -> ReferencePoint:
-        if where == "start":
-            return ReferencePoint(*(float(r[k]) for r in ref_start))
-        source = ref_mid if where == "mid" else ref_grid
+
+#: RK4's stages: the fraction of the step, the grid step (0 or 1 past the current) and where
+#: on the step the reference is taken.
+_STAGES = ((0.0, 0, "start"), (0.5, 0, "mid"), (0.5, 0, "mid"), (1.0, 1, "end"))
+
+
+@dataclass(frozen=True)
+class _PlanOnGrid:
+    """The plan (x, y, theta, v, omega) at every grid point, step start and step midpoint.
+
+    At a step's start it is one-sided at the plan's end: a step that starts at T already sees
+    the pose held at rest.
+    """
+
+    grid: tuple[FloatArray, ...]
+    start: tuple[FloatArray, ...]
+    mid: tuple[FloatArray, ...]
+
+    @classmethod
+    def of(cls, curve: BezierCurve | MonomialCurve, t: FloatArray) -> _PlanOnGrid:
+        return cls(
+            _reference(curve, t),
+            _reference(curve, t[:-1], leaving=True),
+            _reference(curve, 0.5 * (t[:-1] + t[1:])),
+        )
+
+    def at(self, k: int, where: str) -> ReferencePoint:
+        source = self.start if where == "start" else self.mid if where == "mid" else self.grid
         return ReferencePoint(*(float(r[k]) for r in source))
 
+
+def _simulate(
+    request: RolloutRequest, law: Controller, t: FloatArray, plan: _PlanOnGrid
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """RK4 of the closed loop: the states, and the inputs applied at each step's start."""
+    steps = t.size - 1
     dx, dy, dtheta = request.initial_error
     state = np.zeros((3, steps + 1))
-    state[:, 0] = (ref_grid[0][0] + dx, ref_grid[1][0] + dy, ref_grid[2][0] + dtheta)
+    state[:, 0] = (plan.grid[0][0] + dx, plan.grid[1][0] + dy, plan.grid[2][0] + dtheta)
     inputs = np.zeros((2, steps + 1))
     saturated = np.zeros(steps + 1, dtype=bool)
-    rng = np.random.default_rng(request.noise.seed)
-    noise = request.noise
-    noisy = noise.position_std > 0 or noise.heading_std > 0
     hold_every = (
         None if request.sample_time is None else max(1, round(request.sample_time / request.dt))
     )
-    held: tuple[float, float, bool] = (0.0, 0.0, False)
-
-    def command(
-        x: float, y: float, theta: float, ref: ReferencePoint, offset: tuple[float, float, float]
-    ) -> tuple[float, float, bool]:
-        v, omega = law(x + offset[0], y + offset[1], theta + offset[2], ref)
-        return _saturate(v, omega, request.v_max, request.omega_max)
-
+    loop = _Loop(law, plan, request.v_max, request.omega_max)
+    held: tuple[float, float, bool] | None = None
+    offsets = _measurement_offsets(request.noise)
     for k in range(steps):
-        h = t[k + 1] - t[k]
-        offset = (
-            (
-                rng.normal(0, noise.position_std),
-                rng.normal(0, noise.position_std),
-                rng.normal(0, noise.heading_std),
-            )
-            if noisy
-            else (0.0, 0.0, 0.0)
-        )
+        offset = next(offsets)
         x, y, theta = state[:, k]
         if hold_every is not None and k % hold_every == 0:
-            held = command(x, y, theta, ref_at(k, "start"), offset)  # sample, hold until next
-        # RK4 on x' = v cos theta, y' = v sin theta, theta' = omega.
-        slopes: list[tuple[float, float, float]] = []
-        probe = (x, y, theta)
-        stages = ((0.0, k, "start"), (0.5, k, "mid"), (0.5, k, "mid"), (1.0, k + 1, "end"))
-        for stage, (frac, index, where) in enumerate(stages):
-            if stage > 0:
-                prev = slopes[-1]
-                probe = (x + frac * h * prev[0], y + frac * h * prev[1], theta + frac * h * prev[2])
-            if hold_every is None:
-                v, omega, clipped = command(*probe, ref_at(index, where), offset)
-            else:
-                v, omega, clipped = held
-            if stage == 0:
-                inputs[:, k] = (v, omega)
-                saturated[k] = clipped
-            slopes.append((v * math.cos(probe[2]), v * math.sin(probe[2]), omega))
+            held = loop.command((x, y, theta), k, "start", offset)  # sample, hold until next
+        h = t[k + 1] - t[k]
+        slopes, (v, omega, clipped) = _rk4_slopes((x, y, theta), h, loop, k, offset, held)
+        inputs[:, k] = (v, omega)
+        saturated[k] = clipped
         for i in range(3):
             state[i, k + 1] = state[i, k] + h / 6 * (
                 slopes[0][i] + 2 * slopes[1][i] + 2 * slopes[2][i] + slopes[3][i]
             )
     inputs[:, -1] = inputs[:, -2]
     saturated[-1] = saturated[-2]
-    reference = np.stack(ref_grid)
-    eps = request.controller.epsilon
-    px = state[0] + eps * np.cos(state[2])
-    py = state[1] + eps * np.sin(state[2])
-    rpx = reference[0] + eps * np.cos(reference[2])
-    rpy = reference[1] + eps * np.sin(reference[2])
-    p_error = np.hypot(rpx - px, rpy - py)
+    return state, inputs, saturated
+
+
+@dataclass(frozen=True)
+class _Loop:
+    """The tracking law in the loop: a measured pose in, a saturated command out."""
+
+    law: Controller
+    plan: _PlanOnGrid
+    v_max: float | None
+    omega_max: float | None
+
+    def command(
+        self,
+        pose: tuple[float, float, float],
+        k: int,
+        where: str,
+        offset: tuple[float, float, float],
+    ) -> tuple[float, float, bool]:
+        """(v, omega, whether clipped) at pose, measured with offset, against step k's plan."""
+        x, y, theta = pose
+        v, omega = self.law(x + offset[0], y + offset[1], theta + offset[2], self.plan.at(k, where))
+        return _saturate(v, omega, self.v_max, self.omega_max)
+
+
+def _measurement_offsets(noise: Noise) -> Iterator[tuple[float, float, float]]:
+    """The offset of the measured pose from the true one at each step, m, m, rad."""
+    rng = np.random.default_rng(noise.seed)
+    noisy = noise.position_std > 0 or noise.heading_std > 0
+    while True:
+        if noisy:
+            yield (
+                rng.normal(0, noise.position_std),
+                rng.normal(0, noise.position_std),
+                rng.normal(0, noise.heading_std),
+            )
+        else:
+            yield (0.0, 0.0, 0.0)
+
+
+def _rk4_slopes(
+    pose: tuple[float, float, float],
+    h: float,
+    loop: _Loop,
+    k: int,
+    offset: tuple[float, float, float],
+    held: tuple[float, float, bool] | None,
+) -> tuple[list[tuple[float, float, float]], tuple[float, float, bool]]:
+    """Slopes of x' = v cos theta, y' = v sin theta, theta' = omega at RK4's four stages.
+
+    The command is the loop's at every stage, or ``held`` throughout for a digital
+    controller. Returns the slopes and the first stage's command (the input applied at step
+    k, s long ``h``).
+    """
+    x, y, theta = pose
+    slopes: list[tuple[float, float, float]] = []
+    first: tuple[float, float, bool] = (0.0, 0.0, False)
+    probe = pose
+    for stage, (frac, ahead, where) in enumerate(_STAGES):
+        if stage > 0:
+            prev = slopes[-1]
+            probe = (x + frac * h * prev[0], y + frac * h * prev[1], theta + frac * h * prev[2])
+        v, omega, clipped = loop.command(probe, k + ahead, where, offset) if held is None else held
+        if stage == 0:
+            first = (v, omega, clipped)
+        slopes.append((v * math.cos(probe[2]), v * math.sin(probe[2]), omega))
+    return slopes, first
+
+
+def _p_error(epsilon: float, state: FloatArray, reference: FloatArray) -> FloatArray:
+    """|p_P,ref - p_P| at each instant, m: the error of the controlled point P."""
+    px = state[0] + epsilon * np.cos(state[2])
+    py = state[1] + epsilon * np.sin(state[2])
+    rpx = reference[0] + epsilon * np.cos(reference[2])
+    rpy = reference[1] + epsilon * np.sin(reference[2])
+    return np.hypot(rpx - px, rpy - py)
+
+
+def _metrics(
+    state: FloatArray,
+    reference: FloatArray,
+    inputs: FloatArray,
+    saturated: NDArray[np.bool_],
+    p_error: FloatArray,
+) -> dict[str, float | None]:
+    """The contract's metrics (m, rad, m/s, rad/s), but the clearance."""
     heading_error = wrap_angle(state[2] - reference[2])
-    metrics: dict[str, float | None] = {
+    steps = state.shape[1] - 1
+    return {
         "max_position_error": float(p_error.max()),
         "rms_position_error": float(np.sqrt(np.mean(p_error**2))),
         "final_position_error": float(p_error[-1]),
@@ -357,14 +478,18 @@ def rollout(request: RolloutRequest, controller: Controller | None = None) -> Ro
         "saturated_fraction": float(saturated[:-1].mean()) if steps else 0.0,
         "min_clearance": None,
     }
-    if request.obstacles:
-        radii = np.array([d.radius + request.robot_radius for d in request.obstacles])
-        centres = np.array([[d.x, d.y] for d in request.obstacles])
-        dist = np.hypot(state[0][None] - centres[:, :1], state[1][None] - centres[:, 1:])
-        metrics["min_clearance"] = float((dist - radii[:, None]).min())
-    state[2] = wrap_angle(state[2])
-    reference[2] = wrap_angle(reference[2])
-    return Rollout(t, state, reference, inputs, p_error, saturated, metrics)
+
+
+def _min_clearance(
+    state: FloatArray, obstacles: tuple[Disc, ...], robot_radius: float
+) -> float | None:
+    """The tracked path's least distance to an inflated disc, m; None without discs."""
+    if not obstacles:
+        return None
+    radii = np.array([d.radius + robot_radius for d in obstacles])
+    centres = np.array([[d.x, d.y] for d in obstacles])
+    dist = np.hypot(state[0][None] - centres[:, :1], state[1][None] - centres[:, 1:])
+    return float((dist - radii[:, None]).min())
 
 
 def time_grid(final_time: float, total: float, dt: float) -> FloatArray:
@@ -411,199 +536,101 @@ def _reference(
 # --- validation ----------------------------------------------------------------------------
 
 
-def _finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+def curve_of_plan(plan: Any) -> BezierCurve | MonomialCurve:
+    """The exact curve of a Plan JSON (its ``final_time`` and ``flat_outputs``).
+
+    Raises
+    ------
+    InvalidProblem
+        On ``plan`` or ``plan.flat_outputs``, if the plan holds no sane curve.
+    """
+    if plan is None:
+        plan = {}
+    if not isinstance(plan, dict):
+        raise InvalidProblem(FieldError("plan", "must be an object"))
+    flat_outputs = plan.get("flat_outputs")
+    if not isinstance(flat_outputs, dict):
+        raise InvalidProblem(FieldError("plan.flat_outputs", "field required (an object)"))
+    final_time = plan.get("final_time", flat_outputs.get("final_time"))
+    try:
+        return curve_from_dict({**flat_outputs, "final_time": final_time})
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InvalidProblem(FieldError("plan.flat_outputs", str(exc))) from None
 
 
-def _check(r: RolloutRequest) -> list[FieldError]:
-    errors: list[FieldError] = []
+def _fields_of(values: dict[str, Any]) -> dict[str, Any]:
+    """The dataclass fields (but the curve) of a request read by :func:`planner.schema.read`."""
+    error = values["initial_error"]
+    return {
+        "controller": FeedbackLinearization(**values["controller"]),
+        "initial_error": (error["x"], error["y"], error["theta"]),
+        "dt": values["dt"],
+        "sample_time": values["sample_time"],
+        "duration": values["duration"],
+        "noise": Noise(**values["noise"]),
+        "v_max": values["limits"]["v_max"],
+        "omega_max": values["limits"]["omega_max"],
+        "obstacles": tuple(Disc(**d) for d in values["obstacles"]),
+        "robot_radius": values["robot_radius"],
+    }
 
-    def fail(path: str, message: str) -> None:
-        errors.append(FieldError(path, message))
 
-    c = r.controller
-    if not _finite(c.epsilon):
-        fail("controller.epsilon", "must be a finite number")
-    elif c.epsilon <= 0:
-        fail("controller.epsilon", "must be > 0 (P must lie ahead of the wheel point)")
-    if not _finite(c.gain):
-        fail("controller.gain", "must be a finite number")
-    elif c.gain < 0:
-        fail("controller.gain", "must be >= 0")
-    for i, name in enumerate(("x", "y", "theta")):
-        if not _finite(r.initial_error[i]):
-            fail(f"initial_error.{name}", "must be a finite number")
-    final_time = r.curve.final_time
-    if not _finite(r.dt):
-        fail("dt", "must be a finite number")
-    elif r.dt <= 0:
-        fail("dt", "must be > 0")
-    elif r.dt > MAX_DT_FRACTION * final_time:
-        fail(
-            "dt",
-            f"too large for the plan: at most {MAX_DT_FRACTION:g} x its final time "
-            f"({MAX_DT_FRACTION * final_time:.4g} s)",
-        )
-    elif _finite(c.gain) and c.gain * r.dt > MAX_GAIN_STEP:
-        fail(
-            "controller.gain",
-            f"gain x dt = {c.gain * r.dt:.3g} is past RK4's stable range "
-            f"(at most {MAX_GAIN_STEP:g}): lower the gain or dt",
-        )
-    if r.sample_time is not None:
-        if not _finite(r.sample_time):
-            fail("sample_time", "must be a finite number or null")
-        elif _finite(r.dt) and r.dt > 0 and r.sample_time < r.dt:
-            fail("sample_time", "must be >= dt")
-        elif _finite(c.gain) and c.gain * r.sample_time > MAX_GAIN_STEP:
-            fail(
-                "sample_time",
-                f"gain x sample_time = {c.gain * r.sample_time:.3g}: a held "
-                f"command is unstable past {MAX_GAIN_STEP:g}",
-            )
-    if r.duration is not None:
-        if not _finite(r.duration):
-            fail("duration", "must be a finite number or null")
-        elif r.duration <= 0:
-            fail("duration", "must be > 0")
-    for name in ("position_std", "heading_std"):
-        value = getattr(r.noise, name)
-        if not _finite(value):
-            fail(f"noise.{name}", "must be a finite number")
-        elif value < 0:
-            fail(f"noise.{name}", "must be >= 0")
-    if isinstance(r.noise.seed, bool) or not isinstance(r.noise.seed, int) or r.noise.seed < 0:
-        fail("noise.seed", "must be a non-negative integer")
-    for name in ("v_max", "omega_max"):
-        value = getattr(r, name)
-        if value is None:
-            continue
-        if not _finite(value):
-            fail(f"limits.{name}", "must be a finite number or null")
-        elif value <= 0:
-            fail(f"limits.{name}", "must be > 0 (null means no limit)")
-    if len(r.obstacles) > MAX_OBSTACLES:
-        fail("obstacles", f"at most {MAX_OBSTACLES} discs")
-    for i, d in enumerate(r.obstacles[:MAX_OBSTACLES]):
-        for key in ("x", "y", "radius"):
-            if not _finite(getattr(d, key)):
-                fail(f"obstacles.{i}.{key}", "must be a finite number")
-        if _finite(d.radius) and d.radius <= 0:
-            fail(f"obstacles.{i}.radius", "must be > 0")
-    if not _finite(r.robot_radius) or r.robot_radius < 0:
-        fail("robot_radius", "must be a finite number >= 0")
+def _wire_view(r: RolloutRequest) -> dict[str, Any]:
+    """The request in the contract's shape, but its plan, for :func:`planner.schema.read`."""
+    return {
+        "controller": {"epsilon": r.controller.epsilon, "gain": r.controller.gain},
+        "initial_error": dict(zip(("x", "y", "theta"), r.initial_error, strict=True)),
+        "dt": r.dt,
+        "sample_time": r.sample_time,
+        "duration": r.duration,
+        "noise": asdict(r.noise),
+        "limits": {"v_max": r.v_max, "omega_max": r.omega_max},
+        "obstacles": [asdict(d) for d in r.obstacles],
+        "robot_radius": r.robot_radius,
+    }
+
+
+def _conflicts(r: RolloutRequest) -> list[FieldError]:
+    """Numbers valid one by one that do not go together, then the step budget."""
+    errors = _step_conflicts(r) + _period_conflicts(r)
     if not errors and r.steps > MAX_STEPS:
-        fail(
-            "duration",
-            f"the rollout would take {r.steps} steps; at most {MAX_STEPS} "
-            "(raise dt or shorten duration)",
+        errors.append(
+            FieldError(
+                "duration",
+                f"the rollout would take {r.steps} steps; at most {MAX_STEPS} "
+                "(raise dt or shorten duration)",
+            )
         )
     return errors
 
 
-def _parse(data: Any) -> RolloutRequest:
-    errors: list[FieldError] = []
-
-    def obj(value: Any, path: str) -> dict[str, Any]:
-        if value is None:
-            return {}
-        if not isinstance(value, dict):
-            errors.append(FieldError(path, "must be an object"))
-            return {}
-        return value
-
-    def num(source: dict[str, Any], key: str, path: str, default: Any) -> Any:
-        value = source.get(key, default)
-        if value is None:
-            return default
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            errors.append(FieldError(path, "must be a number"))
-            return default if default is not None else math.nan
-        try:
-            return float(value)
-        except OverflowError:
-            errors.append(FieldError(path, "must be a finite number"))
-            return default if default is not None else math.nan
-
-    top = obj(data, "body")
-    known = {
-        "plan",
-        "controller",
-        "initial_error",
-        "dt",
-        "sample_time",
-        "duration",
-        "noise",
-        "limits",
-        "obstacles",
-        "robot_radius",
-        "timeout_s",
-    }
-    for key in top:
-        if key not in known:
-            errors.append(FieldError(key, "unknown field"))
-    plan_obj = obj(top.get("plan"), "plan")
-    curve = None
-    if "plan" not in top:
-        errors.append(FieldError("plan", "field required"))
-    else:
-        flat_outputs = plan_obj.get("flat_outputs")
-        if not isinstance(flat_outputs, dict):
-            errors.append(FieldError("plan.flat_outputs", "field required (an object)"))
-        else:
-            try:
-                curve = curve_from_dict(
-                    {
-                        **flat_outputs,
-                        "final_time": plan_obj.get("final_time", flat_outputs.get("final_time")),
-                    }
-                )
-            except (KeyError, TypeError, ValueError) as exc:
-                errors.append(FieldError("plan.flat_outputs", str(exc)))
-    ctrl = obj(top.get("controller"), "controller")
-    init = obj(top.get("initial_error"), "initial_error")
-    noise = obj(top.get("noise"), "noise")
-    limits = obj(top.get("limits"), "limits")
-    discs = []
-    raw = top.get("obstacles") or []
-    if not isinstance(raw, list):
-        errors.append(FieldError("obstacles", "must be a list"))
-        raw = []
-    for i, item in enumerate(raw[: MAX_OBSTACLES + 1]):
-        d = obj(item, f"obstacles.{i}")
-        discs.append(
-            Disc(
-                num(d, "x", f"obstacles.{i}.x", math.nan),
-                num(d, "y", f"obstacles.{i}.y", math.nan),
-                num(d, "radius", f"obstacles.{i}.radius", math.nan),
-            )
+def _step_conflicts(r: RolloutRequest) -> list[FieldError]:
+    """dt against the plan's length, and the gain against RK4's stable range."""
+    limit = MAX_DT_FRACTION * r.curve.final_time
+    if r.dt > limit:
+        message = (
+            f"too large for the plan: at most {MAX_DT_FRACTION:g} x its final time ({limit:.4g} s)"
         )
-    seed = noise.get("seed", 0)
-    if isinstance(seed, float) and seed.is_integer():
-        seed = int(seed)
-    fields = {
-        "controller": FeedbackLinearization(
-            num(ctrl, "epsilon", "controller.epsilon", 0.1),
-            num(ctrl, "gain", "controller.gain", 2.0),
-        ),
-        "initial_error": (
-            num(init, "x", "initial_error.x", 0.0),
-            num(init, "y", "initial_error.y", 0.0),
-            num(init, "theta", "initial_error.theta", 0.0),
-        ),
-        "dt": num(top, "dt", "dt", 0.01),
-        "sample_time": num(top, "sample_time", "sample_time", None),
-        "duration": num(top, "duration", "duration", None),
-        "noise": Noise(
-            num(noise, "position_std", "noise.position_std", 0.0),
-            num(noise, "heading_std", "noise.heading_std", 0.0),
-            seed,
-        ),
-        "v_max": num(limits, "v_max", "limits.v_max", None),
-        "omega_max": num(limits, "omega_max", "limits.omega_max", None),
-        "obstacles": tuple(discs),
-        "robot_radius": num(top, "robot_radius", "robot_radius", 0.0),
-    }
-    if errors or curve is None:
-        raise InvalidProblem(errors or [FieldError("plan", "invalid plan")])
-    return RolloutRequest(curve=curve, **fields)
+        return [FieldError("dt", message)]
+    if r.controller.gain * r.dt > MAX_GAIN_STEP:
+        message = (
+            f"gain x dt = {r.controller.gain * r.dt:.3g} is past RK4's stable range "
+            f"(at most {MAX_GAIN_STEP:g}): lower the gain or dt"
+        )
+        return [FieldError("controller.gain", message)]
+    return []
+
+
+def _period_conflicts(r: RolloutRequest) -> list[FieldError]:
+    """A digital controller's period against dt and the gain."""
+    if r.sample_time is None:
+        return []
+    if r.sample_time < r.dt:
+        return [FieldError("sample_time", "must be >= dt")]
+    if r.controller.gain * r.sample_time > MAX_GAIN_STEP:
+        message = (
+            f"gain x sample_time = {r.controller.gain * r.sample_time:.3g}: a held "
+            f"command is unstable past {MAX_GAIN_STEP:g}"
+        )
+        return [FieldError("sample_time", message)]
+    return []
