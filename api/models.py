@@ -1,8 +1,9 @@
 """The wire format as pydantic models, shared by the service and the client.
 
-Only pydantic is imported here: the client uses these models without FastAPI, CasADi or
-numpy. Units are SI (m, s, rad); every number must be finite (``allow_inf_nan=False``).
-Size bounds: at most :data:`MAX_OBSTACLES` discs, :data:`MAX_SAMPLES` trajectory samples.
+Only pydantic and :mod:`planner.schema` (pure Python) are imported here: the client uses
+these models without FastAPI, CasADi or numpy. Each request field's default, bounds and unit
+come from ``planner.schema``'s tables, which the library reads with too, so the two cannot
+drift. Units are SI (m, s, rad); every number must be finite (``allow_inf_nan=False``).
 """
 
 from __future__ import annotations
@@ -11,10 +12,43 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-MAX_OBSTACLES = 64
-MAX_SAMPLES = 10_001
-#: Longest coefficient list accepted in a plan's flat outputs.
-MAX_COEFFICIENTS = 64
+from planner.schema import (
+    CONTROLLER,
+    DISC,
+    FLAT_OUTPUTS,
+    INITIAL_ERROR,
+    LIMITS,
+    MAX_COEFFICIENTS,
+    NOISE,
+    PLAN_REF,
+    PLANNER_OPTIONS,
+    POSE,
+    PROBLEM,
+    REQUIRED,
+    ROLLOUT,
+    ROLLOUT_LIMITS,
+    TIMEOUT,
+    WEIGHTS,
+    ListOf,
+    Method,
+    Number,
+    Spec,
+)
+
+
+def _field(spec: Spec) -> Any:
+    """The pydantic ``Field`` of a number of ``planner.schema``: its default, bounds, text."""
+    if not isinstance(spec, Number):
+        raise TypeError(f"not a number field: {spec!r}")
+    default = {} if spec.default is REQUIRED else {"default": spec.default}
+    return Field(**default, ge=spec.ge, gt=spec.gt, le=spec.le, description=spec.text or None)
+
+
+def _list(spec: Spec) -> Any:
+    """The pydantic ``Field`` of a list of ``planner.schema``: empty by default, bounded."""
+    if not isinstance(spec, ListOf):
+        raise TypeError(f"not a list field: {spec!r}")
+    return Field(default_factory=list, max_length=spec.max_length)
 
 
 class _Wire(BaseModel):
@@ -29,53 +63,42 @@ class _Loose(BaseModel):
     model_config = ConfigDict(extra="allow", allow_inf_nan=False)
 
 
-Coordinate = Annotated[float, Field(ge=-1e5, le=1e5, description="m")]
-Timeout = Annotated[
-    float | None,
-    Field(
-        ge=0.1,
-        le=3600,
-        description="request deadline, s (at least 0.1; capped by the "
-        "server's UNIPLAN_MAX_TIMEOUT_S)",
-    ),
-]
-
-
 class Pose(_Wire):
-    x: Coordinate
-    y: Coordinate
-    theta: float = Field(0.0, ge=-1e4, le=1e4, description="heading, rad")
-    v: float = Field(0.0, ge=0, le=1e3, description="forward speed, m/s; 0 means rest")
+    x: float = _field(POSE["x"])
+    y: float = _field(POSE["y"])
+    theta: float = _field(POSE["theta"])
+    v: float = _field(POSE["v"])
 
 
 class Disc(_Wire):
-    x: Coordinate
-    y: Coordinate
-    radius: float = Field(gt=0, le=1e5, description="m")
+    x: float = _field(DISC["x"])
+    y: float = _field(DISC["y"])
+    radius: float = _field(DISC["radius"])
 
 
 class Weights(_Wire):
-    omega: float = Field(0.1, ge=0, le=1e6, description="weight on omega^2")
-    time: float = Field(1.0, ge=0, le=1e6, description="weight on the final time")
+    omega: float = _field(WEIGHTS["omega"])
+    time: float = _field(WEIGHTS["time"])
 
 
 class Limits(_Wire):
-    v_max: float | None = Field(None, gt=0, le=1e6, description="bound on v, m/s")
-    omega_max: float | None = Field(None, gt=0, le=1e6, description="bound on |omega|, rad/s")
-    a_max: float | None = Field(None, gt=0, le=1e6, description="bound on |dv/dt|, m/s^2")
-    wheel_speed_max: float | None = Field(
-        None, gt=0, le=1e6, description="wheel rim speed bound, m/s"
-    )
-    track_width: float | None = Field(None, gt=0, le=1e6, description="distance between wheels, m")
+    v_max: float | None = _field(LIMITS["v_max"])
+    omega_max: float | None = _field(LIMITS["omega_max"])
+    a_max: float | None = _field(LIMITS["a_max"])
+    wheel_speed_max: float | None = _field(LIMITS["wheel_speed_max"])
+    track_width: float | None = _field(LIMITS["track_width"])
 
 
 class PlannerOptions(_Wire):
-    degree: int = Field(11, ge=5, le=20, description="Bezier degree")
-    constraint_samples: int = Field(40, ge=4, le=100)
-    disc_samples: int = Field(12, ge=4, le=40)
-    quadrature_intervals: int = Field(16, ge=2, le=100)
-    max_attempts: int = Field(6, ge=1, le=20)
-    max_wall_time: float = Field(5.0, gt=0, le=600, description="Ipopt limit per solve, s")
+    degree: int = _field(PLANNER_OPTIONS["degree"])
+    constraint_samples: int = _field(PLANNER_OPTIONS["constraint_samples"])
+    disc_samples: int = _field(PLANNER_OPTIONS["disc_samples"])
+    quadrature_intervals: int = _field(PLANNER_OPTIONS["quadrature_intervals"])
+    max_attempts: int = _field(PLANNER_OPTIONS["max_attempts"])
+    max_wall_time: float = _field(PLANNER_OPTIONS["max_wall_time"])
+
+
+_TimeBound = Annotated[float, _field(PROBLEM["final_time_bounds"].item)]
 
 
 class Problem(_Wire):
@@ -83,23 +106,21 @@ class Problem(_Wire):
 
     start: Pose
     goal: Pose
-    obstacles: list[Disc] = Field(default_factory=list, max_length=MAX_OBSTACLES)
-    robot_radius: float = Field(0.0, ge=0, le=1e5, description="m, inflates every disc")
-    method: Literal["optimal", "cubic", "seed"] = "optimal"
+    obstacles: list[Disc] = _list(PROBLEM["obstacles"])
+    robot_radius: float = _field(PROBLEM["robot_radius"])
+    method: Method = PROBLEM["method"].default
     weights: Weights = Field(default_factory=Weights)
-    final_time: float | None = Field(None, ge=1e-3, le=3600, description="fixed T_f, s")
-    final_time_bounds: tuple[
-        Annotated[float, Field(ge=1e-3, le=3600)], Annotated[float, Field(ge=1e-3, le=3600)]
-    ] = (0.1, 60.0)
+    final_time: float | None = _field(PROBLEM["final_time"])
+    final_time_bounds: tuple[_TimeBound, _TimeBound] = PROBLEM["final_time_bounds"].default
     limits: Limits = Field(default_factory=Limits)
-    samples: int = Field(101, ge=2, le=MAX_SAMPLES)
+    samples: int = _field(PROBLEM["samples"])
     options: PlannerOptions = Field(default_factory=PlannerOptions)
-    timeout_s: Timeout = None
+    timeout_s: float | None = _field(TIMEOUT)
 
 
 class FlatOutputs(_Loose):
     basis: Literal["bezier", "monomial"]
-    final_time: float = Field(gt=0)
+    final_time: float = _field(FLAT_OUTPUTS["final_time"])
     x: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
     y: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
 
@@ -169,30 +190,30 @@ class PlanRef(_Wire):
     """The part of a Plan a rollout reads; other Plan fields are accepted and ignored."""
 
     model_config = ConfigDict(extra="ignore", allow_inf_nan=False)
-    final_time: float = Field(gt=0, le=3600)
+    final_time: float = _field(PLAN_REF["final_time"])
     flat_outputs: FlatOutputs
 
 
 class Controller(_Wire):
-    epsilon: float = Field(0.1, gt=0, le=100, description="m, distance of P ahead")
-    gain: float = Field(2.0, ge=0, le=1e4, description="1/s")
+    epsilon: float = _field(CONTROLLER["epsilon"])
+    gain: float = _field(CONTROLLER["gain"])
 
 
 class InitialError(_Wire):
-    x: float = Field(0.0, ge=-1e4, le=1e4, description="m")
-    y: float = Field(0.0, ge=-1e4, le=1e4, description="m")
-    theta: float = Field(0.0, ge=-1e3, le=1e3, description="rad")
+    x: float = _field(INITIAL_ERROR["x"])
+    y: float = _field(INITIAL_ERROR["y"])
+    theta: float = _field(INITIAL_ERROR["theta"])
 
 
 class Noise(_Wire):
-    position_std: float = Field(0.0, ge=0, le=1e3, description="m")
-    heading_std: float = Field(0.0, ge=0, le=1e3, description="rad")
-    seed: int = Field(0, ge=0, le=2**63 - 1)
+    position_std: float = _field(NOISE["position_std"])
+    heading_std: float = _field(NOISE["heading_std"])
+    seed: int = _field(NOISE["seed"])
 
 
 class RolloutLimits(_Wire):
-    v_max: float | None = Field(None, gt=0, description="saturation of |v|, m/s")
-    omega_max: float | None = Field(None, gt=0, description="saturation of |omega|, rad/s")
+    v_max: float | None = _field(ROLLOUT_LIMITS["v_max"])
+    omega_max: float | None = _field(ROLLOUT_LIMITS["omega_max"])
 
 
 class RolloutRequest(_Wire):
@@ -201,14 +222,14 @@ class RolloutRequest(_Wire):
     plan: PlanRef
     controller: Controller = Field(default_factory=Controller)
     initial_error: InitialError = Field(default_factory=InitialError)
-    dt: float = Field(0.01, gt=0, le=10, description="RK4 step, s")
-    sample_time: float | None = Field(None, gt=0, le=100, description="digital period, s")
-    duration: float | None = Field(None, gt=0, le=36_000, description="s")
+    dt: float = _field(ROLLOUT["dt"])
+    sample_time: float | None = _field(ROLLOUT["sample_time"])
+    duration: float | None = _field(ROLLOUT["duration"])
     noise: Noise = Field(default_factory=Noise)
     limits: RolloutLimits = Field(default_factory=RolloutLimits)
-    obstacles: list[Disc] = Field(default_factory=list, max_length=MAX_OBSTACLES)
-    robot_radius: float = Field(0.0, ge=0, le=1e5)
-    timeout_s: Timeout = None
+    obstacles: list[Disc] = _list(ROLLOUT["obstacles"])
+    robot_radius: float = _field(ROLLOUT["robot_radius"])
+    timeout_s: float | None = _field(TIMEOUT)
 
 
 class Rollout(_Loose):

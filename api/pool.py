@@ -21,8 +21,13 @@ from multiprocessing.process import BaseProcess
 from typing import Any
 
 from api import worker
+from planner.problem import Problem
+from planner.tracking import RolloutRequest
 
 log = logging.getLogger("uniplan.pool")
+
+#: What a worker plans: a problem or a rollout request, already validated.
+Job = Problem | RolloutRequest
 
 
 class Overloaded(Exception):
@@ -31,14 +36,6 @@ class Overloaded(Exception):
 
 class DeadlineExceeded(Exception):
     """The job did not finish before its deadline."""
-
-
-class JobInvalid(Exception):
-    """The worker rejected the input; ``errors`` lists (field, message)."""
-
-    def __init__(self, errors: list[tuple[str, str]]) -> None:
-        super().__init__("; ".join(f"{f}: {m}" for f, m in errors))
-        self.errors = errors
 
 
 class JobFailed(Exception):
@@ -55,7 +52,7 @@ class _Worker:
 
 
 class SolverPool:
-    """``await pool.run("plan", payload, timeout)``; see the module docstring.
+    """``await pool.run("plan", problem, timeout)``; see the module docstring.
 
     Parameters
     ----------
@@ -184,8 +181,12 @@ class SolverPool:
 
     # -- jobs -----------------------------------------------------------------------------
 
-    async def run(self, kind: str, payload: dict[str, Any], timeout: float) -> Any:
-        """Run a job on a free worker within ``timeout`` seconds (waiting included)."""
+    async def run(self, kind: str, job: Job, timeout: float) -> Any:
+        """Run a job on a free worker within ``timeout`` seconds (waiting included).
+
+        ``job`` is a validated problem (kind ``"plan"``) or rollout request (``"rollout"``),
+        pickled to the worker, which plans it as it is.
+        """
         if self._idle.empty() and self._waiting >= self.queue_limit:
             raise Overloaded()
         deadline = time.monotonic() + timeout
@@ -197,7 +198,7 @@ class SolverPool:
         finally:
             self._waiting -= 1
         if w not in self._all:  # stopped while idle
-            return await self.run(kind, payload, max(0.0, deadline - time.monotonic()))
+            return await self.run(kind, job, max(0.0, deadline - time.monotonic()))
         if deadline - time.monotonic() <= 0:  # spent waiting: give the worker back unharmed
             self._idle.put_nowait(w)
             raise DeadlineExceeded()
@@ -205,7 +206,7 @@ class SolverPool:
         future: asyncio.Future[tuple[str, Any]] = asyncio.get_running_loop().create_future()
         w.pending[job_id] = future
         try:
-            w.conn.send((job_id, kind, payload))
+            w.conn.send((job_id, kind, job))
             outcome, body = await asyncio.wait_for(future, max(0.0, deadline - time.monotonic()))
         except TimeoutError as exc:
             log.warning(
@@ -222,6 +223,4 @@ class SolverPool:
             self._idle.put_nowait(w)
         if outcome == "ok":
             return body
-        if outcome == "invalid":
-            raise JobInvalid([tuple(e) for e in body])
         raise JobFailed(str(body))

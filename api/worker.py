@@ -1,9 +1,10 @@
 """A solver process: holds its own warm solvers and answers one job at a time.
 
 Run by :class:`api.pool.SolverPool` with the ``spawn`` start method. Messages on its pipe:
-``(job_id, kind, payload)`` in, ``(job_id, outcome, body)`` out, where ``outcome`` is
-``"ok"`` (body: the response's JSON bytes), ``"invalid"`` (body: a list of
-``(field, message)``) or ``"error"`` (body: a short message, never a traceback).
+``(job_id, kind, job)`` in, where ``job`` is a validated :class:`planner.Problem` (kind
+``"plan"``) or :class:`planner.RolloutRequest` (kind ``"rollout"``), planned as it is;
+``(job_id, outcome, body)`` out, where ``outcome`` is ``"ok"`` (body: the response's JSON
+bytes) or ``"error"`` (body: a short message, never a traceback).
 """
 
 from __future__ import annotations
@@ -36,30 +37,27 @@ def encode(body: Any) -> bytes:
 def serve(conn: Connection, warm_slots: tuple[int, ...]) -> None:
     """Warm up, report ready, then answer jobs until the pipe closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when workers stop
-    from planner import InvalidProblem, Problem, plan
-    from planner.planning import warm_up
-    from planner.tracking import RolloutRequest, rollout
+    from planner.planning import plan, warm_up
+    from planner.tracking import rollout
 
     seconds = warm_up(warm_slots)
     conn.send(("ready", os.getpid(), seconds))
     while True:
         try:
-            job_id, kind, payload = conn.recv()
+            job_id, kind, job = conn.recv()
         except (EOFError, OSError):
             return
         try:
             body: Any
             if kind == "plan":
-                body = plan(Problem.from_dict(payload)).to_dict()
+                body = plan(job).to_dict()
             elif kind == "rollout":
-                body = rollout(RolloutRequest.from_dict(payload)).to_dict()
+                body = rollout(job).to_dict()
             elif kind == "ping":
                 body = {"pid": os.getpid()}
             else:
                 raise ValueError(f"unknown job kind {kind!r}")
             conn.send((job_id, "ok", encode(body)))
-        except InvalidProblem as exc:
-            conn.send((job_id, "invalid", [(e.field, e.message) for e in exc.errors]))
         except Exception as exc:  # reported to the parent, which logs it with the request id
             log.exception("job %s failed", job_id)
             conn.send((job_id, "error", f"{type(exc).__name__}"))

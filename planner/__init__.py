@@ -6,32 +6,43 @@
 'optimal'
 """
 
-from planner.curve import BezierCurve, MonomialCurve, curve_from_dict
-from planner.errors import FieldError, InvalidProblem
-from planner.planning import plan
-from planner.problem import Disc, Limits, PlannerOptions, Pose, Problem, Weights
-from planner.result import Plan
-from planner.tracking import FeedbackLinearization, Rollout, RolloutRequest, rollout
+from importlib import import_module
+from typing import Any
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "BezierCurve",
-    "Disc",
-    "FeedbackLinearization",
-    "FieldError",
-    "InvalidProblem",
-    "Limits",
-    "MonomialCurve",
-    "Plan",
-    "PlannerOptions",
-    "Pose",
-    "Problem",
-    "Rollout",
-    "RolloutRequest",
-    "Weights",
-    "__version__",
-    "curve_from_dict",
-    "plan",
-    "rollout",
-]
+#: The module of each exported name, imported on first use: ``import planner.schema`` then
+#: loads neither numpy nor CasADi, so the service's models and its client can use it.
+_EXPORTS = {
+    "BezierCurve": "planner.curve",
+    "Disc": "planner.problem",
+    "FeedbackLinearization": "planner.tracking",
+    "FieldError": "planner.errors",
+    "InvalidProblem": "planner.errors",
+    "Limits": "planner.problem",
+    "MonomialCurve": "planner.curve",
+    "Plan": "planner.result",
+    "PlannerOptions": "planner.problem",
+    "Pose": "planner.problem",
+    "Problem": "planner.problem",
+    "Rollout": "planner.tracking",
+    "RolloutRequest": "planner.tracking",
+    "Weights": "planner.problem",
+    "curve_from_dict": "planner.curve",
+    "plan": "planner.planning",
+    "rollout": "planner.tracking",
+}
+
+__all__ = [*_EXPORTS, "__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'planner' has no attribute {name!r}")
+    value = getattr(import_module(_EXPORTS[name]), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

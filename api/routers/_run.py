@@ -6,12 +6,13 @@ from typing import Any
 
 from fastapi import HTTPException, Request
 
+from api import models
 from api.deps import deadline
 from api.errors import request_id_of
 from api.models import ProblemDetails
-from api.pool import DeadlineExceeded, JobFailed, JobInvalid, Overloaded, SolverPool
+from api.pool import DeadlineExceeded, Job, JobFailed, Overloaded, SolverPool
 from api.settings import Settings
-from planner import FieldError, InvalidProblem
+from planner.problem import Disc
 
 #: Error responses every solving endpoint may give, for the OpenAPI docs.
 ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
@@ -36,13 +37,13 @@ async def run_job(
     pool: SolverPool,
     settings: Settings,
     kind: str,
-    payload: dict[str, Any],
+    job: Job,
     timeout_s: float | None,
 ) -> Any:
-    """Run a job within the request's deadline; errors become 422, 500, 503 or 504."""
+    """Run a job within the request's deadline; errors become 500, 503 or 504."""
     seconds = deadline(settings, timeout_s)
     try:
-        return await pool.run(kind, payload, seconds)
+        return await pool.run(kind, job, seconds)
     except Overloaded:
         raise HTTPException(
             503,
@@ -51,8 +52,11 @@ async def run_job(
         ) from None
     except DeadlineExceeded:
         raise HTTPException(504, f"no answer within {seconds:g} s") from None
-    except JobInvalid as exc:
-        raise InvalidProblem([FieldError(f, m) for f, m in exc.errors]) from None
     except JobFailed as exc:
         rid = request_id_of(request)
         raise HTTPException(500, f"solver error ({exc}); quote request id {rid}") from None
+
+
+def discs(obstacles: list[models.Disc]) -> tuple[Disc, ...]:
+    """The planner's discs of validated wire discs."""
+    return tuple(Disc(d.x, d.y, d.radius) for d in obstacles)

@@ -9,8 +9,8 @@ from fastapi.responses import Response
 
 from api.deps import ApiKeyDep, PoolDep, SettingsDep
 from api.models import Plan, Problem
-from api.routers._run import ERROR_RESPONSES, run_job
-from planner import Problem as PlannerProblem
+from api.routers._run import ERROR_RESPONSES, discs, run_job
+from planner import problem as planner
 
 router = APIRouter(prefix="/v1", tags=["plans"])
 
@@ -63,9 +63,34 @@ async def create_plan(
     settings: SettingsDep,
     _: ApiKeyDep,
 ) -> Any:
-    payload = problem.model_dump(mode="json", exclude={"timeout_s"})
-    PlannerProblem.from_dict(payload)  # semantic checks (discs at the ends, ...) before queueing
+    job = planner_problem(problem)  # before queueing: a 422 costs no solver process
     # The worker sends the body as JSON bytes in the contract's shape: pass them through
     # (the schema is the response_model, which the fuzz tests check responses against).
-    body_json = await run_job(request, pool, settings, "plan", payload, problem.timeout_s)
+    body_json = await run_job(request, pool, settings, "plan", job, problem.timeout_s)
     return Response(body_json, media_type="application/json")
+
+
+def planner_problem(problem: Problem) -> planner.Problem:
+    """The planner's problem of a request pydantic has validated.
+
+    Its numbers already meet ``planner.schema`` (the models' bounds are its), so only what a
+    schema cannot say is checked: conflicting fields and the geometry.
+
+    Raises
+    ------
+    planner.InvalidProblem
+        Naming each field in conflict (a 422).
+    """
+    return planner.Problem.from_valid_fields(
+        start=planner.Pose(**problem.start.model_dump()),
+        goal=planner.Pose(**problem.goal.model_dump()),
+        obstacles=discs(problem.obstacles),
+        robot_radius=problem.robot_radius,
+        method=problem.method,
+        weights=planner.Weights(**problem.weights.model_dump()),
+        final_time=problem.final_time,
+        final_time_bounds=problem.final_time_bounds,
+        limits=planner.Limits(**problem.limits.model_dump()),
+        samples=problem.samples,
+        options=planner.PlannerOptions(**problem.options.model_dump()),
+    )

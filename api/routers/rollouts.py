@@ -9,8 +9,8 @@ from fastapi.responses import Response
 
 from api.deps import ApiKeyDep, PoolDep, SettingsDep
 from api.models import Rollout, RolloutRequest
-from api.routers._run import ERROR_RESPONSES, run_job
-from planner.tracking import RolloutRequest as PlannerRollout
+from api.routers._run import ERROR_RESPONSES, discs, run_job
+from planner import tracking
 
 router = APIRouter(prefix="/v1", tags=["rollouts"])
 
@@ -53,9 +53,36 @@ async def create_rollout(
     settings: SettingsDep,
     _: ApiKeyDep,
 ) -> Any:
-    payload = body.model_dump(mode="json", exclude={"timeout_s"})
-    PlannerRollout.from_dict(payload)  # step budget, dt against the plan, ... before queueing
+    job = planner_rollout(body)  # before queueing: a 422 costs no solver process
     # The worker sends the body as JSON bytes in the contract's shape: pass them through
     # (the schema is the response_model, which the fuzz tests check responses against).
-    body_json = await run_job(request, pool, settings, "rollout", payload, body.timeout_s)
+    body_json = await run_job(request, pool, settings, "rollout", job, body.timeout_s)
     return Response(body_json, media_type="application/json")
+
+
+def planner_rollout(body: RolloutRequest) -> tracking.RolloutRequest:
+    """The planner's rollout request of a request pydantic has validated.
+
+    Its numbers already meet ``planner.schema``, so only what a schema cannot say is checked:
+    the plan's curve, dt and the controller's period against the plan and the gain, and the
+    step budget.
+
+    Raises
+    ------
+    planner.InvalidProblem
+        Naming each field to change (a 422).
+    """
+    error = body.initial_error
+    return tracking.RolloutRequest.from_valid_fields(
+        curve=tracking.curve_of_plan(body.plan.model_dump()),
+        controller=tracking.FeedbackLinearization(**body.controller.model_dump()),
+        initial_error=(error.x, error.y, error.theta),
+        dt=body.dt,
+        sample_time=body.sample_time,
+        duration=body.duration,
+        noise=tracking.Noise(**body.noise.model_dump()),
+        v_max=body.limits.v_max,
+        omega_max=body.limits.omega_max,
+        obstacles=discs(body.obstacles),
+        robot_radius=body.robot_radius,
+    )

@@ -138,11 +138,14 @@ def test_503_is_retried_honouring_retry_after_and_4xx_is_not():
 
 
 def test_client_imports_without_fastapi_casadi_or_numpy():
+    # The models take their bounds from planner.schema, which is pure Python.
     code = (
         "import sys\n"
-        "for name in ('fastapi', 'casadi', 'numpy', 'starlette', 'planner'):\n"
+        "for name in ('fastapi', 'casadi', 'numpy', 'starlette'):\n"
         "    sys.modules[name] = None\n"
         "import api.client, api.models\n"
+        "loaded = sorted(m for m in sys.modules if m.startswith('planner'))\n"
+        "assert loaded == ['planner', 'planner.errors', 'planner.schema'], loaded\n"
         "print('ok')\n"
     )
     result = subprocess.run(

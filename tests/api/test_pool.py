@@ -11,25 +11,30 @@ import signal
 import uvloop
 
 from api.pool import SolverPool
+from planner import Problem
 
-PROBLEM = {
-    "start": {"x": 0, "y": 0, "theta": 0},
-    "goal": {"x": 5, "y": 5, "theta": 0},
-    "method": "cubic",
-    "final_time": 5.0,
-    "samples": 10001,  # a response of about 1 MB: many times a pipe's buffer
-}
+PROBLEM = Problem.from_dict(
+    {
+        "start": {"x": 0, "y": 0, "theta": 0},
+        "goal": {"x": 5, "y": 5, "theta": 0},
+        "method": "cubic",
+        "final_time": 5.0,
+        "samples": 10001,  # a response of about 1 MB: many times a pipe's buffer
+    }
+)
 
 # A walled-off goal with heavy options: seconds of solving, so a 1 s deadline passes first.
-SLOW = {
-    "start": {"x": 0, "y": 0, "theta": 0},
-    "goal": {"x": 5, "y": 5, "theta": 0},
-    "obstacles": [
-        {"x": 5 + 1.6 * math.cos(a), "y": 5 + 1.6 * math.sin(a), "radius": 0.75}
-        for a in [2 * math.pi * k / 12 for k in range(12)]
-    ],
-    "options": {"max_attempts": 20, "degree": 20, "disc_samples": 40, "max_wall_time": 600},
-}
+SLOW = Problem.from_dict(
+    {
+        "start": {"x": 0, "y": 0, "theta": 0},
+        "goal": {"x": 5, "y": 5, "theta": 0},
+        "obstacles": [
+            {"x": 5 + 1.6 * math.cos(a), "y": 5 + 1.6 * math.sin(a), "radius": 0.75}
+            for a in [2 * math.pi * k / 12 for k in range(12)]
+        ],
+        "options": {"max_attempts": 20, "degree": 20, "disc_samples": 40, "max_wall_time": 600},
+    }
+)
 
 
 def test_large_answers_under_uvloop_leave_every_worker_alive():
