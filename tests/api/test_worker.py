@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
+import signal
+import threading
 
 import pytest
 
+from api import worker
 from api.worker import encode
-from planner import Problem, plan
+from planner import Problem, RolloutRequest, plan
 
 
 def test_a_plan_encodes_to_the_same_numbers_as_the_standard_library():
@@ -35,3 +39,30 @@ def test_strings_that_spell_nan_are_fine():
     assert json.loads(encode({"note": "NaN and Infinity are words here"})) == {
         "note": "NaN and Infinity are words here"
     }
+
+
+def test_the_worker_plans_the_dataclass_it_is_sent_without_parsing_it(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("parsed a second time")
+
+    problem = Problem.from_dict(
+        {"start": {"x": 0, "y": 0}, "goal": {"x": 5, "y": 5}, "method": "cubic", "final_time": 1}
+    )
+    monkeypatch.setattr(Problem, "from_dict", classmethod(refuse))
+    monkeypatch.setattr(RolloutRequest, "from_dict", classmethod(refuse))
+    monkeypatch.setattr(signal, "signal", lambda *args: None)  # serve ignores SIGINT: not here
+    parent, child = multiprocessing.Pipe()
+    parent.send((7, "plan", problem))  # pickled, as the pool sends it
+    answers = []
+
+    def read_then_hang_up() -> None:
+        answers.extend([parent.recv(), parent.recv()])  # "ready", then the answer
+        parent.close()  # serve returns once the pipe closes
+
+    reader = threading.Thread(target=read_then_hang_up)
+    reader.start()
+    worker.serve(child, ())
+    reader.join()
+    job_id, outcome, body = answers[1]
+    assert (job_id, outcome) == (7, "ok")
+    assert json.loads(body) == json.loads(encode(plan(problem).to_dict()))
