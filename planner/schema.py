@@ -148,21 +148,16 @@ def _option(default: int, low: int, high: int, description: str) -> Number:
     return Number(default, ge=low, le=high, integer=True, description=description)
 
 
+_POSITION = Number(
+    ge=-MAX_COORDINATE,
+    le=MAX_COORDINATE,
+    unit="m",
+    description="position",
+    outside=f"must lie within +-{MAX_COORDINATE:g} m",
+)
 POSE: dict[str, Spec] = {
-    "x": Number(
-        ge=-MAX_COORDINATE,
-        le=MAX_COORDINATE,
-        unit="m",
-        description="position",
-        outside=f"must lie within +-{MAX_COORDINATE:g} m",
-    ),
-    "y": Number(
-        ge=-MAX_COORDINATE,
-        le=MAX_COORDINATE,
-        unit="m",
-        description="position",
-        outside=f"must lie within +-{MAX_COORDINATE:g} m",
-    ),
+    "x": _POSITION,
+    "y": _POSITION,
     "theta": Number(0.0, ge=-MAX_HEADING, le=MAX_HEADING, unit="rad", description="heading"),
     "v": Number(
         0.0,

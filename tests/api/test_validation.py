@@ -16,21 +16,15 @@ import planner.problem
 import planner.schema
 import planner.tracking
 from api import models
+from api.routers.rollouts import EXAMPLES
 from planner import InvalidProblem, Problem, RolloutRequest
 from planner.schema import PROBLEM, REQUIRED, ROLLOUT, Choice, ListOf, Number, Object, Pair, Spec
 from tests.api.conftest import SEED
 
 #: A disc far from the seed's path: its fields can be made bad one at a time.
 FAR_DISC = {"x": 50.0, "y": 50.0, "radius": 1.0}
-CUBIC_PLAN = {
-    "final_time": 1.0,
-    "flat_outputs": {
-        "basis": "monomial",
-        "final_time": 1.0,
-        "x": [0, 0, 15, -10],
-        "y": [0, 0, 15, -10],
-    },
-}
+#: The exam's cubic over 1 s, the rollout endpoint's documented example.
+CUBIC_PLAN = EXAMPLES["offset"]["value"]["plan"]
 
 
 # --- the JSON schema is the table ----------------------------------------------------------
@@ -152,35 +146,28 @@ PLAN_BASE = {**SEED, "obstacles": [FAR_DISC], "final_time_bounds": [0.1, 60.0]}
 ROLLOUT_BASE = {"plan": CUBIC_PLAN, "obstacles": [FAR_DISC]}
 PLAN_CASES = _cases(PROBLEM)
 ROLLOUT_CASES = _cases(ROLLOUT)
+#: (endpoint, valid request, the library's reader, a bad number's path, the bad number)
+BAD = [("/v1/plans", PLAN_BASE, Problem.from_dict, *case) for case in PLAN_CASES] + [
+    ("/v1/rollouts", ROLLOUT_BASE, RolloutRequest.from_dict, *case) for case in ROLLOUT_CASES
+]
 
 
-def _case_id(case: tuple[tuple[str | int, ...], float]) -> str:
-    return ".".join(map(str, case[0])) + f"={case[1]:g}"
+def _case_id(case: tuple[Any, ...]) -> str:
+    endpoint, _, _, path, value = case
+    return endpoint.rsplit("/", 1)[-1] + ":" + ".".join(map(str, path)) + f"={value:g}"
 
 
-def _refused_fields(service, path: str, data: dict[str, Any]) -> set[str]:
-    response = service.post(path, json=data)
+@pytest.mark.parametrize("endpoint,base,library,path,value", BAD, ids=[_case_id(c) for c in BAD])
+def test_the_library_refuses_the_bad_numbers_the_service_refuses(
+    service, endpoint, base, library, path, value
+):
+    data = _with(base, path, value)
+    field = ".".join(map(str, path))
+    response = service.post(endpoint, json=data)
     assert response.status_code == 422, response.text
-    return {e["field"] for e in response.json()["errors"]}
-
-
-@pytest.mark.parametrize("path,value", PLAN_CASES, ids=[_case_id(c) for c in PLAN_CASES])
-def test_the_library_refuses_the_bad_plan_numbers_the_service_refuses(service, path, value):
-    data = _with(PLAN_BASE, path, value)
-    field = ".".join(map(str, path))
-    assert field in _refused_fields(service, "/v1/plans", data)
+    assert field in {e["field"] for e in response.json()["errors"]}
     with pytest.raises(InvalidProblem) as caught:
-        Problem.from_dict(data)
-    assert field in {e.field for e in caught.value.errors}
-
-
-@pytest.mark.parametrize("path,value", ROLLOUT_CASES, ids=[_case_id(c) for c in ROLLOUT_CASES])
-def test_the_library_refuses_the_bad_rollout_numbers_the_service_refuses(service, path, value):
-    data = _with(ROLLOUT_BASE, path, value)
-    field = ".".join(map(str, path))
-    assert field in _refused_fields(service, "/v1/rollouts", data)
-    with pytest.raises(InvalidProblem) as caught:
-        RolloutRequest.from_dict(data)
+        library(data)
     assert field in {e.field for e in caught.value.errors}
 
 
