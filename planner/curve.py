@@ -22,11 +22,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from planner import bezier, flat
+from planner.schema import MAX_COEFFICIENTS, MAX_TIME
 
 FloatArray = NDArray[np.float64]
 
-#: Most coefficients (degree + 1) a curve from outside may have.
-MAX_COEFFICIENTS = 64
 #: A curve from outside must stay within +-this (m) of the origin.
 MAX_EXTENT = 1e6
 
@@ -159,8 +158,8 @@ def curve_from_dict(data: dict[str, Any]) -> BezierCurve | MonomialCurve:
         raise ValueError("flat_outputs.x/y: need non-empty coefficient lists")
     if max(x.size, y.size) > MAX_COEFFICIENTS:
         raise ValueError(f"flat_outputs.x/y: at most {MAX_COEFFICIENTS} coefficients")
-    if final_time > 3600:
-        raise ValueError("flat_outputs.final_time: must be <= 3600 s")
+    if final_time > MAX_TIME:
+        raise ValueError(f"flat_outputs.final_time: must be <= {MAX_TIME:g} s")
     curve: BezierCurve | MonomialCurve
     if basis == "bezier":
         if x.size != y.size:
