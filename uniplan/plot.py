@@ -38,6 +38,7 @@ except ImportError as exc:  # pragma: no cover - exercised in a subprocess by th
         "uniplan.plot needs matplotlib, an optional extra: pip install 'uniplan[plot]'"
     ) from exc
 
+from planner import schema
 from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample_normalised
 from planner.problem import Problem
 from planner.result import Plan
@@ -157,20 +158,20 @@ def _plan_view(plan: PlanLike) -> _PlanView:
     )
 
 
-def _pose(data: Any) -> tuple[float, float, float] | None:
-    if not isinstance(data, Mapping):
+def _pose(values: Mapping[str, float]) -> tuple[float, float, float] | None:
+    """(x, y, theta) of a pose read by :func:`planner.schema.read`; None without a position."""
+    x, y, theta = values["x"], values["y"], values["theta"]
+    if not (math.isfinite(x) and math.isfinite(y)):
         return None
-    x, y = _number(data.get("x")), _number(data.get("y"))
-    if x is None or y is None:
-        return None
-    return x, y, _number(data.get("theta")) or 0.0
+    return x, y, theta if math.isfinite(theta) else 0.0
 
 
 def _scene(problem: ProblemLike | None) -> _Scene:
     """Read a problem leniently: a Problem, a Problem JSON dict, or any dict with discs.
 
-    A Rollout request dict (``obstacles``, ``robot_radius``) works too: a figure needs no
-    start or goal.
+    A dict is read against the wire schema (:data:`planner.schema.PROBLEM`) with its errors
+    ignored: a bad number reads as NaN and is left out of the figure. A Rollout request dict
+    (``obstacles``, ``robot_radius``) works too: a figure needs no start or goal.
     """
     if problem is None:
         return _Scene()
@@ -186,20 +187,19 @@ def _scene(problem: ProblemLike | None) -> _Scene:
     problem = _as_mapping(problem)
     if not isinstance(problem, Mapping):
         raise TypeError("problem: a planner.Problem, a Problem JSON dict or None")
-    discs = []
-    for item in problem.get("obstacles") or []:
-        if isinstance(item, Mapping):
-            x, y, r = (_number(item.get(k)) for k in ("x", "y", "radius"))
-            if x is not None and y is not None and r is not None and r > 0:
-                discs.append((x, y, r))
-    limits = problem.get("limits")
-    limits = limits if isinstance(limits, Mapping) else {}
+    values, _ = schema.read(schema.PROBLEM, problem)
+    discs = tuple(
+        (d["x"], d["y"], d["radius"])
+        for d in values["obstacles"]
+        if all(math.isfinite(d[k]) for k in ("x", "y", "radius"))
+    )
+    limits = values["limits"]
     return _Scene(
-        tuple(discs),
-        _number(problem.get("robot_radius")) or 0.0,
-        _pose(problem.get("start")),
-        _pose(problem.get("goal")),
-        {k: _number(limits.get(k)) for k in ("v_max", "omega_max", "a_max")},
+        discs,
+        _number(values["robot_radius"]) or 0.0,
+        _pose(values["start"]),
+        _pose(values["goal"]),
+        {k: _number(limits[k]) for k in ("v_max", "omega_max", "a_max")},
     )
 
 
