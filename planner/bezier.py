@@ -199,3 +199,14 @@ def from_monomial(coefficients: ArrayLike, final_time: float) -> FloatArray:
         for k in range(j + 1):
             points[j] += comb(j, k) / comb(n, k) * scaled[k]
     return points
+
+
+def gram_matrix(degree: int) -> FloatArray:
+    """Integrals of products of Bernstein polynomials over [0, 1], shape (m + 1, m + 1)."""
+    m = degree
+    return np.array(
+        [
+            [comb(m, i) * comb(m, j) / ((2 * m + 1) * comb(2 * m, i + j)) for j in range(m + 1)]
+            for i in range(m + 1)
+        ]
+    )

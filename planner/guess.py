@@ -207,7 +207,9 @@ def _towards(direction: FloatArray, target: FloatArray) -> FloatArray:
     return normal if float(normal @ target) >= 0 else -normal
 
 
-def graph_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
+def graph_routes(
+    problem: Problem, limit: int = 9, *, margin: float | None = None, sides: int | None = None
+) -> Iterator[FloatArray]:
     """Collision-free polylines from start to goal, shortest first, computed on demand.
 
     Parameters
@@ -215,6 +217,13 @@ def graph_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
     problem : Problem
     limit : int
         Most shortest-path searches to run.
+    margin : float, optional
+        How far (m) the circumscribing polygons stand off each inflated disc. By default
+        ``max(0.1 R, 0.02 |goal - start|)``: room for a smooth curve to follow the route.
+        A polyline driven as it is needs far less, and a smaller margin opens gaps.
+    sides : int, optional
+        Vertices of each polygon: by default 12, or 8 with more than 16 discs. More sides
+        waste less of a gap.
 
     Yields
     ------
@@ -231,13 +240,13 @@ def graph_routes(problem: Problem, limit: int = 9) -> Iterator[FloatArray]:
     if radii.size == 0:  # nothing in the way: the straight line is the only route
         yield np.array([start, goal])
         return
-    sides = 12 if len(radii) <= 16 else 8
+    if sides is None:
+        sides = 12 if len(radii) <= 16 else 8
     angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
     ring = np.column_stack([np.cos(angles), np.sin(angles)])
+    offset = np.maximum(0.1 * radii, 0.02 * max(distance, 1e-3)) if margin is None else margin
     # A polygon circumscribing a circle of radius r' has its vertices at r' / cos(pi / K).
-    grown = (radii + np.maximum(0.1 * radii, 0.02 * max(distance, 1e-3))) / math.cos(
-        math.pi / sides
-    )
+    grown = (radii + offset) / math.cos(math.pi / sides)
     corners = (centres[:, None, :] + grown[:, None, None] * ring).reshape(-1, 2)
     nodes = np.concatenate([[head[-1], tail[0]], corners])
     inside = np.any(np.linalg.norm(nodes[:, None, :] - centres[None], axis=2) <= radii, axis=1)

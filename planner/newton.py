@@ -41,7 +41,6 @@ from planner.nlp import (
     SolveResult,
     SolverShape,
     control_points,
-    gram_matrix,
     reduced_hodograph_matrix,
 )
 from planner.result import NEWTON_CONVERGED
@@ -119,7 +118,7 @@ def newton_objective(shape: SolverShape) -> NewtonObjective:
     """Matrices of the unconstrained objective of ``shape`` (the same terms as the NLP)."""
     n = shape.degree
     deriv = bezier.derivative_matrix(n)
-    speed_form = deriv.T @ gram_matrix(n - 1) @ deriv
+    speed_form = deriv.T @ bezier.gram_matrix(n - 1) @ deriv
     nodes, weights = quadrature.gauss_rule(
         shape.quadrature_intervals, GAUSS_ORDER, shape.quadrature_grading
     )

@@ -319,17 +319,6 @@ def control_points(shape: SolverShape, decision: Any, p: Any) -> list[Any]:
     return pts
 
 
-def gram_matrix(degree: int) -> FloatArray:
-    """Integrals of products of Bernstein polynomials over [0, 1], shape (m + 1, m + 1)."""
-    m = degree
-    return np.array(
-        [
-            [comb(m, i) * comb(m, j) / ((2 * m + 1) * comb(2 * m, i + j)) for j in range(m + 1)]
-            for i in range(m + 1)
-        ]
-    )
-
-
 def reduced_hodograph_matrix(shape: SolverShape) -> FloatArray:
     """Map from control points P (n + 1) to those of W, where Z' = s W.
 

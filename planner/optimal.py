@@ -51,7 +51,6 @@ from planner.nlp import (
     SolveResult,
     SolverShape,
     control_points,
-    gram_matrix,
     has_fast_path,
     reduced_hodograph_matrix,
     sample_times,
@@ -180,7 +179,9 @@ def _cost(shape: SolverShape, x: Any, p: Any, points: Any, curve: _Hodograph) ->
     params = shape.parameters
     n = shape.degree
     hodograph = ca.mtimes(ca.DM(bezier.derivative_matrix(n)), points)
-    speed_integral = ca.sum1(ca.sum2(hodograph * ca.mtimes(ca.DM(gram_matrix(n - 1)), hodograph)))
+    speed_integral = ca.sum1(
+        ca.sum2(hodograph * ca.mtimes(ca.DM(bezier.gram_matrix(n - 1)), hodograph))
+    )
     nodes, weights = quadrature.gauss_rule(
         shape.quadrature_intervals, GAUSS_ORDER, shape.quadrature_grading
     )

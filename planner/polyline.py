@@ -1,0 +1,152 @@
+"""The plan that exists whenever a route does: a polyline driven straight, turning at rest.
+
+For a problem whose start and goal are at rest, any collision-free polyline from start to goal
+gives a plan that meets every constraint: drive each segment as a straight rest-to-rest
+piece, and turn in place at the start, at every corner and at the goal. Each piece is slowed
+until its limits hold, which is always possible (the planning notes, section 7): on a
+straight piece of length L and duration T with the cubic profile
+:math:`z = a + (b - a)(3\\tau^2 - 2\\tau^3)`,
+
+.. math:: v_{max} = 1.5 L / T, \\quad |\\dot v|_{max} = 6 L / T^2, \\quad \\omega = 0,
+          \\quad \\int v^2 dt = 1.2 L^2 / T,
+
+and a turn by :math:`\\Delta\\theta` at a constant rate over :math:`\\tau` s costs
+:math:`w_\\omega \\Delta\\theta^2 / \\tau + w_T \\tau`, least at
+:math:`\\tau = |\\Delta\\theta| \\sqrt{w_\\omega / w_T}`. Each phase takes its cheapest
+duration within its limits; the durations are then stretched or shrunk together, never below
+a limit, to meet a fixed final time or the final-time bounds.
+
+The optimal planner returns this plan where its NLP found none that is safe.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.curve import BezierCurve
+from planner.phases import Drive, Phase, Phases, Turn
+from planner.problem import Problem
+
+FloatArray = NDArray[np.float64]
+
+#: Peak speed and acceleration of the straight profile, over L/T and L/T^2; its effort over
+#: L^2/T.
+PEAK_SPEED, PEAK_ACCEL, EFFORT = 1.5, 6.0, 1.2
+#: Shortest turn, s: a turn with no cost on its rate still takes a little time.
+MIN_TURN = 1e-3
+#: Segments shorter than this (m) are merged into the corner.
+MIN_SEGMENT = 1e-9
+
+
+def straight(a: FloatArray, b: FloatArray, duration: float) -> BezierCurve:
+    """The straight rest-to-rest piece from a to b: control points (a, a, b, b)."""
+    return BezierCurve(np.array([a, a, b, b], dtype=float), duration)
+
+
+def _drive_times(length: float, problem: Problem) -> tuple[float, float]:
+    """(shortest duration within the limits, cheapest duration) of a straight piece, s."""
+    lim = problem.limits
+    shortest = 0.0
+    for bound in (lim.v_max, lim.wheel_speed_max):
+        if bound is not None:
+            shortest = max(shortest, PEAK_SPEED * length / bound)
+    if lim.a_max is not None:
+        shortest = max(shortest, math.sqrt(PEAK_ACCEL * length / lim.a_max))
+    w_time = problem.weights.time
+    cheapest = math.sqrt(EFFORT * length**2 / w_time) if w_time > 0 else math.inf
+    return shortest, max(shortest, cheapest)
+
+
+def _turn_times(angle: float, problem: Problem) -> tuple[float, float]:
+    """(shortest duration within the limits, cheapest duration) of a turn by angle rad, s."""
+    lim = problem.limits
+    turn = abs(angle)
+    shortest = MIN_TURN
+    if lim.omega_max is not None:
+        shortest = max(shortest, turn / lim.omega_max)
+    if lim.wheel_speed_max is not None and lim.track_width is not None:
+        shortest = max(shortest, turn * 0.5 * lim.track_width / lim.wheel_speed_max)
+    w_time, w_omega = problem.weights.time, problem.weights.omega
+    cheapest = turn * math.sqrt(w_omega / w_time) if w_time > 0 else math.inf
+    return shortest, max(shortest, cheapest)
+
+
+def _fit_durations(shortest: FloatArray, cheapest: FloatArray, problem: Problem) -> FloatArray:
+    """Durations max(shortest, c * preferred) whose sum meets the problem's final time.
+
+    Without a time weight every preferred duration is infinite: they then follow the
+    shortest ones (or 1 s a phase without limits), stretched to the largest final time.
+    """
+    if np.all(np.isfinite(cheapest)):
+        preferred = cheapest
+        target = float(preferred.sum())
+    else:
+        preferred = np.where(shortest > MIN_TURN, shortest, 1.0)
+        target = math.inf
+    lo, hi = (
+        (problem.final_time, problem.final_time)
+        if problem.final_time is not None
+        else problem.final_time_bounds
+    )
+    target = min(max(target, lo), hi)
+    if shortest.sum() > target * (1 + 1e-12):
+        return np.full_like(shortest, np.nan)  # the limits cannot be met in time
+    # sum(max(shortest, c preferred)) is increasing in c: bisect for the target.
+    low, high = 0.0, target / float(preferred.min())
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        if np.maximum(shortest, middle * preferred).sum() < target:
+            low = middle
+        else:
+            high = middle
+    durations = np.maximum(shortest, high * preferred)
+    return durations * (target / durations.sum())
+
+
+def polyline_phases(problem: Problem, route: FloatArray) -> Phases | None:
+    """The straight pieces and turns at rest along ``route`` (K, 2), from start to goal.
+
+    Returns None where the ends move or the limits cannot be met within the final time.
+    """
+    if problem.start.v != 0.0 or problem.goal.v != 0.0:
+        return None
+    points = [np.asarray(route[0], dtype=float)]
+    for point in np.asarray(route[1:], dtype=float):
+        if np.linalg.norm(point - points[-1]) > MIN_SEGMENT:
+            points.append(point)
+    steps = list(itertools.pairwise(points))
+    headings = [math.atan2(b[1] - a[1], b[0] - a[0]) for a, b in steps]
+    # Unwrapped heading at each stop: start, every corner, goal; the shortest way round.
+    stops = [problem.start.theta]
+    for heading in [*headings, problem.goal.theta]:
+        stops.append(stops[-1] + math.remainder(heading - stops[-1], 2 * math.pi))
+    kinds: list[tuple[str, float, float, int]] = []  # (kind, shortest, cheapest, index)
+    for k in range(len(stops) - 1):
+        angle = stops[k + 1] - stops[k]
+        if abs(angle) > 1e-12:
+            kinds.append(("turn", *_turn_times(angle, problem), k))
+        if k < len(steps):
+            length = float(np.linalg.norm(steps[k][1] - steps[k][0]))
+            kinds.append(("drive", *_drive_times(length, problem), k))
+    if not kinds:
+        return None
+    durations = _fit_durations(
+        np.array([k[1] for k in kinds]), np.array([k[2] for k in kinds]), problem
+    )
+    if not np.all(np.isfinite(durations)):
+        return None
+    items: list[Phase] = []
+    clock = 0.0
+    for (kind, _, _, k), duration in zip(kinds, durations, strict=True):
+        if kind == "turn":
+            x, y = points[k]
+            theta = np.array([stops[k], stops[k + 1]])
+            items.append(Turn(clock, float(duration), float(x), float(y), theta))
+        else:
+            items.append(Drive(clock, straight(steps[k][0], steps[k][1], float(duration))))
+        clock += float(duration)
+    return Phases(tuple(items))
