@@ -1,7 +1,7 @@
 """Plan around a disc and draw it: the plan in the plane, and v, omega, dv/dt against time.
 
 Run: ``python examples/plot_plan.py [output.png]`` (needs ``pip install -e '.[plot]'``);
-it writes ``docs/plan.png`` by default, the figure of the README.
+it writes ``docs/plan.png`` by default, the figure of docs/usage.md.
 """
 
 from __future__ import annotations
