@@ -19,6 +19,7 @@ from planner.schema import (
     INITIAL_ERROR,
     LIMITS,
     MAX_COEFFICIENTS,
+    MAX_PHASES,
     NOISE,
     PLAN_REF,
     PLANNER_OPTIONS,
@@ -125,6 +126,36 @@ class FlatOutputs(_Loose):
     y: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
 
 
+class DrivePhase(_Loose):
+    """A piece of flat outputs over ``[start_time, end_time]`` s: ``x(t) = sum_k x[k]
+    B_{k,n}(tau)``, tau = (t - start_time) / (end_time - start_time) (or monomial in seconds
+    from start_time)."""
+
+    kind: Literal["drive"]
+    start_time: float
+    end_time: float
+    basis: Literal["bezier", "monomial"]
+    x: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
+    y: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
+
+
+class TurnPhase(_Loose):
+    """A turn in place at rest at (x, y) m; the heading ``theta(t) = sum_k theta[k]
+    B_{k,n}(tau)`` rad, unwrapped."""
+
+    kind: Literal["turn"]
+    start_time: float
+    end_time: float
+    x: float
+    y: float
+    basis: Literal["bezier"] = "bezier"
+    theta: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
+
+
+#: A plan's phase, told apart by its ``kind``.
+Phase = Annotated[DrivePhase | TurnPhase, Field(discriminator="kind")]
+
+
 class Trajectory(_Loose):
     t: list[float]
     x: list[float]
@@ -178,7 +209,8 @@ class Plan(_Loose):
     final_time: float
     cost: Cost
     trajectory: Trajectory
-    flat_outputs: FlatOutputs
+    flat_outputs: FlatOutputs | None
+    phases: list[Phase] = Field(default_factory=list)
     clearance: Clearance | None
     boundary_error: BoundaryError
     violations: list[Violation] = Field(default_factory=list)
@@ -191,7 +223,9 @@ class PlanRef(_Wire):
 
     model_config = ConfigDict(extra="ignore", allow_inf_nan=False)
     final_time: float = _field(PLAN_REF["final_time"])
-    flat_outputs: FlatOutputs
+    flat_outputs: FlatOutputs | None = None
+    #: Read where ``flat_outputs`` is null (a plan of several pieces or with turns in place).
+    phases: list[Phase] | None = Field(None, max_length=MAX_PHASES)
 
 
 class Controller(_Wire):

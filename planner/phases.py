@@ -29,14 +29,12 @@ from numpy.typing import ArrayLike, NDArray
 from planner import bezier, flat
 from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample
 from planner.errors import FieldError, InvalidProblem
-from planner.schema import MAX_COEFFICIENTS
+from planner.schema import MAX_COEFFICIENTS, MAX_PHASES
 
 FloatArray = NDArray[np.float64]
 
 #: Joins and tiling must hold to this, relative to the plan's scale (m, s, rad).
 JOIN_TOLERANCE = 1e-6
-#: Most phases a plan from outside may have.
-MAX_PHASES = 512
 
 
 @dataclass(frozen=True)

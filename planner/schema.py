@@ -30,6 +30,8 @@ MAX_OBSTACLES = 64
 MAX_SAMPLES = 10_001
 #: Longest coefficient list accepted in a plan's flat outputs.
 MAX_COEFFICIENTS = 64
+#: Most phases (drive pieces and turns in place) a plan from outside may have.
+MAX_PHASES = 512
 #: Positions (and disc radii) beyond this (m) are refused.
 MAX_COORDINATE = 1e5
 #: Headings beyond +-this (rad) are refused: past it, double precision loses the angle.

@@ -42,6 +42,7 @@ from planner import schema
 from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample
 from planner.errors import FieldError, InvalidProblem, raise_if_any
 from planner.flat import wrap_angle
+from planner.phases import Phases
 from planner.problem import Disc
 from planner.schema import CONTROLLER, NOISE, ROLLOUT, ROLLOUT_LIMITS
 
@@ -142,8 +143,8 @@ class RolloutRequest:
 
     Attributes
     ----------
-    curve : BezierCurve or MonomialCurve
-        The plan's exact flat outputs.
+    curve : BezierCurve, MonomialCurve or Phases
+        The plan: its exact flat outputs, or its phases (drive pieces and turns in place).
     controller : FeedbackLinearization
     initial_error : (float, float, float)
         World-frame offset (m, m, rad) of the robot's pose from the reference at t = 0.
@@ -162,7 +163,7 @@ class RolloutRequest:
         m; with obstacles, the tracked path's clearance is reported.
     """
 
-    curve: BezierCurve | MonomialCurve
+    curve: BezierCurve | MonomialCurve | Phases
     controller: FeedbackLinearization = field(default_factory=FeedbackLinearization)
     initial_error: tuple[float, float, float] = (0.0, 0.0, 0.0)
     dt: float = ROLLOUT["dt"].default
@@ -334,7 +335,7 @@ class _PlanOnGrid:
     mid: tuple[FloatArray, ...]
 
     @classmethod
-    def of(cls, curve: BezierCurve | MonomialCurve, t: FloatArray) -> _PlanOnGrid:
+    def of(cls, curve: BezierCurve | MonomialCurve | Phases, t: FloatArray) -> _PlanOnGrid:
         return cls(
             _reference(curve, t),
             _reference(curve, t[:-1], leaving=True),
@@ -518,7 +519,7 @@ def _saturate(
 
 
 def _reference(
-    curve: BezierCurve | MonomialCurve, t: FloatArray, leaving: bool = False
+    curve: BezierCurve | MonomialCurve | Phases, t: FloatArray, leaving: bool = False
 ) -> tuple[FloatArray, ...]:
     """Plan pose and inputs at times t; past the end it holds the final pose at rest.
 
@@ -526,7 +527,7 @@ def _reference(
     takes the limit from after: zero, the pose held.
     """
     inside = np.minimum(t, curve.final_time)
-    traj = sample(curve, inside)
+    traj = curve.sample(inside) if isinstance(curve, Phases) else sample(curve, inside)
     after = t >= curve.final_time if leaving else t > curve.final_time
     v = np.where(after, 0.0, traj.v)
     omega = np.where(after, 0.0, traj.omega)
@@ -536,21 +537,29 @@ def _reference(
 # --- validation ----------------------------------------------------------------------------
 
 
-def curve_of_plan(plan: Any) -> BezierCurve | MonomialCurve:
-    """The exact curve of a Plan JSON (its ``final_time`` and ``flat_outputs``).
+def curve_of_plan(plan: Any) -> BezierCurve | MonomialCurve | Phases:
+    """The exact plan of a Plan JSON: its ``flat_outputs`` where they are given, otherwise its
+    ``phases`` (a plan of several pieces or with turns in place has null flat outputs).
 
     Raises
     ------
     InvalidProblem
-        On ``plan`` or ``plan.flat_outputs``, if the plan holds no sane curve.
+        On ``plan``, ``plan.flat_outputs`` or ``plan.phases`` (naming the phase and field),
+        if the plan holds no sane curve.
     """
     if plan is None:
         plan = {}
     if not isinstance(plan, dict):
         raise InvalidProblem(FieldError("plan", "must be an object"))
     flat_outputs = plan.get("flat_outputs")
+    if flat_outputs is None and plan.get("phases") is not None:
+        final_time = plan.get("final_time")
+        if isinstance(final_time, bool) or not isinstance(final_time, (int, float)):
+            raise InvalidProblem(FieldError("plan.final_time", "field required (a number)"))
+        return Phases.from_dicts(plan["phases"], float(final_time))
     if not isinstance(flat_outputs, dict):
-        raise InvalidProblem(FieldError("plan.flat_outputs", "field required (an object)"))
+        message = "field required (an object), or null with the plan's phases"
+        raise InvalidProblem(FieldError("plan.flat_outputs", message))
     final_time = plan.get("final_time", flat_outputs.get("final_time"))
     try:
         return curve_from_dict({**flat_outputs, "final_time": final_time})
