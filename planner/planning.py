@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from planner import bezier, guess, interior, newton, optimal
+from planner import bezier, fallback, guess, interior, newton, optimal
 from planner.cubic import plan_cubic
 from planner.curve import BezierCurve
 from planner.nlp import (
@@ -410,6 +410,8 @@ def plan_optimal(
         if best.status == "optimal":
             break
     assert best is not None and best.solver is not None
+    if best.status not in ("optimal", "feasible"):
+        best = fallback.rescue(problem, best) or best
     if best.status in ("infeasible", "failed") and budget.spent() >= budget.max_wall_time:
         best.status = "timeout"  # the budget ran out before anything was proven
     # Report the work of the whole call, whichever attempt won.

@@ -8,6 +8,7 @@ the heading taken as its limit at rest. Nothing is copied from a solver's own vi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -21,11 +22,11 @@ from planner.curve import (
     BezierCurve,
     FlatCurve,
     MonomialCurve,
-    sample,
     sample_normalised,
     speed_and_turn_rate,
 )
 from planner.flat import UnicycleTrajectory, wrap_angle
+from planner.phases import Drive, Phases, Turn
 from planner.problem import Limits, Problem
 
 FloatArray = NDArray[np.float64]
@@ -260,8 +261,9 @@ class Plan:
     ----------
     method : str
     status : {"optimal", "feasible", "infeasible", "timeout", "failed"}
-    curve : BezierCurve or MonomialCurve
-        The exact flat outputs; ``curve.final_time`` is T_f in s.
+    curve : BezierCurve, MonomialCurve or None
+        The exact flat outputs of a plan of one piece (``curve.final_time`` is T_f in s);
+        None for a plan of several pieces or with turns in place.
     cost_effort : float
         :math:`\\int (v^2 + w_\\omega \\omega^2) dt`, m^2/s (with omega in rad/s).
     cost_time : float
@@ -272,11 +274,14 @@ class Plan:
     solver : SolverStats or None
     options : dict
         Options that shaped the plan, for reproduction.
+    phases : Phases
+        The plan as phases (:mod:`planner.phases`): one drive piece, ``curve``, for a plan of
+        one piece.
     """
 
     method: str
     status: Status
-    curve: BezierCurve | MonomialCurve
+    curve: BezierCurve | MonomialCurve | None
     cost_effort: float
     cost_time: float
     times: FloatArray
@@ -284,10 +289,17 @@ class Plan:
     solver: SolverStats | None
     options: dict[str, Any] = field(default_factory=dict)
     warm: Any = field(default=None, repr=False, compare=False)
+    phases: Phases = field(default=None)  # type: ignore[assignment]  # set from curve
+
+    def __post_init__(self) -> None:
+        if self.phases is None:
+            if self.curve is None:
+                raise ValueError("a plan needs a curve or its phases")
+            self.phases = Phases.of(self.curve)
 
     @property
     def final_time(self) -> float:
-        return float(self.curve.final_time)
+        return float(self.phases.final_time)
 
     @property
     def cost(self) -> float:
@@ -300,7 +312,7 @@ class Plan:
 
     def trajectory(self) -> dict[str, FloatArray]:
         """The sampled trajectory: t (s), x, y (m), theta (rad), v (m/s), omega (rad/s)."""
-        traj = sample(self.curve, self.times)
+        traj = self.phases.sample(self.times)
         return {
             "t": self.times,
             "x": traj.x,
@@ -323,7 +335,8 @@ class Plan:
             "trajectory": {
                 k: np.asarray(v, dtype=float).tolist() for k, v in self.trajectory().items()
             },
-            "flat_outputs": self.curve.to_dict(),
+            "flat_outputs": None if self.curve is None else self.curve.to_dict(),
+            "phases": self.phases.to_dicts(),
             "clearance": None
             if a.certified_lower_bound is None
             else {
@@ -421,3 +434,98 @@ def solver_status(return_status: str, success: bool, assessment: Assessment) -> 
     if assessment.violations:
         return "infeasible"
     return "optimal" if success and return_status in CONVERGED else "feasible"
+
+
+def plan_of_phases(
+    problem: Problem,
+    method: str,
+    phases: Phases,
+    status: Status | None,
+    solver: SolverStats | None,
+    options: dict[str, Any],
+) -> Plan:
+    """Assemble a Plan of several phases; ``status=None`` decides from the assessment."""
+    a = assess_phases(problem, phases)
+    final_status: Status = closed_form_status(a) if status is None else status
+    return Plan(
+        method=method,
+        status=final_status,
+        curve=phases.single_curve,
+        cost_effort=a.effort,
+        cost_time=problem.weights.time * phases.final_time,
+        times=np.linspace(0.0, phases.final_time, problem.samples),
+        assessment=a,
+        solver=solver,
+        options=options,
+        phases=phases,
+    )
+
+
+def assess_phases(problem: Problem, phases: Phases) -> Assessment:
+    """:func:`assess` for a plan of phases: each drive piece's cost, clearance proof and
+    reversal check as for one curve, each turn's cost exact, limits and clearance sampled
+    densely on every phase, the end conditions at the plan's two ends."""
+    curve = phases.single_curve
+    if curve is not None:
+        return assess(problem, curve)
+    effort = sum(accurate_effort(d.curve, problem.weights.omega) for d in phases.drives)
+    effort += problem.weights.omega * sum(turn.turn_integral() for turn in phases.turns)
+    points = max(DENSE_POINTS, problem.samples)
+    samples = [p.sample(np.linspace(p.start_time, p.end_time, points)) for p in phases.items]
+    traj = UnicycleTrajectory(
+        **{
+            f.name: np.concatenate([getattr(s, f.name) for s in samples])
+            for f in dataclasses.fields(UnicycleTrajectory)
+        }
+    )
+    violations: list[Violation] = []
+    min_sampled, certified, per_disc = _phase_clearances(problem, phases, traj, violations)
+    position, heading, speed = _boundary_errors(problem, traj, violations)
+    reversal = max(
+        _unexplained_turn(s.theta, s.omega, p.duration)
+        for p, s in zip(phases.items, samples, strict=True)
+        if isinstance(p, Drive)
+    )
+    if reversal > REVERSAL_TOLERANCE:
+        violations.append(Violation("forward_motion", reversal))
+    ratios = _limit_ratios(problem.limits, traj, violations)
+    return Assessment(
+        effort=float(effort),
+        min_sampled=min_sampled,
+        certified_lower_bound=certified,
+        per_disc_certified=per_disc,
+        boundary_position=position,
+        boundary_heading=heading,
+        boundary_speed=speed,
+        limit_ratios=ratios,
+        violations=tuple(violations),
+    )
+
+
+def _phase_clearances(
+    problem: Problem, phases: Phases, traj: UnicycleTrajectory, violations: list[Violation]
+) -> tuple[float | None, float | None, FloatArray]:
+    """:func:`_disc_clearances` over every phase: a drive piece's proof as for one curve,
+    a turn's clearance exact (the robot stands still)."""
+    if not problem.obstacles:
+        return None, None, np.zeros(0)
+    centres = np.array([(d.x, d.y) for d in problem.obstacles])
+    radii = np.asarray(problem.inflated_radii, dtype=float)
+    min_sampled = float(clearance.sampled_clearance(traj.x, traj.y, centres, radii).min())
+    per_disc = np.full(radii.size, np.inf)
+    for phase in phases.items:
+        if isinstance(phase, Turn):
+            gap = np.hypot(phase.x - centres[:, 0], phase.y - centres[:, 1]) - radii
+        else:
+            gap = clearance.certified_clearance(
+                phase.curve.bezier_points(),
+                centres,
+                radii,
+                CLEARANCE_TOLERANCE,
+                enough=max(min_sampled, 0.0) + 0.01,
+            )
+        per_disc = np.minimum(per_disc, gap)
+    for i, value in enumerate(per_disc):
+        if value < 0.0:
+            violations.append(Violation(f"obstacles.{i}", float(-value)))
+    return min_sampled, float(per_disc.min()), per_disc

@@ -1,0 +1,125 @@
+"""Where the NLP finds no safe plan for ends at rest, the planner still returns one that meets
+every constraint: the best curve slowed to its limits, or the route driven straight with
+turns in place. Checked on dense grids, independently of the planner's own assessment."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner import Problem, RolloutRequest, plan, rollout
+from planner.fallback import ALONG_ROUTE, SLOWED
+
+ROOT = Path(__file__).resolve().parents[2]
+#: A 20 m corridor whose discs the single-curve NLP does not get past with the defaults.
+CLUTTERED = {
+    "start": {"x": 0, "y": 5, "theta": 0},
+    "goal": {"x": 20, "y": 5, "theta": 0},
+    "obstacles": [
+        {"x": 7.666, "y": 4.579, "radius": 0.673},
+        {"x": 8.804, "y": 4.459, "radius": 0.534},
+        {"x": 17.34, "y": 5.284, "radius": 0.811},
+        {"x": 4.612, "y": 4.81, "radius": 0.64},
+        {"x": 8.471, "y": 5.54, "radius": 0.836},
+    ],
+    "robot_radius": 0.1,
+}
+
+
+def _dense(result, points: int = 40001):
+    t = np.linspace(0.0, result.final_time, points)
+    return result.phases.sample(t)
+
+
+def _min_clearance(data: dict, x: np.ndarray, y: np.ndarray) -> float:
+    robot = data.get("robot_radius", 0.0)
+    return min(
+        float(np.min(np.hypot(x - d["x"], y - d["y"]) - d["radius"] - robot))
+        for d in data["obstacles"]
+    )
+
+
+def test_a_cluttered_corridor_gets_a_route_plan_that_is_collision_free():
+    result = plan(Problem.from_dict(CLUTTERED))
+    assert result.status == "feasible"
+    assert result.solver.return_status == ALONG_ROUTE
+    assert result.violations == ()
+    assert result.curve is None and len(result.phases.items) > 1
+    s = _dense(result)
+    assert _min_clearance(CLUTTERED, s.x, s.y) >= 0.0
+    assert result.assessment.certified_lower_bound >= 0.0
+    assert (s.x[0], s.y[0], s.x[-1], s.y[-1]) == (0, 5, 20, 5)
+    assert s.theta[0] == pytest.approx(0.0, abs=1e-12)
+    assert s.theta[-1] == pytest.approx(0.0, abs=1e-12)
+    assert np.all(s.v >= 0.0)
+    # The cost is the curve's: straight pieces 1.2 L^2 / T, turns w_omega a^2 / tau.
+    effort = 0.0
+    for phase in result.phases.items:
+        if phase.kind == "drive":
+            length = float(np.linalg.norm(phase.curve.points[-1] - phase.curve.points[0]))
+            effort += 1.2 * length**2 / phase.duration
+        else:
+            effort += 0.1 * (phase.theta[-1] - phase.theta[0]) ** 2 / phase.duration
+    assert result.cost_effort == pytest.approx(effort, rel=1e-6)
+    assert result.cost == pytest.approx(effort + result.final_time, rel=1e-6)
+
+
+def test_a_plan_that_only_breaks_limits_is_slowed_until_they_hold():
+    data = json.loads((ROOT / "examples" / "problem.json").read_text())
+    data["limits"] = {"v_max": 0.5, "omega_max": 1.0}
+    result = plan(Problem.from_dict(data))
+    assert result.status == "feasible"
+    assert result.solver.return_status == SLOWED
+    s = _dense(result)
+    assert s.v.max() <= 0.5 * (1 + 1e-6)
+    assert np.abs(s.omega).max() <= 1.0 * (1 + 1e-6)
+    assert _min_clearance(data, s.x, s.y) >= 0.0
+    # Barely dearer than the plan with the speed limit alone, which has one limit less.
+    relaxed = plan(Problem.from_dict({**data, "limits": {"v_max": 0.5}}))
+    assert relaxed.status == "optimal"
+    assert result.cost <= 1.01 * relaxed.cost
+
+
+def test_a_route_plan_over_http_rolls_out_from_its_phases():
+    """The Plan JSON of a route plan has null flat outputs and its phases; a rollout reads
+    the phases and the robot, started off the plan, converges onto it."""
+    document = plan(Problem.from_dict(CLUTTERED)).to_dict()
+    assert document["flat_outputs"] is None
+    kinds = [p["kind"] for p in document["phases"]]
+    assert "turn" in kinds and "drive" in kinds
+    request = RolloutRequest.from_dict(
+        {
+            "plan": json.loads(json.dumps(document)),
+            "initial_error": {"x": 0.05, "y": -0.05, "theta": 0.1},
+            "controller": {"epsilon": 0.1, "gain": 2.0},
+        }
+    )
+    run = rollout(request)
+    assert run.metrics["final_position_error"] < 1e-3
+    assert run.metrics["max_position_error"] < 0.25
+
+
+def test_a_walled_goal_or_moving_ends_are_not_rescued():
+    ring = [
+        {"x": 5 + 1.6 * math.cos(a), "y": 5 + 1.6 * math.sin(a), "radius": 0.75}
+        for a in np.linspace(0, 2 * math.pi, 10, endpoint=False)
+    ]
+    walled = plan(
+        Problem.from_dict(
+            {
+                "start": {"x": 0, "y": 0},
+                "goal": {"x": 5, "y": 5},
+                "obstacles": ring,
+                "options": {"max_attempts": 2},
+            }
+        )
+    )
+    assert walled.status in ("infeasible", "timeout")
+    assert walled.solver.return_status not in (ALONG_ROUTE, SLOWED)
+    moving = {**CLUTTERED, "start": {**CLUTTERED["start"], "v": 0.5}}
+    result = plan(Problem.from_dict(moving))
+    assert result.solver.return_status not in (ALONG_ROUTE, SLOWED)
