@@ -20,7 +20,10 @@ written as a line of the output file as soon as the task finishes:
 ``cubic_cost``              the closed-form cubic's cost at the plan's final time
 ``worker``                  where it ran (``host:pid``, Dask worker address, or the URL)
 ``error``                   the message, for ``invalid`` and ``error``
-``flat_outputs``            the plan's exact curve, so plots need no re-solve
+``flat_outputs``            the plan's exact curve, so plots need no re-solve (null for a
+                            plan of several pieces or with turns in place)
+``phases``                  the plan's phases (drive pieces and turns in place)
+``pieces``, ``turns``       how many drive pieces and turns in place the plan has
 ``problem``                 the scenario's Problem JSON, so a record stands alone
 ``problem_sha256``          digest of the problem, to resume safely
 ==========================  ==========================================================
@@ -114,6 +117,9 @@ def _record(
         "worker": worker,
         "error": error,
         "flat_outputs": None if plan is None else plan["flat_outputs"],
+        "phases": None if plan is None else plan.get("phases"),
+        "pieces": None if plan is None else _count(plan, "drive"),
+        "turns": None if plan is None else _count(plan, "turn"),
         "problem": task.problem,
         "problem_sha256": problem_digest(task.problem),
     }
@@ -128,8 +134,14 @@ def plan_of(record: Record) -> dict[str, Any]:
         "final_time": record["final_time"],
         "cost": {"total": record["cost"], "effort": record.get("cost_effort")},
         "flat_outputs": record["flat_outputs"],
+        "phases": record.get("phases"),
         "clearance": None if clearance is None else {"certified_lower_bound": clearance},
     }
+
+
+def _count(plan: dict[str, Any], kind: str) -> int:
+    """Phases of one kind in a Plan JSON: drive pieces, or turns in place."""
+    return sum(1 for phase in plan.get("phases") or [] if phase.get("kind") == kind)
 
 
 def _with_method(problem: dict[str, Any], method: str) -> dict[str, Any]:

@@ -351,7 +351,11 @@ def _write_batch_plots(records: list[dict[str, Any]], folder: str) -> None:
         _fail(f"--plots: cannot write to {folder}: {exc.strerror or exc}")
     records = sorted(records, key=record_order)  # suites and methods in a fixed order
     _save(plot.plot_distributions(records), out / "distributions.png")
-    drawable = [r for r in records if r["method"] == "optimal" and r.get("flat_outputs")]
+    drawable = [
+        r
+        for r in records
+        if r["method"] == "optimal" and (r.get("flat_outputs") or r.get("phases"))
+    ]
     by_suite: dict[str, list[dict[str, Any]]] = {}
     for record in drawable:
         by_suite.setdefault(record["suite"], []).append(record)

@@ -641,7 +641,7 @@
   function rolloutBody() {
     const number = (id) => Number($(id).value);
     return {
-      plan: { final_time: plan.final_time, flat_outputs: plan.flat_outputs },
+      plan: { final_time: plan.final_time, flat_outputs: plan.flat_outputs, phases: plan.phases },
       controller: { epsilon: number("#rollout-epsilon"), gain: number("#rollout-gain") },
       initial_error: { x: number("#rollout-x"), y: number("#rollout-y"), theta: number("#rollout-theta") * DEG },
       obstacles: planScene.obstacles,
