@@ -7,7 +7,9 @@ iterations, status, cost, certified clearance; the median with Ipopt alone (no n
 paths), which says what the fast paths' second encoding of the NLP buys; the cost gap to a
 dense multiple-shooting solve of the same continuous problem (started from our plan, so in
 its homotopy class); the cubic baseline at our final time; and python-control's flatsys on
-the same problem with T_f fixed to ours.
+the same problem with T_f fixed to ours. Then the random fields, and long cluttered fields
+(20 and 30 m; 20, 40 and 64 discs): how many get a safe plan, how many an optimal one, how
+many came from a fallback (:mod:`planner.fallback`), and the warm times.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.reference import multiple_shooting, python_control
-from benchmarks.scenes import named_scenes, random_fields
+from benchmarks.scenes import long_field, named_scenes, random_fields, route_exists
 from planner import Plan, Problem, plan
 from planner.optimal import SolverCache
 from planner.planning import plan_optimal
@@ -112,6 +114,39 @@ def _random_fields_line(count: int) -> str:
     )
 
 
+def _long_fields_lines(per_group: int) -> list[str]:
+    """Success, statuses and warm times on long cluttered fields that have a route."""
+    lines = [
+        "\nLong fields (robot radius 0.1 m, discs 0.3-0.9 m at 0.2 discs/m^2, a route "
+        "confirmed by a grid search):\n",
+        "| length | discs | fields | safe plans | optimal | slowed / route fallbacks | median ms "
+        "| p90 ms |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for length in (20.0, 30.0):
+        for count in (20, 40, 64):
+            fields, seed = [], 0
+            while len(fields) < per_group:
+                data = long_field(length, count, seed)
+                seed += 1
+                if route_exists(data):
+                    fields.append(Problem.from_dict(data))
+            results, times = [], []
+            for problem in fields:
+                plan(problem)  # builds its solvers
+                began = time.perf_counter()
+                results.append(plan(problem))
+                times.append(1e3 * (time.perf_counter() - began))
+            safe = sum(r.status in ("optimal", "feasible") and not r.violations for r in results)
+            optimal = sum(r.status == "optimal" for r in results)
+            fallbacks = sum("fallback" in r.options for r in results)
+            lines.append(
+                f"| {length:.0f} m | {count} | {len(fields)} | {safe} | {optimal} | {fallbacks} "
+                f"| {statistics.median(times):.0f} | {float(np.percentile(times, 90)):.0f} |"
+            )
+    return lines
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30, help="warm solves per scene")
@@ -119,6 +154,7 @@ def main() -> int:
     parser.add_argument(
         "--control-repeats", type=int, default=3, help="python-control solves per scene (slow)"
     )
+    parser.add_argument("--long-fields", type=int, default=4, help="long fields per size")
     args = parser.parse_args()
     print(f"# planner benchmark, {args.repeats} warm solves per scene, medians in ms\n")
     print(HEADER)
@@ -126,6 +162,7 @@ def main() -> int:
     for name, data in named_scenes().items():
         print(_scene_row(name, data, args.repeats, args.control_repeats))
     print(_random_fields_line(args.fields))
+    print("\n".join(_long_fields_lines(args.long_fields)))
     return 0
 
 
