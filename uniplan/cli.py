@@ -20,7 +20,7 @@ import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, TypeAlias
 
 from planner.errors import InvalidProblem
 from planner.planning import plan
@@ -456,15 +456,11 @@ def _add_suite_flags(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="uniplan",
-        description="Optimal, provably collision-free trajectories for unicycle robots.",
-        epilog="Exit codes: 0 ok; 1 plan not safe (still written); 2 invalid input; "
-        "130 interrupted batch.",
-    )
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+#: What ``add_subparsers`` returns; argparse does not export its class.
+Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
 
+
+def _add_plan_parser(commands: Subparsers) -> None:
     p = commands.add_parser("plan", help="plan one problem", description="Plan one problem.")
     _add_problem_flags(p)
     p.add_argument("--format", choices=FORMATS, default="json", help="output format")
@@ -473,6 +469,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE.png", help="draw the plan and its profiles")
     p.set_defaults(handler=cmd_plan)
 
+
+def _add_rollout_parser(commands: Subparsers) -> None:
     r = commands.add_parser(
         "rollout", help="simulate tracking a plan", description="Simulate tracking a plan."
     )
@@ -496,6 +494,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--plot", metavar="FILE.png", help="draw the run over its reference")
     r.set_defaults(handler=cmd_rollout)
 
+
+def _add_serve_parser(commands: Subparsers) -> None:
     s = commands.add_parser(
         "serve",
         help="start the HTTP service",
@@ -507,13 +507,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--open", action="store_true", help="open the planning page once ready")
     s.set_defaults(handler=cmd_serve)
 
+
+def _add_bench_parser(commands: Subparsers) -> None:
     b = commands.add_parser("bench", help="batch studies", description="Batch studies.")
     bench = b.add_subparsers(dest="bench_command", required=True, metavar="STEP")
     g = bench.add_parser("generate", help="write a scenario suite (JSON Lines)")
     _add_suite_flags(g)
     g.add_argument("--output", "-o", help="suite file (default stdout)")
     g.set_defaults(handler=cmd_bench_generate)
+    _add_bench_run_parser(bench)
+    summary = bench.add_parser("summary", help="summarise a records file")
+    summary.add_argument("records", help="records file (JSON Lines)")
+    summary.add_argument("--plots", metavar="DIR", help="write distributions.png and plans.png")
+    summary.set_defaults(handler=cmd_bench_summary)
 
+
+def _add_bench_run_parser(bench: Subparsers) -> None:
     run = bench.add_parser(
         "run",
         help="run a suite, resumably",
@@ -535,16 +544,28 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--plots", metavar="DIR", help="write distributions.png and plans.png")
     run.set_defaults(handler=cmd_bench_run)
 
-    summary = bench.add_parser("summary", help="summarise a records file")
-    summary.add_argument("records", help="records file (JSON Lines)")
-    summary.add_argument("--plots", metavar="DIR", help="write distributions.png and plans.png")
-    summary.set_defaults(handler=cmd_bench_summary)
 
+def _add_demo_parser(commands: Subparsers) -> None:
     d = commands.add_parser(
         "demo", help="the exam's exercise end to end", description="The exam's exercise."
     )
     d.add_argument("--output", "-o", default="uniplan-demo.png", help="picture to write")
     d.set_defaults(handler=cmd_demo)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="uniplan",
+        description="Optimal, provably collision-free trajectories for unicycle robots.",
+        epilog="Exit codes: 0 ok; 1 plan not safe (still written); 2 invalid input; "
+        "130 interrupted batch.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_plan_parser(commands)
+    _add_rollout_parser(commands)
+    _add_serve_parser(commands)
+    _add_bench_parser(commands)
+    _add_demo_parser(commands)
     return parser
 
 
