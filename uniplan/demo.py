@@ -33,6 +33,18 @@ def run_demo(picture: str | Path | None = "uniplan-demo.png") -> dict[str, Any]:
     Returns the plans and the rollout, keyed ``cubic``, ``seed``, ``optimal``,
     ``optimal_disc`` and ``rollout``.
     """
+    plans: dict[str, Any] = {"cubic": _exercise_cubic(), "seed": _exercise_seed()}
+    with_disc = {**SEED_PROBLEM, "obstacles": [SEED_DISC]}
+    plans.update(_optimal_plans(with_disc))
+    run = _tracking(plans["optimal_disc"])
+    plans["rollout"] = run
+    if picture is not None:
+        _write_picture(picture, plans["optimal_disc"], with_disc, run)
+    return plans
+
+
+def _exercise_cubic() -> Plan:
+    """Exercise 3.2: the cubic through the ends at rest, and the heading it misses."""
     print("Exercise 3.2: the cubic from (0, 0, 0) to (5, 5, 0), at rest at both ends, T_f = 1 s")
     cubic, _ = _timed({**SEED_PROBLEM, "method": "cubic", "final_time": 1.0})
     a, b = cubic.curve.x, cubic.curve.y
@@ -42,7 +54,11 @@ def run_demo(picture: str | Path | None = "uniplan-demo.png") -> dict[str, Any]:
         f"(pi/4 = {math.pi / 4:.4f}): it drives the diagonal, not theta = 0; "
         f"status {cubic.status}"
     )
+    return cubic
 
+
+def _exercise_seed() -> Plan:
+    """Exercise 3.3: the seed's optimum, against its closed form."""
     print("\nExercise 3.3: quartic x, cubic y, (a4, T_f) optimised; cost + 1.0 * T_f")
     seed, _ = _timed({**SEED_PROBLEM, "method": "seed"})
     print(
@@ -53,40 +69,50 @@ def run_demo(picture: str | Path | None = "uniplan-demo.png") -> dict[str, Any]:
     print(
         f"  heading error {seed.assessment.boundary_heading:.4f} rad at rest: status {seed.status}"
     )
+    return seed
 
+
+def _optimal_plans(with_disc: dict[str, Any]) -> dict[str, Plan]:
+    """The optimal planner without and with the disc, keyed ``optimal`` and ``optimal_disc``."""
     print("\nOptimal planner: Bezier flat outputs, free T_f, heading held at rest")
-    plans: dict[str, Any] = {"cubic": cubic, "seed": seed}
-    with_disc = {**SEED_PROBLEM, "obstacles": [SEED_DISC]}
+    plans: dict[str, Plan] = {}
     for key, label, data in (
         ("optimal", "no obstacle", SEED_PROBLEM),
         ("optimal_disc", "disc r = 1 m at (2.5, 2.5)", with_disc),
     ):
         result, ms = _timed(data)
         plans[key] = result
-        check = result.assessment
-        print(
-            f"  {label}: status {result.status}, T_f = {result.final_time:.3f} s, cost "
-            f"{result.cost:.4f}, {result.solver.iterations if result.solver else 0} iterations, "
-            f"{ms:.0f} ms (a first call builds the solver)"
-        )
-        print(
-            f"    end errors: position {check.boundary_position:.1e} m, heading "
-            f"{check.boundary_heading:.1e} rad, speed {check.boundary_speed:.1e} m/s"
-        )
-        if check.certified_lower_bound is not None:
-            print(
-                f"    clearance: sampled min {check.min_sampled:.4f} m, proven lower bound "
-                f"{check.certified_lower_bound:.4f} m for all t"
-            )
+        _print_optimal(label, result, ms)
     print("  (a dense multiple-shooting solve of the same problems gives 14.555 and 15.205)")
+    return plans
 
+
+def _print_optimal(label: str, result: Plan, ms: float) -> None:
+    check = result.assessment
+    print(
+        f"  {label}: status {result.status}, T_f = {result.final_time:.3f} s, cost "
+        f"{result.cost:.4f}, {result.solver.iterations if result.solver else 0} iterations, "
+        f"{ms:.0f} ms (a first call builds the solver)"
+    )
+    print(
+        f"    end errors: position {check.boundary_position:.1e} m, heading "
+        f"{check.boundary_heading:.1e} rad, speed {check.boundary_speed:.1e} m/s"
+    )
+    if check.certified_lower_bound is not None:
+        print(
+            f"    clearance: sampled min {check.min_sampled:.4f} m, proven lower bound "
+            f"{check.certified_lower_bound:.4f} m for all t"
+        )
+
+
+def _tracking(optimal_disc: Plan) -> Any:
+    """Exercise 4: the robot tracking the plan around the disc from an offset start."""
     request = {
-        "plan": plans["optimal_disc"].to_dict(),
+        "plan": optimal_disc.to_dict(),
         "initial_error": INITIAL_ERROR,
         "obstacles": [SEED_DISC],
     }
     run = rollout(RolloutRequest.from_dict(request))
-    plans["rollout"] = run
     m = run.metrics
     print(
         "\nTracking (Exercise 4, epsilon 0.1 m, gain 2 /s) from an offset of "
@@ -97,20 +123,22 @@ def run_demo(picture: str | Path | None = "uniplan-demo.png") -> dict[str, Any]:
         f"final {m['final_position_error']:.1e} m; tracked path's clearance "
         f"{m['min_clearance']:.3f} m"
     )
+    return run
 
-    if picture is not None:
-        try:
-            from uniplan import plot
-        except ImportError as exc:
-            print(f"\nno picture: {exc}")
-        else:
-            from matplotlib import pyplot
 
-            figure = demo_figure(plans["optimal_disc"], with_disc, run)
-            plot.save(figure, picture)
-            pyplot.close(figure)
-            print(f"\npicture: {picture}")
-    return plans
+def _write_picture(picture: str | Path, optimal: Plan, problem: dict[str, Any], run: Any) -> None:
+    """Write :func:`demo_figure`, or say why not where matplotlib is missing."""
+    try:
+        from uniplan import plot
+    except ImportError as exc:
+        print(f"\nno picture: {exc}")
+    else:
+        from matplotlib import pyplot
+
+        figure = demo_figure(optimal, problem, run)
+        plot.save(figure, picture)
+        pyplot.close(figure)
+        print(f"\npicture: {picture}")
 
 
 def demo_figure(optimal: Plan, problem: dict[str, Any], run: Any) -> Any:
