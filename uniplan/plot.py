@@ -40,6 +40,7 @@ except ImportError as exc:  # pragma: no cover - exercised in a subprocess by th
 
 from planner import schema
 from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample_normalised
+from planner.flat import UnicycleTrajectory
 from planner.problem import Problem
 from planner.result import Plan
 from planner.tracking import Rollout
@@ -538,18 +539,40 @@ def plot_profiles(
         The v, omega and dv/dt axes.
     """
     view = _plan_view(plan)
-    if axes is None:
-        fig = plt.figure(figsize=(5.0, 5.0), layout="constrained")
-        axes = list(fig.subplots(3, 1, sharex=True))
-    else:
-        axes = list(axes)
-        if len(axes) != 3:
-            raise ValueError("axes: need three axes (v, omega, dv/dt)")
+    axes = _profile_axes(axes)
     final_time = view.curve.final_time
     tau = np.linspace(0.0, 1.0, DENSE_POINTS)
     traj = sample_normalised(view.curve, tau)
     t = tau * final_time
     limits = _scene(problem).limits or {}
+    _draw_profile_rows(axes, t, final_time, traj, limits)
+    _share_time_axis(axes)
+    if any(limits.get(k) is not None for k in ("v_max", "omega_max", "a_max")):
+        axes[0].legend(
+            [Line2D([], [], color=LIMIT, linestyle="--")], ["limit"], fontsize=8.5, loc="best"
+        )
+    return axes
+
+
+def _profile_axes(axes: Sequence[Axes] | None) -> list[Axes]:
+    """The three given axes, or a new figure of three stacked axes sharing t."""
+    if axes is None:
+        fig = plt.figure(figsize=(5.0, 5.0), layout="constrained")
+        return list(fig.subplots(3, 1, sharex=True))
+    axes = list(axes)
+    if len(axes) != 3:
+        raise ValueError("axes: need three axes (v, omega, dv/dt)")
+    return axes
+
+
+def _draw_profile_rows(
+    axes: list[Axes],
+    t: FloatArray,
+    final_time: float,
+    traj: UnicycleTrajectory,
+    limits: Mapping[str, float | None],
+) -> None:
+    """v, omega and dv/dt, one an axes, each with its limit (+-limit for omega and dv/dt)."""
     rows = (
         (traj.v, "$v$ [m/s]", limits.get("v_max"), False),
         (traj.omega, "$\\omega$ [rad/s]", limits.get("omega_max"), True),
@@ -568,16 +591,15 @@ def plot_profiles(
         ax.set_xlim(0.0, final_time)
         ax.spines[["top", "right"]].set_visible(False)
         _style(ax)
+
+
+def _share_time_axis(axes: list[Axes]) -> None:
+    """t labelled once, under the bottom axes, with the y labels aligned."""
     axes[-1].set_xlabel("$t$ [s]")
     axes[-1].figure.align_ylabels(axes)
     for ax in axes[:-1]:
         if ax.get_shared_x_axes().joined(ax, axes[-1]):
             ax.tick_params(labelbottom=False)  # t is read off the bottom axes
-    if any(limits.get(k) is not None for k in ("v_max", "omega_max", "a_max")):
-        axes[0].legend(
-            [Line2D([], [], color=LIMIT, linestyle="--")], ["limit"], fontsize=8.5, loc="best"
-        )
-    return axes
 
 
 # --- a rollout over its reference ----------------------------------------------------------
