@@ -667,19 +667,31 @@ def plot_rollout(
         The plane axes, then the error axes if drawn.
     """
     view, p_error = _rollout_view(rollout)
+    axes = _rollout_axes(ax)
+    scene = _scene(problem)
+    _draw_rollout_plane(axes[0], view, scene)
+    if len(axes) == 2:
+        _draw_position_errors(axes[1], view, p_error, epsilon)
+    return axes
+
+
+def _rollout_axes(ax: Axes | Sequence[Axes] | None) -> list[Axes]:
+    """[plane] for one Axes, the pair given, or a new figure's (plane, error) side by side."""
     if ax is None:
         fig = plt.figure(figsize=(9.0, 4.0), layout="constrained")
-        axes = list(fig.subplots(1, 2, width_ratios=[1.0, 1.15]))
-    elif isinstance(ax, Axes):
-        axes = [ax]
-    else:
-        axes = list(ax)
-        if len(axes) != 2:
-            raise ValueError("ax: one Axes (the plane) or a pair (plane, error)")
-    scene = _scene(problem)
-    plane = axes[0]
+        return list(fig.subplots(1, 2, width_ratios=[1.0, 1.15]))
+    if isinstance(ax, Axes):
+        return [ax]
+    axes = list(ax)
+    if len(axes) != 2:
+        raise ValueError("ax: one Axes (the plane) or a pair (plane, error)")
+    return axes
+
+
+def _draw_rollout_plane(plane: Axes, view: _RolloutView, scene: _Scene) -> None:
+    """The discs, the reference and the tracked wheel point, with their starts and legend."""
     _draw_discs(plane, scene)
-    (x, y, theta), (rx, ry, rtheta) = view.state, view.reference
+    (x, y, _), (rx, ry, _) = view.state, view.reference
     plane.plot(
         rx,
         ry,
@@ -710,34 +722,38 @@ def plot_rollout(
     _style(plane)
     order = ("reference (", "tracked", "reference start", "robot start", "obstacle", "inflated")
     _legend_below(plane, 2, order)
-    if len(axes) == 2:
-        err = axes[1]
-        wheel = np.hypot(x - rx, y - ry)
-        if epsilon is not None:
-            p_error = np.hypot(
-                rx + epsilon * np.cos(rtheta) - x - epsilon * np.cos(theta),
-                ry + epsilon * np.sin(rtheta) - y - epsilon * np.sin(theta),
-            )
-        if p_error is not None:
-            lab = "point P" + (f" ($\\varepsilon$ = {epsilon:g} m)" if epsilon is not None else "")
-            err.plot(view.t, p_error, color=TRACKED, linewidth=1.6, label=lab, gid="p-error")
-        err.plot(
-            view.t,
-            wheel,
-            color=REFERENCE,
-            linestyle="--",
-            linewidth=1.3,
-            label="wheel point",
-            gid="wheel-error",
+
+
+def _draw_position_errors(
+    err: Axes, view: _RolloutView, p_error: FloatArray | None, epsilon: float | None
+) -> None:
+    """P's error (the given one, or from ``epsilon``) when known, and the wheel point's."""
+    (x, y, theta), (rx, ry, rtheta) = view.state, view.reference
+    wheel = np.hypot(x - rx, y - ry)
+    if epsilon is not None:
+        p_error = np.hypot(
+            rx + epsilon * np.cos(rtheta) - x - epsilon * np.cos(theta),
+            ry + epsilon * np.sin(rtheta) - y - epsilon * np.sin(theta),
         )
-        err.set_xlim(view.t[0], view.t[-1])
-        err.set_ylim(bottom=0.0)
-        err.set_xlabel("$t$ [s]")
-        err.set_ylabel("position error [m]")
-        err.spines[["top", "right"]].set_visible(False)
-        _style(err)
-        err.legend(loc="best", fontsize=8.5, frameon=False)
-    return axes
+    if p_error is not None:
+        lab = "point P" + (f" ($\\varepsilon$ = {epsilon:g} m)" if epsilon is not None else "")
+        err.plot(view.t, p_error, color=TRACKED, linewidth=1.6, label=lab, gid="p-error")
+    err.plot(
+        view.t,
+        wheel,
+        color=REFERENCE,
+        linestyle="--",
+        linewidth=1.3,
+        label="wheel point",
+        gid="wheel-error",
+    )
+    err.set_xlim(view.t[0], view.t[-1])
+    err.set_ylim(bottom=0.0)
+    err.set_xlabel("$t$ [s]")
+    err.set_ylabel("position error [m]")
+    err.spines[["top", "right"]].set_visible(False)
+    _style(err)
+    err.legend(loc="best", fontsize=8.5, frameon=False)
 
 
 # --- batch runs ------------------------------------------------------------------------------
