@@ -759,11 +759,15 @@ def _draw_position_errors(
 # --- batch runs ------------------------------------------------------------------------------
 
 
+#: A panel's values by (suite, method) group: (value, status) pairs.
+_Groups = list[list[tuple[float, Any]]]
+
+
 def _status_colour(status: Any) -> str:
     return STATUS_COLOURS.get(status, OTHER_STATUS) if isinstance(status, str) else OTHER_STATUS
 
 
-def _strip(ax: Axes, groups: list[list[tuple[float, Any]]], rng: np.random.Generator) -> None:
+def _strip(ax: Axes, groups: _Groups, rng: np.random.Generator) -> None:
     """Box plots of each group's values, with the values themselves jittered over them."""
     filled = [i for i, g in enumerate(groups) if g]
     if filled:
@@ -812,44 +816,16 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
     matplotlib.figure.Figure
     """
     records = [r for r in records if isinstance(r, Mapping)]
-    keys: list[tuple[str, str]] = []
-    for r in records:
-        key = (str(r.get("suite", "?")), str(r.get("method", "?")))
-        if key not in keys:
-            keys.append(key)
-    times: list[list[tuple[float, Any]]] = [[] for _ in keys]
-    ratios: list[list[tuple[float, Any]]] = [[] for _ in keys]
-    for r in records:
-        i = keys.index((str(r.get("suite", "?")), str(r.get("method", "?"))))
-        status = r.get("status")
-        wall = _number(r.get("wall_time_ms"))
-        if wall is not None and wall > 0:
-            times[i].append((wall, status))
-        cost, cubic = _number(r.get("cost")), _number(r.get("cubic_cost"))
-        if cost is not None and cubic is not None and cubic > 0:
-            ratios[i].append((cost / cubic, status))
+    keys, times, ratios = _group_records(records)
     # One panel above the other, so that each group's label has room under it.
     width = min(16.0, max(7.0, 2.0 + 1.2 * len(keys)))
     fig = plt.figure(figsize=(width, 7.0), layout="constrained")
     ax_time, ax_cost = fig.subplots(2, 1)
-    rng = np.random.default_rng(0)
-    for ax, groups, label in (
+    panels = (
         (ax_time, times, "wall time [ms]"),
         (ax_cost, ratios, "cost / cubic cost (every plan)"),
-    ):
-        _strip(ax, groups, rng)
-        ax.set_xticks(
-            range(len(keys)),
-            [f"{s}\n{m}\nn = {len(g)}" for (s, m), g in zip(keys, groups, strict=True)],
-            fontsize=8.5,
-        )
-        ax.set_xlim(-0.6, max(len(keys), 1) - 0.4)
-        ax.set_ylabel(label)
-        ax.spines[["top", "right"]].set_visible(False)
-        _style(ax)
-        ax.grid(False, axis="x")
-        if not any(groups):
-            ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", color="0.5")
+    )
+    _draw_strips(panels, keys)
     values = [v for g in times for v, _ in g]
     if values and max(values) > 30 * min(values):
         ax_time.set_yscale("log")
@@ -863,6 +839,48 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
     ]
     _figure_legend(fig, handles, "outside upper center", 8.5)
     return fig
+
+
+def _group_records(
+    records: list[Mapping[str, Any]],
+) -> tuple[list[tuple[str, str]], _Groups, _Groups]:
+    """(suite, method) keys in order of first appearance, and each one's times and ratios."""
+    keys: list[tuple[str, str]] = []
+    for r in records:
+        key = (str(r.get("suite", "?")), str(r.get("method", "?")))
+        if key not in keys:
+            keys.append(key)
+    times: _Groups = [[] for _ in keys]
+    ratios: _Groups = [[] for _ in keys]
+    for r in records:
+        i = keys.index((str(r.get("suite", "?")), str(r.get("method", "?"))))
+        status = r.get("status")
+        wall = _number(r.get("wall_time_ms"))
+        if wall is not None and wall > 0:
+            times[i].append((wall, status))
+        cost, cubic = _number(r.get("cost")), _number(r.get("cubic_cost"))
+        if cost is not None and cubic is not None and cubic > 0:
+            ratios[i].append((cost / cubic, status))
+    return keys, times, ratios
+
+
+def _draw_strips(panels: Sequence[tuple[Axes, _Groups, str]], keys: list[tuple[str, str]]) -> None:
+    """Each panel's strips, labelled by group; one jitter generator for all, in turn."""
+    rng = np.random.default_rng(0)
+    for ax, groups, label in panels:
+        _strip(ax, groups, rng)
+        ax.set_xticks(
+            range(len(keys)),
+            [f"{s}\n{m}\nn = {len(g)}" for (s, m), g in zip(keys, groups, strict=True)],
+            fontsize=8.5,
+        )
+        ax.set_xlim(-0.6, max(len(keys), 1) - 0.4)
+        ax.set_ylabel(label)
+        ax.spines[["top", "right"]].set_visible(False)
+        _style(ax)
+        ax.grid(False, axis="x")
+        if not any(groups):
+            ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", color="0.5")
 
 
 def plot_plan_grid(
