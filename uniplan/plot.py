@@ -915,25 +915,8 @@ def plot_plan_grid(
             ax.set_axis_off()
             continue
         problem, plan = pairs[i]
-        view = _plan_view(plan)
-        _draw_plan(ax, view, _scene(problem), full=False)
-        ax.xaxis.label.set_fontsize(8)
-        ax.yaxis.label.set_fontsize(8)
-        ax.tick_params(labelsize=7.5)
-        facts = [view.status or "?"]
-        if view.cost is not None:
-            facts.append(f"J {view.cost:.2f}")
-        if view.certified is not None:
-            facts.append(f"clr {view.certified:.3f} m")
         head = titles[i] if titles is not None and i < len(titles) else None
-        text = ", ".join(facts) if head is None else f"{head}\n{', '.join(facts)}"
-        ax.set_title(
-            text,
-            fontsize=8,
-            color=_status_colour(view.status)
-            if view.status not in ("optimal", "feasible")
-            else "black",
-        )
+        _grid_panel(ax, problem, plan, head)
     if not pairs:
         axes[0].text(0.5, 0.5, "no plans", ha="center", va="center", color="0.5")
     else:
@@ -946,6 +929,28 @@ def plot_plan_grid(
         ]
         _figure_legend(fig, handles, "outside lower center", 8.0)
     return fig
+
+
+def _grid_panel(ax: Axes, problem: ProblemLike | None, plan: PlanLike, head: str | None) -> None:
+    """One small plan, titled with ``head`` over its status, cost and certified clearance."""
+    view = _plan_view(plan)
+    _draw_plan(ax, view, _scene(problem), full=False)
+    ax.xaxis.label.set_fontsize(8)
+    ax.yaxis.label.set_fontsize(8)
+    ax.tick_params(labelsize=7.5)
+    facts = [view.status or "?"]
+    if view.cost is not None:
+        facts.append(f"J {view.cost:.2f}")
+    if view.certified is not None:
+        facts.append(f"clr {view.certified:.3f} m")
+    text = ", ".join(facts) if head is None else f"{head}\n{', '.join(facts)}"
+    ax.set_title(
+        text,
+        fontsize=8,
+        color=_status_colour(view.status)
+        if view.status not in ("optimal", "feasible")
+        else "black",
+    )
 
 
 def _figure_legend(fig: Figure, handles: Sequence[Any], where: str, fontsize: float) -> None:
