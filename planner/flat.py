@@ -131,13 +131,7 @@ def reverse(
     -------
     UnicycleTrajectory
     """
-    flag = np.asarray(zflag, dtype=float)
-    if flag.ndim == 2:
-        flag = flag[:, :, None]
-    k = flag.shape[1]
-    if k < 4:
-        pad = np.zeros((2, 4 - k, flag.shape[2]))
-        flag = np.concatenate([flag, pad], axis=1)
+    flag = _padded_flag(zflag)
     d1, d2, d3 = flag[:, 1], flag[:, 2], flag[:, 3]
 
     speed2 = np.sum(d1 * d1, axis=0)
@@ -159,23 +153,7 @@ def reverse(
     accel[moving] = np.sum(d1[:, moving] * d2[:, moving], axis=0) / v[moving]
 
     if np.any(rest):
-        # Leaving rest z' ~ z'' t, arriving z' ~ -z'' (T - t): the heading follows +-z''.
-        sign = np.where(before, -1.0, 1.0)[rest]
-        a2 = d2[:, rest]
-        a3 = d3[:, rest]
-        norm2 = np.sum(a2 * a2, axis=0)
-        theta[rest] = np.arctan2(sign * a2[1], sign * a2[0])
-        accel[rest] = sign * np.sqrt(norm2)  # +|z''| leaving rest, -|z''| arriving
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # omega(0+) = (z1'' z2''' - z2'' z1''') / (2 |z''|^2)
-            lim = (a2[0] * a3[1] - a2[1] * a3[0]) / (2.0 * norm2)
-        # If z'' vanishes too, the heading follows z''' (same sign on both sides); omega is
-        # then left at 0, a case the planners exclude by keeping z'' away from zero at rest.
-        flat2 = norm2 <= (REST_TOLERANCE * scale) ** 2
-        theta_rest = theta[rest]
-        theta_rest[flat2] = np.arctan2(a3[1, flat2], a3[0, flat2])
-        theta[rest] = theta_rest
-        omega[rest] = np.where(flat2, 0.0, lim)
+        _fill_rest_limits(theta, omega, accel, d2[:, rest], d3[:, rest], rest, before, scale)
     return UnicycleTrajectory(
         x=flag[0, 0].copy(),
         y=flag[1, 0].copy(),
@@ -184,3 +162,47 @@ def reverse(
         omega=omega,
         accel=accel,
     )
+
+
+def _padded_flag(zflag: ArrayLike) -> FloatArray:
+    """The flag as shape (2, k, N) with k >= 4, the missing orders zero."""
+    flag = np.asarray(zflag, dtype=float)
+    if flag.ndim == 2:
+        flag = flag[:, :, None]
+    k = flag.shape[1]
+    if k < 4:
+        pad = np.zeros((2, 4 - k, flag.shape[2]))
+        flag = np.concatenate([flag, pad], axis=1)
+    return flag
+
+
+def _fill_rest_limits(
+    theta: FloatArray,
+    omega: FloatArray,
+    accel: FloatArray,
+    a2: FloatArray,
+    a3: FloatArray,
+    rest: NDArray[np.bool_],
+    before: NDArray[np.bool_],
+    scale: float,
+) -> None:
+    """Write the one-sided limits of heading, omega and dv/dt where the robot is at rest.
+
+    ``a2`` and ``a3`` are z'' and z''' at the instants ``rest`` picks; ``before`` tells, per
+    instant, whether the limit is the one arriving at rest rather than leaving it.
+    """
+    # Leaving rest z' ~ z'' t, arriving z' ~ -z'' (T - t): the heading follows +-z''.
+    sign = np.where(before, -1.0, 1.0)[rest]
+    norm2 = np.sum(a2 * a2, axis=0)
+    theta[rest] = np.arctan2(sign * a2[1], sign * a2[0])
+    accel[rest] = sign * np.sqrt(norm2)  # +|z''| leaving rest, -|z''| arriving
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # omega(0+) = (z1'' z2''' - z2'' z1''') / (2 |z''|^2)
+        lim = (a2[0] * a3[1] - a2[1] * a3[0]) / (2.0 * norm2)
+    # If z'' vanishes too, the heading follows z''' (same sign on both sides); omega is
+    # then left at 0, a case the planners exclude by keeping z'' away from zero at rest.
+    flat2 = norm2 <= (REST_TOLERANCE * scale) ** 2
+    theta_rest = theta[rest]
+    theta_rest[flat2] = np.arctan2(a3[1, flat2], a3[0, flat2])
+    theta[rest] = theta_rest
+    omega[rest] = np.where(flat2, 0.0, lim)
