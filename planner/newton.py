@@ -338,27 +338,48 @@ def minimise(
             break
         step = np.zeros_like(x)
         step[index] = np.linalg.solve(shifted, -g)
-        # Fraction to the boundary: keep 1% of the distance to any bound.
-        alpha = 1.0
-        for i in bounded:
-            if step[i] < 0.0 and x[i] + step[i] <= lbx[i]:
-                alpha = min(alpha, 0.99 * (lbx[i] - x[i]) / step[i])
-            elif step[i] > 0.0 and x[i] + step[i] >= ubx[i]:
-                alpha = min(alpha, 0.99 * (ubx[i] - x[i]) / step[i])
+        alpha = _fraction_to_boundary(x, step, lbx, ubx, bounded)
         if alpha < 1.0:
             bound_hits += 1
             if bound_hits > MAX_BOUND_HITS:
                 return NewtonResult(x, value, iteration, False, "bound")
         slope = float(g @ step[index])
-        for _ in range(40):
-            trial = x + alpha * step
-            if objective.value(trial) <= value + ARMIJO * alpha * slope:
-                break
-            alpha *= 0.5
-        else:
+        trial = _armijo(objective, x, step, alpha, value, slope)
+        if trial is None:
             return NewtonResult(x, value, iteration, False, "line_search")
         x = trial
     return NewtonResult(x, value, max_iterations, False, "iterations")
+
+
+def _fraction_to_boundary(
+    x: FloatArray, step: FloatArray, lbx: FloatArray, ubx: FloatArray, bounded: list[int]
+) -> float:
+    """The longest step fraction, up to 1, that keeps 1% of the distance to any bound."""
+    alpha = 1.0
+    for i in bounded:
+        if step[i] < 0.0 and x[i] + step[i] <= lbx[i]:
+            alpha = min(alpha, 0.99 * (lbx[i] - x[i]) / step[i])
+        elif step[i] > 0.0 and x[i] + step[i] >= ubx[i]:
+            alpha = min(alpha, 0.99 * (ubx[i] - x[i]) / step[i])
+    return alpha
+
+
+def _armijo(
+    objective: BoundObjective,
+    x: FloatArray,
+    step: FloatArray,
+    alpha: float,
+    value: float,
+    slope: float,
+) -> FloatArray | None:
+    """``x + alpha step`` with alpha halved (40 times at most) until Armijo's condition
+    holds; None if it never does."""
+    for _ in range(40):
+        trial = x + alpha * step
+        if objective.value(trial) <= value + ARMIJO * alpha * slope:
+            return trial
+        alpha *= 0.5
+    return None
 
 
 def _positive_definite(h: FloatArray) -> tuple[FloatArray | None, float]:
