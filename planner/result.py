@@ -25,8 +25,8 @@ from planner.curve import (
     sample_normalised,
     speed_and_turn_rate,
 )
-from planner.flat import wrap_angle
-from planner.problem import Problem
+from planner.flat import UnicycleTrajectory, wrap_angle
+from planner.problem import Limits, Problem
 
 FloatArray = NDArray[np.float64]
 Status = Literal["optimal", "feasible", "infeasible", "timeout", "failed"]
@@ -107,7 +107,30 @@ def assess(problem: Problem, curve: FlatCurve) -> Assessment:
     effort = accurate_effort(curve, problem.weights.omega)
     traj = sample_normalised(curve, _dense_grid(max(DENSE_POINTS, problem.samples)))
     violations: list[Violation] = []
+    min_sampled, certified, per_disc = _disc_clearances(problem, curve, traj, violations)
+    position, heading, speed = _boundary_errors(problem, traj, violations)
+    reversal = _unexplained_turn(traj.theta, traj.omega, curve.final_time)
+    if reversal > REVERSAL_TOLERANCE:
+        violations.append(Violation("forward_motion", reversal))
+    ratios = _limit_ratios(problem.limits, traj, violations)
+    return Assessment(
+        effort=effort,
+        min_sampled=min_sampled,
+        certified_lower_bound=certified,
+        per_disc_certified=per_disc,
+        boundary_position=position,
+        boundary_heading=heading,
+        boundary_speed=speed,
+        limit_ratios=ratios,
+        violations=tuple(violations),
+    )
 
+
+def _disc_clearances(
+    problem: Problem, curve: FlatCurve, traj: UnicycleTrajectory, violations: list[Violation]
+) -> tuple[float | None, float | None, FloatArray]:
+    """Sampled and certified clearance (None without discs) and each disc's certified one,
+    m; a disc the curve may touch is added to ``violations``."""
     min_sampled = certified = None
     per_disc = np.zeros(0)
     if problem.obstacles:
@@ -126,8 +149,15 @@ def assess(problem: Problem, curve: FlatCurve) -> Assessment:
         for i, value in enumerate(per_disc):
             if value < 0.0:
                 violations.append(Violation(f"obstacles.{i}", float(-value)))
+    return min_sampled, certified, per_disc
 
-    p, s, g = problem, problem.start, problem.goal
+
+def _boundary_errors(
+    problem: Problem, traj: UnicycleTrajectory, violations: list[Violation]
+) -> tuple[float, float, float]:
+    """The larger end error of position (m), heading (rad) and speed (m/s); an end condition
+    missed beyond tolerance is added to ``violations``."""
+    s, g = problem.start, problem.goal
     position = max(
         math.hypot(traj.x[0] - s.x, traj.y[0] - s.y), math.hypot(traj.x[-1] - g.x, traj.y[-1] - g.y)
     )
@@ -145,12 +175,19 @@ def assess(problem: Problem, curve: FlatCurve) -> Assessment:
     ):
         if value > tol:
             violations.append(Violation(name, float(value)))
-    reversal = _unexplained_turn(traj.theta, traj.omega, curve.final_time)
-    if reversal > REVERSAL_TOLERANCE:
-        violations.append(Violation("forward_motion", reversal))
+    return (
+        float(position),
+        max(heading_start, heading_goal),
+        float(max(speed_start, speed_goal)),
+    )
 
+
+def _limit_ratios(
+    lim: Limits, traj: UnicycleTrajectory, violations: list[Violation]
+) -> dict[str, float]:
+    """Peak over bound of each limit set; a limit broken beyond tolerance is added to
+    ``violations``."""
     ratios: dict[str, float] = {}
-    lim = p.limits
     checks: list[tuple[str, float | None, FloatArray]] = [
         ("v_max", lim.v_max, traj.v),
         ("omega_max", lim.omega_max, np.abs(traj.omega)),
@@ -169,17 +206,7 @@ def assess(problem: Problem, curve: FlatCurve) -> Assessment:
         ratios[name] = peak / bound
         if peak > bound * (1 + LIMIT_TOLERANCE):
             violations.append(Violation(f"limits.{name}", peak - bound))
-    return Assessment(
-        effort=effort,
-        min_sampled=min_sampled,
-        certified_lower_bound=certified,
-        per_disc_certified=per_disc,
-        boundary_position=float(position),
-        boundary_heading=max(heading_start, heading_goal),
-        boundary_speed=float(max(speed_start, speed_goal)),
-        limit_ratios=ratios,
-        violations=tuple(violations),
-    )
+    return ratios
 
 
 def _unexplained_turn(theta: FloatArray, omega: FloatArray, final_time: float) -> float:
