@@ -157,6 +157,40 @@ def plan_seed(problem: Problem, cache: SolverCache | None = None) -> Plan:
     """Optimise the seed's (a4, T_f) for a problem; free or fixed final time."""
     began = time.perf_counter()
     cache = SEED_CACHE if cache is None else cache
+    inputs = _seed_inputs(problem)
+    chosen, iterations = _best_start(problem, cache, inputs)
+    if chosen is None:
+        raise RuntimeError("the seed solver returned no finite point")
+    a4, curve, assessment, stats, result = chosen
+    status = solver_status(stats["return_status"], bool(stats["success"]), assessment)
+    value = float(result["f"])
+    solver = SolverStats(
+        iterations=iterations,
+        wall_time_ms=1e3 * (time.perf_counter() - began),
+        return_status=str(stats["return_status"]),
+        objective=value if np.isfinite(value) else None,
+    )
+    return make_plan(
+        problem, "seed", curve, status, solver, {"a4": a4, "samples": _SAMPLES}, assessment
+    )
+
+
+@dataclass(frozen=True)
+class _SeedInputs:
+    """What every start of the seed NLP shares for one problem."""
+
+    shape: SeedShape
+    params: list[float]
+    v0: list[float]  # start velocity (x, y), m/s
+    vf: list[float]  # goal velocity
+    lo: float  # final-time bounds, s (equal for a fixed final time)
+    hi: float
+    guess_time: float  # s
+    distance: float  # start to goal, m
+
+
+def _seed_inputs(problem: Problem) -> _SeedInputs:
+    """The NLP's parameters (ends, weights, a slot a disc), final-time window and guess."""
     s, g = problem.start, problem.goal
     shape = SeedShape(slots_for(len(problem.obstacles)))
     v0 = [s.v * math.cos(s.theta), s.v * math.sin(s.theta)]
@@ -175,18 +209,25 @@ def plan_seed(problem: Problem, cache: SolverCache | None = None) -> Plan:
         lo = hi = problem.final_time
     distance = math.hypot(g.x - s.x, g.y - s.y)
     guess_time = min(max(1.1 * distance / math.sqrt(max(problem.weights.time, 1e-12)), lo), hi)
+    return _SeedInputs(shape, params, v0, vf, lo, hi, guess_time, distance)
+
+
+def _best_start(problem: Problem, cache: SolverCache, inputs: _SeedInputs) -> tuple[Any, int]:
+    """The best solve over the starting values of alpha (clear of the discs first, then
+    cheapest) as (a4, curve, assessment, stats, result), or None; and the iterations of all."""
+    s, g = problem.start, problem.goal
     # Several starting values of alpha = a4 T^4 / D: the symmetric a4 = 0 can sit on a disc
     # placed on the line of symmetry, where the gradient cannot say which side to take.
     best: tuple[float, float] | None = None
     chosen: Any = None
     iterations = 0
     for alpha0 in (0.0, 2.0, -2.0, 5.0, -5.0, 10.0, -10.0):
-        with cache.lease(shape) as compiled:
+        with cache.lease(inputs.shape) as compiled:
             result = compiled.solver(
-                x0=[alpha0, guess_time],
-                p=params,
-                lbx=[-1e3, lo],
-                ubx=[1e3, hi],
+                x0=[alpha0, inputs.guess_time],
+                p=inputs.params,
+                lbx=[-1e3, inputs.lo],
+                ubx=[1e3, inputs.hi],
                 lbg=0.0,
                 ubg=np.inf,
             )
@@ -195,8 +236,8 @@ def plan_seed(problem: Problem, cache: SolverCache | None = None) -> Plan:
         alpha, final_time = (float(v) for v in np.asarray(result["x"]).ravel())
         if not (np.isfinite(alpha) and np.isfinite(final_time)):
             continue
-        a4 = alpha * distance / final_time**4
-        cx, cy = coefficients(final_time, a4, [s.x, s.y], [g.x, g.y], v0, vf)
+        a4 = alpha * inputs.distance / final_time**4
+        cx, cy = coefficients(final_time, a4, [s.x, s.y], [g.x, g.y], inputs.v0, inputs.vf)
         curve = MonomialCurve(np.array(cx, dtype=float), np.array(cy, dtype=float), final_time)
         assessment = assess(problem, curve)
         intrusion = sum(
@@ -208,17 +249,4 @@ def plan_seed(problem: Problem, cache: SolverCache | None = None) -> Plan:
             best, chosen = key, (a4, curve, assessment, stats, result)
         if clear and not problem.obstacles:
             break  # nothing to go around: the first solve is the answer
-    if chosen is None:
-        raise RuntimeError("the seed solver returned no finite point")
-    a4, curve, assessment, stats, result = chosen
-    status = solver_status(stats["return_status"], bool(stats["success"]), assessment)
-    value = float(result["f"])
-    solver = SolverStats(
-        iterations=iterations,
-        wall_time_ms=1e3 * (time.perf_counter() - began),
-        return_status=str(stats["return_status"]),
-        objective=value if np.isfinite(value) else None,
-    )
-    return make_plan(
-        problem, "seed", curve, status, solver, {"a4": a4, "samples": _SAMPLES}, assessment
-    )
+    return chosen, iterations
