@@ -17,12 +17,14 @@ import statistics
 import sys
 import time
 from collections import Counter
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.scenes import named_scenes, random_fields
-from planner import Problem, interior
+from planner import Plan, Problem, interior
 from planner.optimal import SolverCache
 from planner.planning import plan_optimal
 from uniplan.suites import generate
@@ -36,41 +38,70 @@ def main() -> int:
     args = parser.parse_args()
     scenes = list(named_scenes().values()) + random_fields(args.fields)
     scenes += [s.problem for s in generate(seed=args.suite_seed, count=args.count)]
+    runs = plan_both_ways(scenes)
+    print(f"{len(scenes)} scenes")
+    print("statuses, fast paths:", dict(Counter(p.status for p in runs.fast)))
+    print("statuses, Ipopt only:", dict(Counter(p.status for p in runs.slow)))
+    print_cost_gaps(runs.fast, runs.slow)
+    print("interior-point solves by outcome (warm-up plans included):", dict(runs.outcomes))
+    if runs.iterations:
+        print(
+            f"  iterations: median {statistics.median(runs.iterations)}, max {max(runs.iterations)}"
+        )
+    print(
+        f"time: fast paths {runs.fast_time:.2f} s, Ipopt only {runs.slow_time:.2f} s "
+        f"({runs.slow_time / runs.fast_time:.1f}x)"
+    )
+    return 0
 
-    outcomes: Counter[str] = Counter()
-    iterations: list[int] = []
+
+@dataclass
+class Runs:
+    """The warm plans both ways, their total times (s), and the interior point's record."""
+
+    fast: list[Plan] = field(default_factory=list)
+    slow: list[Plan] = field(default_factory=list)
+    fast_time: float = 0.0
+    slow_time: float = 0.0
+    outcomes: Counter[str] = field(default_factory=Counter)  # interior-point statuses
+    iterations: list[int] = field(default_factory=list)  # of its converged solves
+
+
+def plan_both_ways(scenes: list[dict[str, Any]]) -> Runs:
+    """Plan each scene warm with the fast paths and with Ipopt alone, counting the interior
+    point's outcomes on the way."""
+    runs = Runs()
     real_solve = interior.solve
 
     def counted(*a, **k):  # type: ignore[no-untyped-def]
         result = real_solve(*a, **k)
-        outcomes[result.status] += 1
+        runs.outcomes[result.status] += 1
         if result.converged:
-            iterations.append(result.iterations)
+            runs.iterations.append(result.iterations)
         return result
 
     cache = SolverCache()
-    fast, slow = [], []
-    fast_time = slow_time = 0.0
     interior.solve = counted
     try:
         for data in scenes:
             problem = Problem.from_dict(data)
-            for use_fast, plans in ((True, fast), (False, slow)):
+            for use_fast, plans in ((True, runs.fast), (False, runs.slow)):
                 # Ipopt alone starts where the planner starts Ipopt: from the loops at rest.
                 plan_optimal(problem, cache=cache, fast_paths=use_fast)  # build its shapes
                 began = time.perf_counter()
                 plans.append(plan_optimal(problem, cache=cache, fast_paths=use_fast))
                 spent = time.perf_counter() - began
                 if use_fast:
-                    fast_time += spent
+                    runs.fast_time += spent
                 else:
-                    slow_time += spent
+                    runs.slow_time += spent
     finally:
         interior.solve = real_solve
+    return runs
 
-    print(f"{len(scenes)} scenes")
-    print("statuses, fast paths:", dict(Counter(p.status for p in fast)))
-    print("statuses, Ipopt only:", dict(Counter(p.status for p in slow)))
+
+def print_cost_gaps(fast: list[Plan], slow: list[Plan]) -> None:
+    """How many plans end at the same cost both ways, and by how much the others differ."""
     gaps = [(a.cost - b.cost) / b.cost for a, b in zip(fast, slow, strict=True)]
     differ = [g for g in gaps if abs(g) > 1e-6]
     print(f"same cost (1e-6): {len(gaps) - len(differ)} of {len(gaps)}")
@@ -83,14 +114,6 @@ def main() -> int:
             + f"; dearer: {len(dearer)}"
             + (f" (by up to {100 * max(dearer):.3f}%)" if dearer else "")
         )
-    print("interior-point solves by outcome (warm-up plans included):", dict(outcomes))
-    if iterations:
-        print(f"  iterations: median {statistics.median(iterations)}, max {max(iterations)}")
-    print(
-        f"time: fast paths {fast_time:.2f} s, Ipopt only {slow_time:.2f} s "
-        f"({slow_time / fast_time:.1f}x)"
-    )
-    return 0
 
 
 if __name__ == "__main__":
