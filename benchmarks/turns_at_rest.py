@@ -95,12 +95,23 @@ def _differ(a: list[tuple], b: list[tuple]) -> int:
     )
 
 
+def _newton_first(problem: Problem) -> bool:
+    """A ``turns_at_rest`` that says no to every problem, so that Newton is tried first."""
+    return False
+
+
 def main() -> int:
+    _behind_a_start_at_rest()
+    _turnaround_suites()
+    return 0
+
+
+def _behind_a_start_at_rest() -> None:
+    """Part 1: the sweep with Newton skipped (as the planner does) and tried first."""
     problems = _sweep()
     assert all(guess.turns_at_rest(Problem.from_dict(p)) for p in problems)
     skip = _planned(problems, {})
-    newton_first: Callable[[Problem], bool] = lambda problem: False  # noqa: E731
-    tried = _planned(problems, {"guess": _GuessWith(newton_first)})
+    tried = _planned(problems, {"guess": _GuessWith(_newton_first)})
     print(f"1. {len(problems)} goals 1-6 m behind a start at rest")
     print("   statuses, Newton skipped:", dict(Counter(r[0] for r in skip)))
     print("   statuses, Newton first:  ", dict(Counter(r[0] for r in tried)))
@@ -129,6 +140,9 @@ def main() -> int:
         f"{dict(Counter(r[0] for r in fell))}"
     )
 
+
+def _turnaround_suites() -> None:
+    """Part 2: the turn-around suites, from the route first and from the loops first."""
     suites = [
         s.problem
         for seed in (7, 11, 12, 13, 14)
@@ -140,7 +154,7 @@ def main() -> int:
     no_fast: Callable[..., planning.SolverChain] = lambda fast_paths, newton_first: (  # noqa: E731
         planning.SolverChain(False, newton_first)
     )
-    newton_rows = _planned(at_rest, {"guess": _GuessWith(newton_first)})
+    newton_rows = _planned(at_rest, {"guess": _GuessWith(_newton_first)})
     print(f"\n2. turn-around suites: {len(suites)} scenes, {len(at_rest)} turn at rest")
     print(
         f"   Newton first converged in {sum(r[5] == NEWTON_CONVERGED for r in newton_rows)} of them"
@@ -161,7 +175,6 @@ def main() -> int:
         f"   Ipopt alone: plans that differ {_differ(ipopt_route, ipopt_loop)}, of which from the "
         f"route dearer or of another status: {dearer}"
     )
-    return 0
 
 
 class _GuessWith:
