@@ -34,7 +34,39 @@ def multiple_shooting(problem: Problem, initial: Plan, intervals: int = 150) -> 
     """
     began = time.perf_counter()
     n = intervals
-    w_omega, w_time = problem.weights.omega, problem.weights.time
+    step = _rk4_step(problem.weights.omega)
+
+    opti = ca.Opti()
+    states = opti.variable(5, n + 1)
+    inputs = opti.variable(2, n)
+    final_time = opti.variable()
+    dt = final_time / n
+    for k in range(n):
+        opti.subject_to(states[:, k + 1] == step(states[:, k], inputs[:, k], dt))
+    traj = sample(initial.curve, np.linspace(0, initial.final_time, n + 1))
+    theta_unwrapped = np.unwrap(traj.theta)
+    _constrain(opti, problem, states, final_time, theta_unwrapped[-1])
+    opti.minimize(states[4, n] + problem.weights.time * final_time)
+    opti.set_initial(final_time, initial.final_time)
+    opti.set_initial(states[0, :], traj.x)
+    opti.set_initial(states[1, :], traj.y)
+    opti.set_initial(states[2, :], theta_unwrapped)
+    opti.set_initial(states[3, :], traj.v)
+    opti.set_initial(inputs[0, :], traj.accel[:-1])
+    opti.set_initial(inputs[1, :], traj.omega[:-1])
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 3000})
+    try:
+        sol = opti.solve()
+        cost, final, status = float(sol.value(opti.f)), float(sol.value(final_time)), "ok"
+    except RuntimeError:
+        cost, final = float(opti.debug.value(opti.f)), float(opti.debug.value(final_time))
+        status = str(opti.stats()["return_status"])
+    return ReferenceResult(cost, final, status, 1e3 * (time.perf_counter() - began))
+
+
+def _rk4_step(w_omega: float) -> ca.Function:
+    """One RK4 step ``(state, input, h) -> state`` of the unicycle with its accumulated cost:
+    state (x, y, theta, v, cost), input (dv/dt, omega)."""
     s = ca.SX.sym("s", 5)  # x, y, theta, v, accumulated cost
     u = ca.SX.sym("u", 2)  # dv/dt, omega
     h = ca.SX.sym("h")
@@ -52,43 +84,25 @@ def multiple_shooting(problem: Problem, initial: Plan, intervals: int = 150) -> 
     k2 = f(s + h / 2 * k1, u)
     k3 = f(s + h / 2 * k2, u)
     k4 = f(s + h * k3, u)
-    step = ca.Function("step", [s, u, h], [s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+    return ca.Function("step", [s, u, h], [s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
 
-    opti = ca.Opti()
-    states = opti.variable(5, n + 1)
-    inputs = opti.variable(2, n)
-    final_time = opti.variable()
-    dt = final_time / n
-    for k in range(n):
-        opti.subject_to(states[:, k + 1] == step(states[:, k], inputs[:, k], dt))
-    traj = sample(initial.curve, np.linspace(0, initial.final_time, n + 1))
-    theta_unwrapped = np.unwrap(traj.theta)
+
+def _constrain(
+    opti: ca.Opti, problem: Problem, states: ca.MX, final_time: ca.MX, final_heading: float
+) -> None:
+    """Both ends, v >= 0, the discs at every node and the final-time bounds; the goal heading
+    is taken with as many turns as ``final_heading``, the plan's unwrapped one."""
+    n = states.shape[1] - 1
     st, go = problem.start, problem.goal
     opti.subject_to(states[:, 0] == ca.vertcat(st.x, st.y, st.theta, st.v, 0))
     # Same number of turns as the plan: theta_N = goal theta + 2 pi k.
-    turns = round((theta_unwrapped[-1] - go.theta) / (2 * math.pi))
+    turns = round((final_heading - go.theta) / (2 * math.pi))
     opti.subject_to(states[0:4, n] == ca.vertcat(go.x, go.y, go.theta + 2 * math.pi * turns, go.v))
     opti.subject_to(states[3, :] >= 0)
     for d, r in zip(problem.obstacles, problem.inflated_radii, strict=True):
         opti.subject_to((states[0, :] - d.x) ** 2 + (states[1, :] - d.y) ** 2 >= r**2)
     lo, hi = problem.final_time_bounds if problem.final_time is None else (problem.final_time,) * 2
     opti.subject_to(opti.bounded(lo, final_time, hi))
-    opti.minimize(states[4, n] + w_time * final_time)
-    opti.set_initial(final_time, initial.final_time)
-    opti.set_initial(states[0, :], traj.x)
-    opti.set_initial(states[1, :], traj.y)
-    opti.set_initial(states[2, :], theta_unwrapped)
-    opti.set_initial(states[3, :], traj.v)
-    opti.set_initial(inputs[0, :], traj.accel[:-1])
-    opti.set_initial(inputs[1, :], traj.omega[:-1])
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "max_iter": 3000})
-    try:
-        sol = opti.solve()
-        cost, final, status = float(sol.value(opti.f)), float(sol.value(final_time)), "ok"
-    except RuntimeError:
-        cost, final = float(opti.debug.value(opti.f)), float(opti.debug.value(final_time))
-        status = str(opti.stats()["return_status"])
-    return ReferenceResult(cost, final, status, 1e3 * (time.perf_counter() - began))
 
 
 def python_control(
