@@ -132,16 +132,9 @@ def iter_routes(
         loop_needed = _needs_loop(first, e_start, problem.start.v) or _needs_loop(
             last, e_goal, problem.goal.v
         )
-        loops = []
-        for side in (1.0, -1.0):
-            points = list(route)
-            if back_start:
-                normal = _towards(e_start, goal - start) * side
-                points.insert(1, start + radius * (e_start + normal))
-            if back_goal:
-                normal = _towards(-e_goal, start - goal) * side
-                points.insert(len(points) - 1, goal - radius * (e_goal - normal))
-            loops.append(np.array(points))
+        loops = _u_turn_loops(
+            route, (start, e_start, back_start), (goal, e_goal, back_goal), radius
+        )
         # The waypoints are not on the graph: a loop may cross a disc. Clear loops only, or
         # all of them where the route itself cannot be used and none is clear.
         clear = [loop for loop in loops if _polyline_clear(loop, centres, radii)]
@@ -153,6 +146,31 @@ def iter_routes(
         else:  # Ipopt is more robust from the loops; the turn at rest comes after them
             yield from clear
             yield route
+
+
+def _u_turn_loops(
+    route: FloatArray,
+    start: tuple[FloatArray, FloatArray, bool],
+    goal: tuple[FloatArray, FloatArray, bool],
+    radius: float,
+) -> list[FloatArray]:
+    """The route with a U-turn waypoint at each end that points back, on either side.
+
+    ``start`` and ``goal`` are (position, heading unit vector, points back); ``radius`` is the
+    turning radius. Returns one route a side, the goal's side first.
+    """
+    (p_start, e_start, back_start), (p_goal, e_goal, back_goal) = start, goal
+    loops = []
+    for side in (1.0, -1.0):
+        points = list(route)
+        if back_start:
+            normal = _towards(e_start, p_goal - p_start) * side
+            points.insert(1, p_start + radius * (e_start + normal))
+        if back_goal:
+            normal = _towards(-e_goal, p_start - p_goal) * side
+            points.insert(len(points) - 1, p_goal - radius * (e_goal - normal))
+        loops.append(np.array(points))
+    return loops
 
 
 #: At an end at rest, a route that leaves against the heading within this angle of straight
