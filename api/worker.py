@@ -24,9 +24,9 @@ log = logging.getLogger("uniplan.worker")
 def encode(body: Any) -> bytes:
     """The response body as JSON bytes, encoded here, off the server's event loop.
 
-    pydantic-core's encoder is ten times faster than the standard library's on a plan (about
-    30 us against 300) and writes the same shortest round-trip floats. JSON is strict: a NaN
-    or an infinity is a bug, not data, so the standard encoder raises on it instead.
+    pydantic-core's encoder, for its speed on a plan (docs/tuning.md); it writes the same
+    shortest round-trip floats as the standard library's. JSON is strict: a NaN or an
+    infinity is a bug, not data, so the standard encoder raises on it instead.
     """
     encoded = pydantic_core.to_json(body)
     if b"NaN" in encoded or b"Infinity" in encoded:

@@ -1,6 +1,6 @@
 """The numpy fast paths against Ipopt alone: the same plans, and how much faster.
 
-Run: ``python benchmarks/compare_fast_paths.py`` (about 15 s).
+Run: ``python benchmarks/compare_fast_paths.py`` (its run time: docs/tuning.md).
 
 Plans every scene twice with warm solver caches, once as the planner does (Newton and the
 interior-point method first, Ipopt where they do not converge) and once with Ipopt only, and

@@ -1,7 +1,8 @@
 """Record the plans of a fixed scene set, or compare them with a recording: a refactor check.
 
 Run ``python benchmarks/record_plans.py record before.json`` on the old code and
-``python benchmarks/record_plans.py compare before.json`` on the new (about a minute each).
+``python benchmarks/record_plans.py compare before.json`` on the new (run times:
+docs/tuning.md).
 
 The scenes are the planner benchmark's (named, and its random fields), a standard suite, and
 the named scenes with limits or a fixed final time (Ipopt's path).
