@@ -40,6 +40,7 @@ except ImportError as exc:  # pragma: no cover - exercised in a subprocess by th
 
 from planner import schema
 from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample_normalised
+from planner.flat import UnicycleTrajectory
 from planner.problem import Problem
 from planner.result import Plan
 from planner.tracking import Rollout
@@ -538,18 +539,40 @@ def plot_profiles(
         The v, omega and dv/dt axes.
     """
     view = _plan_view(plan)
-    if axes is None:
-        fig = plt.figure(figsize=(5.0, 5.0), layout="constrained")
-        axes = list(fig.subplots(3, 1, sharex=True))
-    else:
-        axes = list(axes)
-        if len(axes) != 3:
-            raise ValueError("axes: need three axes (v, omega, dv/dt)")
+    axes = _profile_axes(axes)
     final_time = view.curve.final_time
     tau = np.linspace(0.0, 1.0, DENSE_POINTS)
     traj = sample_normalised(view.curve, tau)
     t = tau * final_time
     limits = _scene(problem).limits or {}
+    _draw_profile_rows(axes, t, final_time, traj, limits)
+    _share_time_axis(axes)
+    if any(limits.get(k) is not None for k in ("v_max", "omega_max", "a_max")):
+        axes[0].legend(
+            [Line2D([], [], color=LIMIT, linestyle="--")], ["limit"], fontsize=8.5, loc="best"
+        )
+    return axes
+
+
+def _profile_axes(axes: Sequence[Axes] | None) -> list[Axes]:
+    """The three given axes, or a new figure of three stacked axes sharing t."""
+    if axes is None:
+        fig = plt.figure(figsize=(5.0, 5.0), layout="constrained")
+        return list(fig.subplots(3, 1, sharex=True))
+    axes = list(axes)
+    if len(axes) != 3:
+        raise ValueError("axes: need three axes (v, omega, dv/dt)")
+    return axes
+
+
+def _draw_profile_rows(
+    axes: list[Axes],
+    t: FloatArray,
+    final_time: float,
+    traj: UnicycleTrajectory,
+    limits: Mapping[str, float | None],
+) -> None:
+    """v, omega and dv/dt, one an axes, each with its limit (+-limit for omega and dv/dt)."""
     rows = (
         (traj.v, "$v$ [m/s]", limits.get("v_max"), False),
         (traj.omega, "$\\omega$ [rad/s]", limits.get("omega_max"), True),
@@ -568,16 +591,15 @@ def plot_profiles(
         ax.set_xlim(0.0, final_time)
         ax.spines[["top", "right"]].set_visible(False)
         _style(ax)
+
+
+def _share_time_axis(axes: list[Axes]) -> None:
+    """t labelled once, under the bottom axes, with the y labels aligned."""
     axes[-1].set_xlabel("$t$ [s]")
     axes[-1].figure.align_ylabels(axes)
     for ax in axes[:-1]:
         if ax.get_shared_x_axes().joined(ax, axes[-1]):
             ax.tick_params(labelbottom=False)  # t is read off the bottom axes
-    if any(limits.get(k) is not None for k in ("v_max", "omega_max", "a_max")):
-        axes[0].legend(
-            [Line2D([], [], color=LIMIT, linestyle="--")], ["limit"], fontsize=8.5, loc="best"
-        )
-    return axes
 
 
 # --- a rollout over its reference ----------------------------------------------------------
@@ -645,19 +667,31 @@ def plot_rollout(
         The plane axes, then the error axes if drawn.
     """
     view, p_error = _rollout_view(rollout)
+    axes = _rollout_axes(ax)
+    scene = _scene(problem)
+    _draw_rollout_plane(axes[0], view, scene)
+    if len(axes) == 2:
+        _draw_position_errors(axes[1], view, p_error, epsilon)
+    return axes
+
+
+def _rollout_axes(ax: Axes | Sequence[Axes] | None) -> list[Axes]:
+    """[plane] for one Axes, the pair given, or a new figure's (plane, error) side by side."""
     if ax is None:
         fig = plt.figure(figsize=(9.0, 4.0), layout="constrained")
-        axes = list(fig.subplots(1, 2, width_ratios=[1.0, 1.15]))
-    elif isinstance(ax, Axes):
-        axes = [ax]
-    else:
-        axes = list(ax)
-        if len(axes) != 2:
-            raise ValueError("ax: one Axes (the plane) or a pair (plane, error)")
-    scene = _scene(problem)
-    plane = axes[0]
+        return list(fig.subplots(1, 2, width_ratios=[1.0, 1.15]))
+    if isinstance(ax, Axes):
+        return [ax]
+    axes = list(ax)
+    if len(axes) != 2:
+        raise ValueError("ax: one Axes (the plane) or a pair (plane, error)")
+    return axes
+
+
+def _draw_rollout_plane(plane: Axes, view: _RolloutView, scene: _Scene) -> None:
+    """The discs, the reference and the tracked wheel point, with their starts and legend."""
     _draw_discs(plane, scene)
-    (x, y, theta), (rx, ry, rtheta) = view.state, view.reference
+    (x, y, _), (rx, ry, _) = view.state, view.reference
     plane.plot(
         rx,
         ry,
@@ -688,44 +722,52 @@ def plot_rollout(
     _style(plane)
     order = ("reference (", "tracked", "reference start", "robot start", "obstacle", "inflated")
     _legend_below(plane, 2, order)
-    if len(axes) == 2:
-        err = axes[1]
-        wheel = np.hypot(x - rx, y - ry)
-        if epsilon is not None:
-            p_error = np.hypot(
-                rx + epsilon * np.cos(rtheta) - x - epsilon * np.cos(theta),
-                ry + epsilon * np.sin(rtheta) - y - epsilon * np.sin(theta),
-            )
-        if p_error is not None:
-            lab = "point P" + (f" ($\\varepsilon$ = {epsilon:g} m)" if epsilon is not None else "")
-            err.plot(view.t, p_error, color=TRACKED, linewidth=1.6, label=lab, gid="p-error")
-        err.plot(
-            view.t,
-            wheel,
-            color=REFERENCE,
-            linestyle="--",
-            linewidth=1.3,
-            label="wheel point",
-            gid="wheel-error",
+
+
+def _draw_position_errors(
+    err: Axes, view: _RolloutView, p_error: FloatArray | None, epsilon: float | None
+) -> None:
+    """P's error (the given one, or from ``epsilon``) when known, and the wheel point's."""
+    (x, y, theta), (rx, ry, rtheta) = view.state, view.reference
+    wheel = np.hypot(x - rx, y - ry)
+    if epsilon is not None:
+        p_error = np.hypot(
+            rx + epsilon * np.cos(rtheta) - x - epsilon * np.cos(theta),
+            ry + epsilon * np.sin(rtheta) - y - epsilon * np.sin(theta),
         )
-        err.set_xlim(view.t[0], view.t[-1])
-        err.set_ylim(bottom=0.0)
-        err.set_xlabel("$t$ [s]")
-        err.set_ylabel("position error [m]")
-        err.spines[["top", "right"]].set_visible(False)
-        _style(err)
-        err.legend(loc="best", fontsize=8.5, frameon=False)
-    return axes
+    if p_error is not None:
+        lab = "point P" + (f" ($\\varepsilon$ = {epsilon:g} m)" if epsilon is not None else "")
+        err.plot(view.t, p_error, color=TRACKED, linewidth=1.6, label=lab, gid="p-error")
+    err.plot(
+        view.t,
+        wheel,
+        color=REFERENCE,
+        linestyle="--",
+        linewidth=1.3,
+        label="wheel point",
+        gid="wheel-error",
+    )
+    err.set_xlim(view.t[0], view.t[-1])
+    err.set_ylim(bottom=0.0)
+    err.set_xlabel("$t$ [s]")
+    err.set_ylabel("position error [m]")
+    err.spines[["top", "right"]].set_visible(False)
+    _style(err)
+    err.legend(loc="best", fontsize=8.5, frameon=False)
 
 
 # --- batch runs ------------------------------------------------------------------------------
+
+
+#: A panel's values by (suite, method) group: (value, status) pairs.
+_Groups = list[list[tuple[float, Any]]]
 
 
 def _status_colour(status: Any) -> str:
     return STATUS_COLOURS.get(status, OTHER_STATUS) if isinstance(status, str) else OTHER_STATUS
 
 
-def _strip(ax: Axes, groups: list[list[tuple[float, Any]]], rng: np.random.Generator) -> None:
+def _strip(ax: Axes, groups: _Groups, rng: np.random.Generator) -> None:
     """Box plots of each group's values, with the values themselves jittered over them."""
     filled = [i for i, g in enumerate(groups) if g]
     if filled:
@@ -774,44 +816,16 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
     matplotlib.figure.Figure
     """
     records = [r for r in records if isinstance(r, Mapping)]
-    keys: list[tuple[str, str]] = []
-    for r in records:
-        key = (str(r.get("suite", "?")), str(r.get("method", "?")))
-        if key not in keys:
-            keys.append(key)
-    times: list[list[tuple[float, Any]]] = [[] for _ in keys]
-    ratios: list[list[tuple[float, Any]]] = [[] for _ in keys]
-    for r in records:
-        i = keys.index((str(r.get("suite", "?")), str(r.get("method", "?"))))
-        status = r.get("status")
-        wall = _number(r.get("wall_time_ms"))
-        if wall is not None and wall > 0:
-            times[i].append((wall, status))
-        cost, cubic = _number(r.get("cost")), _number(r.get("cubic_cost"))
-        if cost is not None and cubic is not None and cubic > 0:
-            ratios[i].append((cost / cubic, status))
+    keys, times, ratios = _group_records(records)
     # One panel above the other, so that each group's label has room under it.
     width = min(16.0, max(7.0, 2.0 + 1.2 * len(keys)))
     fig = plt.figure(figsize=(width, 7.0), layout="constrained")
     ax_time, ax_cost = fig.subplots(2, 1)
-    rng = np.random.default_rng(0)
-    for ax, groups, label in (
+    panels = (
         (ax_time, times, "wall time [ms]"),
         (ax_cost, ratios, "cost / cubic cost (every plan)"),
-    ):
-        _strip(ax, groups, rng)
-        ax.set_xticks(
-            range(len(keys)),
-            [f"{s}\n{m}\nn = {len(g)}" for (s, m), g in zip(keys, groups, strict=True)],
-            fontsize=8.5,
-        )
-        ax.set_xlim(-0.6, max(len(keys), 1) - 0.4)
-        ax.set_ylabel(label)
-        ax.spines[["top", "right"]].set_visible(False)
-        _style(ax)
-        ax.grid(False, axis="x")
-        if not any(groups):
-            ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", color="0.5")
+    )
+    _draw_strips(panels, keys)
     values = [v for g in times for v, _ in g]
     if values and max(values) > 30 * min(values):
         ax_time.set_yscale("log")
@@ -825,6 +839,48 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
     ]
     _figure_legend(fig, handles, "outside upper center", 8.5)
     return fig
+
+
+def _group_records(
+    records: list[Mapping[str, Any]],
+) -> tuple[list[tuple[str, str]], _Groups, _Groups]:
+    """(suite, method) keys in order of first appearance, and each one's times and ratios."""
+    keys: list[tuple[str, str]] = []
+    for r in records:
+        key = (str(r.get("suite", "?")), str(r.get("method", "?")))
+        if key not in keys:
+            keys.append(key)
+    times: _Groups = [[] for _ in keys]
+    ratios: _Groups = [[] for _ in keys]
+    for r in records:
+        i = keys.index((str(r.get("suite", "?")), str(r.get("method", "?"))))
+        status = r.get("status")
+        wall = _number(r.get("wall_time_ms"))
+        if wall is not None and wall > 0:
+            times[i].append((wall, status))
+        cost, cubic = _number(r.get("cost")), _number(r.get("cubic_cost"))
+        if cost is not None and cubic is not None and cubic > 0:
+            ratios[i].append((cost / cubic, status))
+    return keys, times, ratios
+
+
+def _draw_strips(panels: Sequence[tuple[Axes, _Groups, str]], keys: list[tuple[str, str]]) -> None:
+    """Each panel's strips, labelled by group; one jitter generator for all, in turn."""
+    rng = np.random.default_rng(0)
+    for ax, groups, label in panels:
+        _strip(ax, groups, rng)
+        ax.set_xticks(
+            range(len(keys)),
+            [f"{s}\n{m}\nn = {len(g)}" for (s, m), g in zip(keys, groups, strict=True)],
+            fontsize=8.5,
+        )
+        ax.set_xlim(-0.6, max(len(keys), 1) - 0.4)
+        ax.set_ylabel(label)
+        ax.spines[["top", "right"]].set_visible(False)
+        _style(ax)
+        ax.grid(False, axis="x")
+        if not any(groups):
+            ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", color="0.5")
 
 
 def plot_plan_grid(
@@ -859,25 +915,8 @@ def plot_plan_grid(
             ax.set_axis_off()
             continue
         problem, plan = pairs[i]
-        view = _plan_view(plan)
-        _draw_plan(ax, view, _scene(problem), full=False)
-        ax.xaxis.label.set_fontsize(8)
-        ax.yaxis.label.set_fontsize(8)
-        ax.tick_params(labelsize=7.5)
-        facts = [view.status or "?"]
-        if view.cost is not None:
-            facts.append(f"J {view.cost:.2f}")
-        if view.certified is not None:
-            facts.append(f"clr {view.certified:.3f} m")
         head = titles[i] if titles is not None and i < len(titles) else None
-        text = ", ".join(facts) if head is None else f"{head}\n{', '.join(facts)}"
-        ax.set_title(
-            text,
-            fontsize=8,
-            color=_status_colour(view.status)
-            if view.status not in ("optimal", "feasible")
-            else "black",
-        )
+        _grid_panel(ax, problem, plan, head)
     if not pairs:
         axes[0].text(0.5, 0.5, "no plans", ha="center", va="center", color="0.5")
     else:
@@ -890,6 +929,28 @@ def plot_plan_grid(
         ]
         _figure_legend(fig, handles, "outside lower center", 8.0)
     return fig
+
+
+def _grid_panel(ax: Axes, problem: ProblemLike | None, plan: PlanLike, head: str | None) -> None:
+    """One small plan, titled with ``head`` over its status, cost and certified clearance."""
+    view = _plan_view(plan)
+    _draw_plan(ax, view, _scene(problem), full=False)
+    ax.xaxis.label.set_fontsize(8)
+    ax.yaxis.label.set_fontsize(8)
+    ax.tick_params(labelsize=7.5)
+    facts = [view.status or "?"]
+    if view.cost is not None:
+        facts.append(f"J {view.cost:.2f}")
+    if view.certified is not None:
+        facts.append(f"clr {view.certified:.3f} m")
+    text = ", ".join(facts) if head is None else f"{head}\n{', '.join(facts)}"
+    ax.set_title(
+        text,
+        fontsize=8,
+        color=_status_colour(view.status)
+        if view.status not in ("optimal", "feasible")
+        else "black",
+    )
 
 
 def _figure_legend(fig: Figure, handles: Sequence[Any], where: str, fontsize: float) -> None:
