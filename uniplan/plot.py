@@ -39,8 +39,9 @@ except ImportError as exc:  # pragma: no cover - exercised in a subprocess by th
     ) from exc
 
 from planner import schema
-from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample_normalised
+from planner.curve import curve_from_dict, sample_normalised
 from planner.flat import UnicycleTrajectory
+from planner.phases import Phases
 from planner.problem import Problem
 from planner.result import Plan
 from planner.tracking import Rollout
@@ -74,6 +75,7 @@ REFERENCE = "0.35"
 DISC_FACE = "0.82"
 DISC_EDGE = "0.45"
 LIMIT = "#CC79A7"
+TURN = "#E69F00"
 STATUS_COLOURS = {
     "optimal": "#009E73",
     "feasible": "#56B4E9",
@@ -91,7 +93,7 @@ OTHER_STATUS = "0.5"
 class _PlanView:
     """What a figure needs of a plan, from a Plan or its JSON."""
 
-    curve: BezierCurve | MonomialCurve
+    phases: Phases
     method: str | None
     status: str | None
     cost: float | None
@@ -124,11 +126,19 @@ def _as_mapping(data: Any) -> Any:
     return dump(mode="json") if callable(dump) else data
 
 
+def _sampled(phases: Phases, tau: FloatArray) -> UnicycleTrajectory:
+    """A plan at normalised times tau in [0, 1], phase by phase."""
+    curve = phases.single_curve
+    if curve is not None:
+        return sample_normalised(curve, tau)
+    return phases.sample(tau * phases.final_time)
+
+
 def _plan_view(plan: PlanLike) -> _PlanView:
     if isinstance(plan, Plan):
         a = plan.assessment
         return _PlanView(
-            plan.curve,
+            plan.phases,
             plan.method,
             plan.status,
             plan.cost,
@@ -137,9 +147,15 @@ def _plan_view(plan: PlanLike) -> _PlanView:
             tuple((v.constraint, v.amount) for v in a.violations),
         )
     plan = _as_mapping(plan)
-    if not isinstance(plan, Mapping) or not isinstance(plan.get("flat_outputs"), Mapping):
-        raise TypeError("plan: a planner.Plan or a Plan JSON dict with 'flat_outputs'")
-    curve = curve_from_dict({"final_time": plan.get("final_time"), **plan["flat_outputs"]})
+    if not isinstance(plan, Mapping):
+        raise TypeError("plan: a planner.Plan or a Plan JSON dict")
+    if isinstance(plan.get("flat_outputs"), Mapping):
+        flat_outputs = {"final_time": plan.get("final_time"), **plan["flat_outputs"]}
+        phases = Phases.of(curve_from_dict(flat_outputs))
+    elif isinstance(plan.get("phases"), list):
+        phases = Phases.from_dicts(plan["phases"], float(plan["final_time"]))
+    else:
+        raise TypeError("plan: a planner.Plan or a Plan JSON dict with 'flat_outputs' or 'phases'")
     cost = plan.get("cost")
     clearance = plan.get("clearance")
     clearance = clearance if isinstance(clearance, Mapping) else {}
@@ -149,7 +165,7 @@ def _plan_view(plan: PlanLike) -> _PlanView:
         if isinstance(v, Mapping)
     )
     return _PlanView(
-        curve,
+        phases,
         plan.get("method"),
         plan.get("status"),
         _number(cost.get("total") if isinstance(cost, Mapping) else cost),
@@ -349,7 +365,7 @@ def _emptiest_corner(ax: Axes, xs: FloatArray, ys: FloatArray, scene: _Scene) ->
 def _summary(view: _PlanView) -> str:
     """Status, T_f, cost and clearance of a plan, in a few short lines."""
     facts = [f"{k}: {v}" for k, v in (("method", view.method), ("status", view.status)) if v]
-    lines = [", ".join(facts) or "plan", f"$T_f$ = {view.curve.final_time:.2f} s"]
+    lines = [", ".join(facts) or "plan", f"$T_f$ = {view.phases.final_time:.2f} s"]
     if view.cost is not None:
         lines[-1] += f",  $J$ = {view.cost:.3f}"
     if view.certified is not None:
@@ -405,7 +421,7 @@ def _legend_below(ax: Axes, ncols: int, order: Sequence[str]) -> None:
 
 def _draw_plan(ax: Axes, view: _PlanView, scene: _Scene, *, full: bool) -> None:
     """The plan in the plane; ``full`` adds the legend and the annotation box."""
-    traj = sample_normalised(view.curve, np.linspace(0.0, 1.0, DENSE_POINTS))
+    traj = _sampled(view.phases, np.linspace(0.0, 1.0, DENSE_POINTS))
     start = scene.start or (float(traj.x[0]), float(traj.y[0]), float(traj.theta[0]))
     goal = scene.goal or (float(traj.x[-1]), float(traj.y[-1]), float(traj.theta[-1]))
     _draw_discs(ax, scene, labels=full)
@@ -413,6 +429,19 @@ def _draw_plan(ax: Axes, view: _PlanView, scene: _Scene, *, full: bool) -> None:
     size = max(bounds[1] - bounds[0], bounds[3] - bounds[2], 1e-6)
     ax.plot(traj.x, traj.y, color=PATH, linewidth=1.8, zorder=3, label="path", gid="path")
     _heading_arrows(ax, traj.x, traj.y, traj.theta, 0.045 * size)
+    for k, turn in enumerate(view.phases.turns):
+        ax.plot(
+            turn.x,
+            turn.y,
+            marker="o",
+            markersize=7,
+            markerfacecolor="none",
+            markeredgecolor=TURN,
+            linestyle="none",
+            zorder=5,
+            label="turn in place" if k == 0 else None,
+            gid="turn",
+        )
     _pose_arrow(ax, start, 0.1 * size, START, "o", "start")
     _pose_arrow(ax, goal, 0.1 * size, GOAL, "s", "goal")
     # Room for the pose arrows' tips.
@@ -452,7 +481,7 @@ def _draw_plan(ax: Axes, view: _PlanView, scene: _Scene, *, full: bool) -> None:
             zorder=6,
             gid="summary",
         )
-        _legend_below(ax, 3, ("path", "obstacle", "inflated", "start", "goal"))
+        _legend_below(ax, 3, ("path", "obstacle", "inflated", "start", "goal", "turn"))
 
 
 def plot_plan(
@@ -540,9 +569,9 @@ def plot_profiles(
     """
     view = _plan_view(plan)
     axes = _profile_axes(axes)
-    final_time = view.curve.final_time
+    final_time = view.phases.final_time
     tau = np.linspace(0.0, 1.0, DENSE_POINTS)
-    traj = sample_normalised(view.curve, tau)
+    traj = _sampled(view.phases, tau)
     t = tau * final_time
     limits = _scene(problem).limits or {}
     _draw_profile_rows(axes, t, final_time, traj, limits)
