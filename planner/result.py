@@ -108,14 +108,28 @@ def assess(problem: Problem, curve: FlatCurve) -> Assessment:
     effort = accurate_effort(curve, problem.weights.omega)
     traj = sample_normalised(curve, _dense_grid(max(DENSE_POINTS, problem.samples)))
     violations: list[Violation] = []
-    min_sampled, certified, per_disc = _disc_clearances(problem, curve, traj, violations)
-    position, heading, speed = _boundary_errors(problem, traj, violations)
+    clearances = _disc_clearances(problem, curve, traj, violations)
     reversal = _unexplained_turn(traj.theta, traj.omega, curve.final_time)
+    return _assessment(problem, effort, traj, clearances, reversal, violations)
+
+
+def _assessment(
+    problem: Problem,
+    effort: float,
+    traj: UnicycleTrajectory,
+    clearances: tuple[float | None, float | None, FloatArray],
+    reversal: float,
+    violations: list[Violation],
+) -> Assessment:
+    """The assessment of a plan sampled as ``traj`` whose discs are judged already: its end
+    errors, its reversal (rad, the largest unexplained turn) and its limits on top."""
+    min_sampled, certified, per_disc = clearances
+    position, heading, speed = _boundary_errors(problem, traj, violations)
     if reversal > REVERSAL_TOLERANCE:
         violations.append(Violation("forward_motion", reversal))
     ratios = _limit_ratios(problem.limits, traj, violations)
     return Assessment(
-        effort=effort,
+        effort=float(effort),
         min_sampled=min_sampled,
         certified_lower_bound=certified,
         per_disc_certified=per_disc,
@@ -479,27 +493,17 @@ def assess_phases(problem: Problem, phases: Phases) -> Assessment:
         }
     )
     violations: list[Violation] = []
-    min_sampled, certified, per_disc = _phase_clearances(problem, phases, traj, violations)
-    position, heading, speed = _boundary_errors(problem, traj, violations)
-    reversal = max(
-        _unexplained_turn(s.theta, s.omega, p.duration)
-        for p, s in zip(phases.items, samples, strict=True)
-        if isinstance(p, Drive)
+    clearances = _phase_clearances(problem, phases, traj, violations)
+    reversal = (
+        max(
+            _unexplained_turn(s.theta, s.omega, p.duration)
+            for p, s in zip(phases.items, samples, strict=True)
+            if isinstance(p, Drive)
+        )
+        if phases.drives
+        else 0.0
     )
-    if reversal > REVERSAL_TOLERANCE:
-        violations.append(Violation("forward_motion", reversal))
-    ratios = _limit_ratios(problem.limits, traj, violations)
-    return Assessment(
-        effort=float(effort),
-        min_sampled=min_sampled,
-        certified_lower_bound=certified,
-        per_disc_certified=per_disc,
-        boundary_position=position,
-        boundary_heading=heading,
-        boundary_speed=speed,
-        limit_ratios=ratios,
-        violations=tuple(violations),
-    )
+    return _assessment(problem, effort, traj, clearances, reversal, violations)
 
 
 def _phase_clearances(
