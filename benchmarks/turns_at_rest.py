@@ -151,8 +151,9 @@ def _turnaround_suites() -> None:
     at_rest = [p for p in suites if guess.turns_at_rest(Problem.from_dict(p))]
     loops: Callable[[Any], bool] = lambda shape: False  # noqa: E731
     # Ipopt alone, from the fast paths' guesses (the route first) unless has_fast_path says no.
+    chain = planning.SolverChain  # the real one: the patch below replaces the name
     no_fast: Callable[..., planning.SolverChain] = lambda fast_paths, newton_first: (  # noqa: E731
-        planning.SolverChain(False, newton_first)
+        chain(False, newton_first)
     )
     newton_rows = _planned(at_rest, {"guess": _GuessWith(_newton_first)})
     print(f"\n2. turn-around suites: {len(suites)} scenes, {len(at_rest)} turn at rest")
