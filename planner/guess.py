@@ -260,16 +260,8 @@ def graph_routes(
         return
     if sides is None:
         sides = 12 if len(radii) <= 16 else 8
-    angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
-    ring = np.column_stack([np.cos(angles), np.sin(angles)])
     offset = np.maximum(0.1 * radii, 0.02 * max(distance, 1e-3)) if margin is None else margin
-    # A polygon circumscribing a circle of radius r' has its vertices at r' / cos(pi / K).
-    grown = (radii + offset) / math.cos(math.pi / sides)
-    corners = (centres[:, None, :] + grown[:, None, None] * ring).reshape(-1, 2)
-    nodes = np.concatenate([[head[-1], tail[0]], corners])
-    inside = np.any(np.linalg.norm(nodes[:, None, :] - centres[None], axis=2) <= radii, axis=1)
-    inside[:2] = False
-    nodes = nodes[~inside]
+    nodes = _graph_nodes(start, goal, centres, radii, offset, sides)
     graph = _VisibilityGraph(nodes, centres, radii)
     seen: set[tuple[int, ...]] = set()
     previous: tuple[int, ...] | None = None
@@ -287,6 +279,27 @@ def graph_routes(
         for a, b in itertools.pairwise(path):
             graph.penalty[a, b] *= 4.0
             graph.penalty[b, a] *= 4.0
+
+
+def _graph_nodes(
+    start: FloatArray,
+    goal: FloatArray,
+    centres: FloatArray,
+    radii: FloatArray,
+    offset: float | FloatArray,
+    sides: int,
+) -> FloatArray:
+    """Start, goal, and the vertices of a polygon of ``sides`` around each disc, ``offset``
+    (m) off it, that lie outside every disc; shape (N, 2)."""
+    angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
+    ring = np.column_stack([np.cos(angles), np.sin(angles)])
+    # A polygon circumscribing a circle of radius r' has its vertices at r' / cos(pi / K).
+    grown = (radii + offset) / math.cos(math.pi / sides)
+    corners = (centres[:, None, :] + grown[:, None, None] * ring).reshape(-1, 2)
+    nodes = np.concatenate([[start, goal], corners])
+    inside = np.any(np.linalg.norm(nodes[:, None, :] - centres[None], axis=2) <= radii, axis=1)
+    inside[:2] = False
+    return nodes[~inside]
 
 
 class _VisibilityGraph:

@@ -419,17 +419,9 @@ def _legend_below(ax: Axes, ncols: int, order: Sequence[str]) -> None:
     )
 
 
-def _draw_plan(ax: Axes, view: _PlanView, scene: _Scene, *, full: bool) -> None:
-    """The plan in the plane; ``full`` adds the legend and the annotation box."""
-    traj = _sampled(view.phases, np.linspace(0.0, 1.0, DENSE_POINTS))
-    start = scene.start or (float(traj.x[0]), float(traj.y[0]), float(traj.theta[0]))
-    goal = scene.goal or (float(traj.x[-1]), float(traj.y[-1]), float(traj.theta[-1]))
-    _draw_discs(ax, scene, labels=full)
-    bounds = _bounds([*traj.x, start[0], goal[0]], [*traj.y, start[1], goal[1]], scene)
-    size = max(bounds[1] - bounds[0], bounds[3] - bounds[2], 1e-6)
-    ax.plot(traj.x, traj.y, color=PATH, linewidth=1.8, zorder=3, label="path", gid="path")
-    _heading_arrows(ax, traj.x, traj.y, traj.theta, 0.045 * size)
-    for k, turn in enumerate(view.phases.turns):
+def _draw_turns(ax: Axes, phases: Phases) -> None:
+    """An open circle where the plan turns in place, labelled once."""
+    for k, turn in enumerate(phases.turns):
         ax.plot(
             turn.x,
             turn.y,
@@ -442,6 +434,19 @@ def _draw_plan(ax: Axes, view: _PlanView, scene: _Scene, *, full: bool) -> None:
             label="turn in place" if k == 0 else None,
             gid="turn",
         )
+
+
+def _draw_plan(ax: Axes, view: _PlanView, scene: _Scene, *, full: bool) -> None:
+    """The plan in the plane; ``full`` adds the legend and the annotation box."""
+    traj = _sampled(view.phases, np.linspace(0.0, 1.0, DENSE_POINTS))
+    start = scene.start or (float(traj.x[0]), float(traj.y[0]), float(traj.theta[0]))
+    goal = scene.goal or (float(traj.x[-1]), float(traj.y[-1]), float(traj.theta[-1]))
+    _draw_discs(ax, scene, labels=full)
+    bounds = _bounds([*traj.x, start[0], goal[0]], [*traj.y, start[1], goal[1]], scene)
+    size = max(bounds[1] - bounds[0], bounds[3] - bounds[2], 1e-6)
+    ax.plot(traj.x, traj.y, color=PATH, linewidth=1.8, zorder=3, label="path", gid="path")
+    _heading_arrows(ax, traj.x, traj.y, traj.theta, 0.045 * size)
+    _draw_turns(ax, view.phases)
     _pose_arrow(ax, start, 0.1 * size, START, "o", "start")
     _pose_arrow(ax, goal, 0.1 * size, GOAL, "s", "goal")
     # Room for the pose arrows' tips.
