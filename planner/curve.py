@@ -194,10 +194,10 @@ def speed_and_turn_rate(curve: FlatCurve, tau: ArrayLike) -> tuple[FloatArray, F
     return s * np.sqrt(norm2) / curve.final_time, omega / curve.final_time
 
 
-def _factored_hodograph(
-    points: FloatArray, tau: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """W and W' (N, 2), and s and s' (N,), of :math:`Z' = s W` at tau (degree n >= 1)."""
+def reduced_hodograph(points: FloatArray) -> tuple[FloatArray, int, int]:
+    """Control points of W, and r0, r1, where :math:`Z'(\tau) = \tau^{r_0}
+    (1 - \tau)^{r_1} W(\tau)`: r = 1 at an end where the curve is at rest (its hodograph's
+    end point is zero), so that W is regular there. Degree n >= 1."""
     n = points.shape[0] - 1
     q = n * np.diff(points, axis=0)  # hodograph control points, degree m = n - 1
     scale = max(float(np.abs(q).max(initial=0.0)), 1e-300)
@@ -206,7 +206,15 @@ def _factored_hodograph(
     m = n - 1
     k = m - r0 - r1
     # W_j = Q_{j + r0} C(m, j + r0) / C(k, j): Bernstein division by tau^r0 (1 - tau)^r1.
-    w_points = q[r0 : r0 + k + 1] * _division_factors(m, r0, k)[:, None]
+    return q[r0 : r0 + k + 1] * _division_factors(m, r0, k)[:, None], r0, r1
+
+
+def _factored_hodograph(
+    points: FloatArray, tau: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """W and W' (N, 2), and s and s' (N,), of :math:`Z' = s W` at tau (degree n >= 1)."""
+    w_points, r0, r1 = reduced_hodograph(points)
+    k = w_points.shape[0] - 1
     values = bezier.evaluate(w_points, tau, 1)
     w, dw = values[0], values[1] if k > 0 else np.zeros_like(values[0])
     s = tau**r0 * (1 - tau) ** r1

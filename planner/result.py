@@ -26,6 +26,7 @@ from planner.curve import (
     speed_and_turn_rate,
 )
 from planner.flat import UnicycleTrajectory, wrap_angle
+from planner.limits import certified_peaks
 from planner.phases import Drive, Phases, Turn
 from planner.problem import Limits, Problem
 
@@ -80,6 +81,10 @@ class Assessment:
     boundary_speed: float
     limit_ratios: dict[str, float]
     violations: tuple[Violation, ...]
+    #: Each limit that is set: its ``bound``, its ``certified_peak`` over all t
+    #: (:mod:`planner.limits`) and the ``margin`` between, in the limit's SI units. A limit
+    #: whose peak could not be proven finite is left out (and is a violation).
+    limit_margins: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 @lru_cache(maxsize=8)
@@ -110,7 +115,12 @@ def assess(problem: Problem, curve: FlatCurve) -> Assessment:
     violations: list[Violation] = []
     clearances = _disc_clearances(problem, curve, traj, violations)
     reversal = _unexplained_turn(traj.theta, traj.omega, curve.final_time)
-    return _assessment(problem, effort, traj, clearances, reversal, violations)
+    peaks = _peaks(problem.limits, Phases.of(curve))
+    return _assessment(problem, effort, traj, clearances, reversal, peaks, violations)
+
+
+def _peaks(limits: Limits, phases: Phases) -> dict[str, float]:
+    return certified_peaks(limits, phases) if any(limits.active()) else {}
 
 
 def _assessment(
@@ -119,6 +129,7 @@ def _assessment(
     traj: UnicycleTrajectory,
     clearances: tuple[float | None, float | None, FloatArray],
     reversal: float,
+    peaks: dict[str, float],
     violations: list[Violation],
 ) -> Assessment:
     """The assessment of a plan sampled as ``traj`` whose discs are judged already: its end
@@ -127,7 +138,7 @@ def _assessment(
     position, heading, speed = _boundary_errors(problem, traj, violations)
     if reversal > REVERSAL_TOLERANCE:
         violations.append(Violation("forward_motion", reversal))
-    ratios = _limit_ratios(problem.limits, traj, violations)
+    ratios = _limit_ratios(problem.limits, traj, peaks, violations)
     return Assessment(
         effort=float(effort),
         min_sampled=min_sampled,
@@ -138,6 +149,15 @@ def _assessment(
         boundary_speed=speed,
         limit_ratios=ratios,
         violations=tuple(violations),
+        limit_margins={
+            name: {
+                "bound": float(getattr(problem.limits, name)),
+                "certified_peak": peak,
+                "margin": float(getattr(problem.limits, name)) - peak,
+            }
+            for name, peak in peaks.items()
+            if math.isfinite(peak)
+        },
     )
 
 
@@ -198,10 +218,12 @@ def _boundary_errors(
 
 
 def _limit_ratios(
-    lim: Limits, traj: UnicycleTrajectory, violations: list[Violation]
+    lim: Limits, traj: UnicycleTrajectory, peaks: dict[str, float], violations: list[Violation]
 ) -> dict[str, float]:
-    """Peak over bound of each limit set; a limit broken beyond tolerance is added to
-    ``violations``."""
+    """Proven peak (``peaks``, :func:`planner.limits.certified_peaks`) over bound of each
+    limit set; a limit not proven within tolerance is added to ``violations``, by how much
+    its proven peak exceeds it (where no finite peak could be proven, by its sampled peak
+    on ``traj``)."""
     ratios: dict[str, float] = {}
     checks: list[tuple[str, float | None, FloatArray]] = [
         ("v_max", lim.v_max, traj.v),
@@ -217,10 +239,11 @@ def _limit_ratios(
     for name, bound, values in checks:
         if bound is None:
             continue
-        peak = float(values.max())
+        peak = peaks.get(name, math.inf)
         ratios[name] = peak / bound
         if peak > bound * (1 + LIMIT_TOLERANCE):
-            violations.append(Violation(f"limits.{name}", peak - bound))
+            excess = peak - bound if math.isfinite(peak) else float(values.max()) - bound
+            violations.append(Violation(f"limits.{name}", max(excess, 0.0)))
     return ratios
 
 
@@ -363,6 +386,7 @@ class Plan:
                 "speed": a.boundary_speed,
             },
             "violations": [{"constraint": v.constraint, "amount": v.amount} for v in a.violations],
+            "limit_margins": a.limit_margins,
             "solver": None
             if self.solver is None
             else {
@@ -503,7 +527,8 @@ def assess_phases(problem: Problem, phases: Phases) -> Assessment:
         if phases.drives
         else 0.0
     )
-    return _assessment(problem, effort, traj, clearances, reversal, violations)
+    peaks = _peaks(problem.limits, phases)
+    return _assessment(problem, effort, traj, clearances, reversal, peaks, violations)
 
 
 def _phase_clearances(
