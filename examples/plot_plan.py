@@ -1,7 +1,8 @@
 """Plan around a disc and draw it: the plan in the plane, and v, omega, dv/dt against time.
 
 Run: ``python examples/plot_plan.py [output.png]`` (needs ``pip install -e '.[plot]'``);
-it writes ``docs/plan.png`` by default, the figure of docs/usage.md.
+it writes ``plan.png`` in the working folder by default (``docs/plan.png``, the figure of
+docs/usage.md, is made the same way).
 """
 
 from __future__ import annotations
@@ -29,4 +30,4 @@ def main(output: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parents[1] / "docs/plan.png")
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("plan.png"))

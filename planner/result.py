@@ -67,6 +67,36 @@ class Violation:
     constraint: str
     amount: float
 
+    @property
+    def unit(self) -> str:
+        """The unit of :attr:`amount` (:func:`violation_unit`)."""
+        return violation_unit(self.constraint)
+
+
+#: The unit of a violation's amount, by its constraint (``obstacles.N`` share one).
+_UNITS = {
+    "obstacles": "m",
+    "start": "m",
+    "goal": "m",
+    "start.theta": "rad",
+    "goal.theta": "rad",
+    "start.v": "m/s",
+    "goal.v": "m/s",
+    "forward_motion": "rad",
+    "limits.v_max": "m/s",
+    "limits.omega_max": "rad/s",
+    "limits.a_max": "m/s^2",
+    "limits.wheel_speed_max": "m/s",
+}
+
+
+def violation_unit(constraint: str) -> str:
+    """The unit of a violation's amount: ``m`` for ``obstacles.3``, ``m/s`` for
+    ``limits.v_max``, ...; empty for a constraint this version does not know."""
+    if constraint in _UNITS:
+        return _UNITS[constraint]
+    return _UNITS.get(constraint.split(".")[0], "") if constraint.startswith("obstacles.") else ""
+
 
 @dataclass(frozen=True)
 class Assessment:
@@ -385,7 +415,10 @@ class Plan:
                 "heading": a.boundary_heading,
                 "speed": a.boundary_speed,
             },
-            "violations": [{"constraint": v.constraint, "amount": v.amount} for v in a.violations],
+            "violations": [
+                {"constraint": v.constraint, "amount": v.amount, "unit": v.unit}
+                for v in a.violations
+            ],
             "limit_margins": a.limit_margins,
             "solver": None
             if self.solver is None

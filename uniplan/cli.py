@@ -193,7 +193,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         _save(plot.plan_figure(document, problem), args.plot)
     if result.status in ("optimal", "feasible"):
         return 0
-    violations = ", ".join(f"{v.constraint} by {v.amount:.3g}" for v in result.violations)
+    violations = ", ".join(
+        f"{v.constraint} by {v.amount:.3g} {v.unit}".rstrip() for v in result.violations
+    )
     print(
         f"uniplan: the plan is {result.status}" + (f": {violations}" if violations else ""),
         file=sys.stderr,

@@ -43,7 +43,7 @@ from planner.curve import curve_from_dict, sample_normalised
 from planner.flat import UnicycleTrajectory
 from planner.phases import Phases
 from planner.problem import Problem
-from planner.result import Plan
+from planner.result import Plan, violation_unit
 from planner.tracking import Rollout
 
 FloatArray = NDArray[np.float64]
@@ -374,7 +374,7 @@ def _summary(view: _PlanView) -> str:
         lines.append(f"min sampled clearance {view.min_sampled:.3f} m")
     if view.violations:
         shown = [
-            name if amount is None else f"{name} by {amount:.3g}"
+            name if amount is None else f"{name} by {amount:.3g} {violation_unit(name)}".rstrip()
             for name, amount in view.violations[:3]
         ]
         more = len(view.violations) - len(shown)

@@ -61,3 +61,22 @@ def test_cubic_between_moving_poses_meets_headings():
     assert result.assessment.boundary_speed < 1e-9
     curve = cubic_curve(problem, 6.0)
     np.testing.assert_allclose(curve.x, result.curve.x)
+
+
+def test_violations_carry_their_units():
+    """The cubic misses the heading at rest by pi/4 (rad) at both ends; a disc in its way is
+    crossed by some metres."""
+    data = {
+        "start": {"x": 0, "y": 0, "theta": 0},
+        "goal": {"x": 5, "y": 5, "theta": 0},
+        "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1.0}],
+        "method": "cubic",
+        "final_time": 1.0,
+    }
+    violations = {
+        v["constraint"]: (v["amount"], v["unit"])
+        for v in plan(Problem.from_dict(data)).to_dict()["violations"]
+    }
+    assert violations["start.theta"] == (pytest.approx(math.pi / 4), "rad")
+    assert violations["goal.theta"][1] == "rad"
+    assert violations["obstacles.0"] == (pytest.approx(1.0, abs=1e-4), "m")
