@@ -47,6 +47,8 @@ from uniplan.suites import Scenario, SuiteFormatError, generate, read_suite
 EXIT_UNSAFE = 1
 EXIT_INVALID = 2
 EXIT_INTERRUPTED = 130
+#: As a Unix tool killed by SIGPIPE: 128 + 13.
+EXIT_BROKEN_PIPE = 141
 
 
 class UsageError(Exception):
@@ -155,7 +157,21 @@ def _problem_from_args(args: argparse.Namespace) -> dict[str, Any]:
         value = getattr(args, flag)
         if value is not None:
             data[key] = value
+    _limits_and_weights(args, data)
     return data
+
+
+def _limits_and_weights(args: argparse.Namespace, data: dict[str, Any]) -> None:
+    """The limit and weight flags, over the file's ``limits`` and ``weights``."""
+    for section, given in (
+        ("limits", {k: getattr(args, k) for k in LIMIT_FLAGS}),
+        ("weights", {"omega": args.omega_weight, "time": args.time_weight}),
+    ):
+        given = {k: v for k, v in given.items() if v is not None}
+        if given:
+            if not isinstance(data.get(section, {}), dict):
+                _fail(f"{section}: must be an object (to set its flags)")
+            data[section] = {**data.get(section, {}), **given}
 
 
 def _write(text: str, output: str | None) -> None:
@@ -210,6 +226,12 @@ def _rollout_request(args: argparse.Namespace) -> dict[str, Any]:
     plan_json = _read_json(args.plan, "plan")
     if not isinstance(plan_json, dict):
         _fail("plan: the JSON must be an object (a Plan)")
+    is_problem = "start" in plan_json and "goal" in plan_json
+    if is_problem and "flat_outputs" not in plan_json and "phases" not in plan_json:
+        _fail(
+            f"plan: {args.plan} is a Problem, not a Plan: make the plan first, "
+            f"`uniplan plan {args.plan} --output plan.json`, then `uniplan rollout plan.json`"
+        )
     request: dict[str, Any] = {
         "plan": plan_json,
         "controller": {"epsilon": args.epsilon, "gain": args.gain},
@@ -436,6 +458,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
 # --- the parser ----------------------------------------------------------------------------
 
 
+#: The limits ``uniplan plan`` takes as flags, with their units.
+LIMIT_FLAGS = {
+    "v_max": "m/s",
+    "omega_max": "rad/s",
+    "a_max": "m/s^2",
+    "wheel_speed_max": "m/s (with --track-width)",
+    "track_width": "m",
+}
+
+
 def _add_problem_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "problem",
@@ -443,8 +475,10 @@ def _add_problem_flags(parser: argparse.ArgumentParser) -> None:
         help="Problem JSON file, or '-' for stdin (default: stdin if piped and no --start or "
         "--goal is given; flags override the file's fields)",
     )
-    parser.add_argument("--start", help="start pose x,y,theta[,v] (m, m, rad, m/s)")
-    parser.add_argument("--goal", help="goal pose x,y,theta[,v]; negative: --goal=-1,2,0")
+    parser.add_argument(
+        "--start", help="start pose x,y[,theta[,v]] (m, m, rad, m/s; theta and v default to 0)"
+    )
+    parser.add_argument("--goal", help="goal pose x,y[,theta[,v]]; negatives work: --goal -1,2")
     parser.add_argument(
         "--obstacle", action="append", metavar="X,Y,R", help="a disc (m); repeat for more"
     )
@@ -452,6 +486,10 @@ def _add_problem_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--final-time", type=float, help="fix T_f (s); the cubic needs it")
     parser.add_argument("--samples", type=int, help="points of the returned trajectory")
     parser.add_argument("--method", choices=("optimal", "cubic", "seed"))
+    for flag, unit in LIMIT_FLAGS.items():
+        parser.add_argument(f"--{flag.replace('_', '-')}", type=float, help=f"limit, {unit}")
+    parser.add_argument("--omega-weight", type=float, help="cost weight on omega^2 (0.1)")
+    parser.add_argument("--time-weight", type=float, help="cost weight on T_f (1.0)")
 
 
 def _add_suite_flags(parser: argparse.ArgumentParser) -> None:
@@ -611,6 +649,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ImportError as exc:
         print(f"uniplan: {exc}", file=sys.stderr)
         return EXIT_INVALID
+    except BrokenPipeError:
+        # The reader went away (`| head`): end quietly, as Unix tools do, with no traceback
+        # when the interpreter flushes stdout on exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except OSError as exc:  # a file that cannot be read or written
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"uniplan: {where}{exc.strerror or exc}", file=sys.stderr)

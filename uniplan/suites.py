@@ -97,7 +97,10 @@ def parse_suite(text: str, source: str = "<suite>") -> list[Scenario]:
         try:
             data = json.loads(line)
         except json.JSONDecodeError as exc:
-            raise SuiteFormatError(f"{where}: not JSON ({exc.msg})") from None
+            raise SuiteFormatError(
+                f"{where}: not JSON ({exc.msg}); a suite is JSON Lines: one scenario object a "
+                "line, not a pretty-printed file"
+            ) from None
         header = data.get("scenario") if isinstance(data, dict) else None
         if not isinstance(header, dict):
             raise SuiteFormatError(f"{where}: scenario: field required (an object)")

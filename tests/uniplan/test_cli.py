@@ -331,3 +331,57 @@ def test_negative_values_need_no_equals_sign_and_theta_defaults_to_zero() -> Non
     assert (traj["x"][-1], traj["y"][-1]) == pytest.approx((-4.0, 2.0), abs=1e-9)
     assert traj["theta"][-1] == pytest.approx(3.0, abs=1e-6)
     assert plan["clearance"]["certified_lower_bound"] >= 0
+
+
+def test_limit_and_weight_flags_reach_the_problem(tmp_path: Path) -> None:
+    source = tmp_path / "p.json"
+    source.write_text(json.dumps({"start": {"x": 0, "y": 0}, "goal": {"x": 4, "y": 1}}))
+    done = run("plan", str(source), "--v-max", "0.5", "--omega-max", "1.2", "--omega-weight", "0.3")
+    assert done.returncode == 0, done.stderr
+    margins = json.loads(done.stdout)["limit_margins"]
+    assert {name: m["bound"] for name, m in margins.items()} == {"v_max": 0.5, "omega_max": 1.2}
+    expected = plan(
+        Problem.from_dict(
+            {
+                "start": {"x": 0, "y": 0},
+                "goal": {"x": 4, "y": 1},
+                "limits": {"v_max": 0.5, "omega_max": 1.2},
+                "weights": {"omega": 0.3},
+            }
+        )
+    )
+    assert json.loads(done.stdout)["cost"]["total"] == pytest.approx(expected.cost, rel=1e-9)
+
+
+def test_a_problem_given_to_rollout_says_how_to_make_a_plan() -> None:
+    done = run("rollout", "examples/problem.json")
+    assert done.returncode == 2
+    assert "is a Problem, not a Plan" in done.stderr
+    assert "uniplan plan examples/problem.json --output plan.json" in done.stderr
+
+
+def test_a_pretty_printed_suite_is_said_to_need_json_lines(tmp_path: Path) -> None:
+    suite = tmp_path / "suite.json"
+    suite.write_text(json.dumps({"start": {"x": 0, "y": 0}, "goal": {"x": 1, "y": 1}}, indent=2))
+    done = run("bench", "run", str(suite), "--output", str(tmp_path / "r.jsonl"))
+    assert done.returncode == 2
+    assert "JSON Lines" in done.stderr
+
+
+def test_a_closed_pipe_ends_quietly() -> None:
+    """Like ``uniplan plan ... | head -1`` once head has gone: writing to a pipe whose reader
+    is closed ends with SIGPIPE's status and nothing on stderr, not a traceback."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        done = subprocess.run(
+            [str(UNIPLAN), "plan", "--start", "0,0", "--goal", "5,5", "--format", "csv"],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            cwd=ROOT,
+            timeout=300,
+        )
+    finally:
+        os.close(write_end)
+    assert done.returncode == 141
+    assert done.stderr == b""
