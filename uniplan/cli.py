@@ -602,7 +602,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="uniplan",
         description="Optimal, provably collision-free trajectories for unicycle robots.",
         epilog="Exit codes: 0 ok; 1 plan not safe (still written); 2 invalid input; "
-        "130 interrupted batch.",
+        "130 interrupted batch; 141 output pipe closed.",
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_plan_parser(commands)
