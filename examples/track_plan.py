@@ -1,6 +1,13 @@
 """Plan around a disc, then simulate the robot tracking it from an offset start.
 
 Run: ``python examples/track_plan.py``
+
+The saturated case clips |v| at 1.3 m/s and |omega| at 2 rad/s, a little above what the plan
+itself asks (about 1.1 m/s and 2 rad/s): the offset is corrected with the commands clipped now
+and then. Saturating below the plan's own speeds (v_max 1.0 m/s) breaks the exponential
+decay of the error: the robot falls behind, ends with a heading error, and its tracked path
+clips the disc by a millimetre although the plan clears it. Plan with limits at least as
+tight as the robot's (``limits`` in the Problem), and track with saturation above them.
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ def main() -> None:
             "same, saturated",
             {
                 "initial_error": {"x": -0.3, "y": 0.3, "theta": 0.3},
-                "limits": {"v_max": 1.0, "omega_max": 1.5},
+                "limits": {"v_max": 1.3, "omega_max": 2.0},
             },
         ),
         (

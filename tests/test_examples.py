@@ -49,3 +49,13 @@ def test_batch_on_a_dask_local_cluster(tmp_path: Path) -> None:
     assert "| all | optimal | 7 | 100% |" in out
     again = run_example("batch_dask.py", "local", "1", cwd=tmp_path)
     assert "0 planned now, 7 already done" in again
+
+
+def test_tracking_example_corrects_the_offset_even_saturated(tmp_path: Path) -> None:
+    out = run_example("track_plan.py", cwd=tmp_path)
+    lines = {line.split(":")[0].strip(): line for line in out.splitlines()}
+    for label in ("offset 0.3 m, 0.3 rad", "same, saturated"):
+        line = lines[label]
+        heading = float(line.split("final heading error ")[1].split(" rad")[0])
+        clearance = float(line.split("tracked clearance ")[1].split(" m")[0])
+        assert heading < 0.01 and clearance > 0.0
