@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict
+from pydantic_core import PydanticCustomError
 
 from planner.schema import (
     CONTROLLER,
@@ -35,6 +36,21 @@ from planner.schema import (
     Number,
     Spec,
 )
+
+
+def _integer(value: Any) -> Any:
+    """Refuse what pydantic's lax int would coerce from JSON: a bool or a string. An integral
+    float (``3.0``) stays an integer, as the library reads it."""
+    if isinstance(value, bool | str):
+        raise PydanticCustomError("int_type", "Input should be a valid integer")
+    return value
+
+
+#: A number of a request. JSON's ``true`` is not 1 and ``"1.5"`` is not 1.5: strict floats
+#: take only JSON numbers (integers included); the library refuses the same.
+Float = Annotated[float, Strict()]
+#: An integer of a request: a JSON integer (or an integral float), never a bool or a string.
+Int = Annotated[int, BeforeValidator(_integer)]
 
 
 def _field(spec: Spec) -> Any:
@@ -65,41 +81,41 @@ class _Loose(BaseModel):
 
 
 class Pose(_Wire):
-    x: float = _field(POSE["x"])
-    y: float = _field(POSE["y"])
-    theta: float = _field(POSE["theta"])
-    v: float = _field(POSE["v"])
+    x: Float = _field(POSE["x"])
+    y: Float = _field(POSE["y"])
+    theta: Float = _field(POSE["theta"])
+    v: Float = _field(POSE["v"])
 
 
 class Disc(_Wire):
-    x: float = _field(DISC["x"])
-    y: float = _field(DISC["y"])
-    radius: float = _field(DISC["radius"])
+    x: Float = _field(DISC["x"])
+    y: Float = _field(DISC["y"])
+    radius: Float = _field(DISC["radius"])
 
 
 class Weights(_Wire):
-    omega: float = _field(WEIGHTS["omega"])
-    time: float = _field(WEIGHTS["time"])
+    omega: Float = _field(WEIGHTS["omega"])
+    time: Float = _field(WEIGHTS["time"])
 
 
 class Limits(_Wire):
-    v_max: float | None = _field(LIMITS["v_max"])
-    omega_max: float | None = _field(LIMITS["omega_max"])
-    a_max: float | None = _field(LIMITS["a_max"])
-    wheel_speed_max: float | None = _field(LIMITS["wheel_speed_max"])
-    track_width: float | None = _field(LIMITS["track_width"])
+    v_max: Float | None = _field(LIMITS["v_max"])
+    omega_max: Float | None = _field(LIMITS["omega_max"])
+    a_max: Float | None = _field(LIMITS["a_max"])
+    wheel_speed_max: Float | None = _field(LIMITS["wheel_speed_max"])
+    track_width: Float | None = _field(LIMITS["track_width"])
 
 
 class PlannerOptions(_Wire):
-    degree: int = _field(PLANNER_OPTIONS["degree"])
-    constraint_samples: int = _field(PLANNER_OPTIONS["constraint_samples"])
-    disc_samples: int = _field(PLANNER_OPTIONS["disc_samples"])
-    quadrature_intervals: int = _field(PLANNER_OPTIONS["quadrature_intervals"])
-    max_attempts: int = _field(PLANNER_OPTIONS["max_attempts"])
-    max_wall_time: float = _field(PLANNER_OPTIONS["max_wall_time"])
+    degree: Int = _field(PLANNER_OPTIONS["degree"])
+    constraint_samples: Int = _field(PLANNER_OPTIONS["constraint_samples"])
+    disc_samples: Int = _field(PLANNER_OPTIONS["disc_samples"])
+    quadrature_intervals: Int = _field(PLANNER_OPTIONS["quadrature_intervals"])
+    max_attempts: Int = _field(PLANNER_OPTIONS["max_attempts"])
+    max_wall_time: Float = _field(PLANNER_OPTIONS["max_wall_time"])
 
 
-_TimeBound = Annotated[float, _field(PROBLEM["final_time_bounds"].item)]
+_TimeBound = Annotated[Float, _field(PROBLEM["final_time_bounds"].item)]
 
 
 class Problem(_Wire):
@@ -108,22 +124,22 @@ class Problem(_Wire):
     start: Pose
     goal: Pose
     obstacles: list[Disc] = _list(PROBLEM["obstacles"])
-    robot_radius: float = _field(PROBLEM["robot_radius"])
+    robot_radius: Float = _field(PROBLEM["robot_radius"])
     method: Method = PROBLEM["method"].default
     weights: Weights = Field(default_factory=Weights)
-    final_time: float | None = _field(PROBLEM["final_time"])
+    final_time: Float | None = _field(PROBLEM["final_time"])
     final_time_bounds: tuple[_TimeBound, _TimeBound] = PROBLEM["final_time_bounds"].default
     limits: Limits = Field(default_factory=Limits)
-    samples: int = _field(PROBLEM["samples"])
+    samples: Int = _field(PROBLEM["samples"])
     options: PlannerOptions = Field(default_factory=PlannerOptions)
-    timeout_s: float | None = _field(TIMEOUT)
+    timeout_s: Float | None = _field(TIMEOUT)
 
 
 class FlatOutputs(_Loose):
     basis: Literal["bezier", "monomial"]
-    final_time: float = _field(FLAT_OUTPUTS["final_time"])
-    x: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
-    y: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
+    final_time: Float = _field(FLAT_OUTPUTS["final_time"])
+    x: list[Float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
+    y: list[Float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
 
 
 class DrivePhase(_Loose):
@@ -132,11 +148,11 @@ class DrivePhase(_Loose):
     from start_time)."""
 
     kind: Literal["drive"]
-    start_time: float
-    end_time: float
+    start_time: Float
+    end_time: Float
     basis: Literal["bezier", "monomial"]
-    x: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
-    y: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
+    x: list[Float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
+    y: list[Float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
 
 
 class TurnPhase(_Loose):
@@ -144,12 +160,12 @@ class TurnPhase(_Loose):
     B_{k,n}(tau)`` rad, unwrapped."""
 
     kind: Literal["turn"]
-    start_time: float
-    end_time: float
-    x: float
-    y: float
+    start_time: Float
+    end_time: Float
+    x: Float
+    y: Float
     basis: Literal["bezier"] = "bezier"
-    theta: list[float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
+    theta: list[Float] = Field(min_length=1, max_length=MAX_COEFFICIENTS)
 
 
 #: A plan's phase, told apart by its ``kind``.
@@ -222,32 +238,32 @@ class PlanRef(_Wire):
     """The part of a Plan a rollout reads; other Plan fields are accepted and ignored."""
 
     model_config = ConfigDict(extra="ignore", allow_inf_nan=False)
-    final_time: float = _field(PLAN_REF["final_time"])
+    final_time: Float = _field(PLAN_REF["final_time"])
     flat_outputs: FlatOutputs | None = None
     #: Read where ``flat_outputs`` is null (a plan of several pieces or with turns in place).
     phases: list[Phase] | None = Field(None, max_length=MAX_PHASES)
 
 
 class Controller(_Wire):
-    epsilon: float = _field(CONTROLLER["epsilon"])
-    gain: float = _field(CONTROLLER["gain"])
+    epsilon: Float = _field(CONTROLLER["epsilon"])
+    gain: Float = _field(CONTROLLER["gain"])
 
 
 class InitialError(_Wire):
-    x: float = _field(INITIAL_ERROR["x"])
-    y: float = _field(INITIAL_ERROR["y"])
-    theta: float = _field(INITIAL_ERROR["theta"])
+    x: Float = _field(INITIAL_ERROR["x"])
+    y: Float = _field(INITIAL_ERROR["y"])
+    theta: Float = _field(INITIAL_ERROR["theta"])
 
 
 class Noise(_Wire):
-    position_std: float = _field(NOISE["position_std"])
-    heading_std: float = _field(NOISE["heading_std"])
-    seed: int = _field(NOISE["seed"])
+    position_std: Float = _field(NOISE["position_std"])
+    heading_std: Float = _field(NOISE["heading_std"])
+    seed: Int = _field(NOISE["seed"])
 
 
 class RolloutLimits(_Wire):
-    v_max: float | None = _field(ROLLOUT_LIMITS["v_max"])
-    omega_max: float | None = _field(ROLLOUT_LIMITS["omega_max"])
+    v_max: Float | None = _field(ROLLOUT_LIMITS["v_max"])
+    omega_max: Float | None = _field(ROLLOUT_LIMITS["omega_max"])
 
 
 class RolloutRequest(_Wire):
@@ -256,14 +272,14 @@ class RolloutRequest(_Wire):
     plan: PlanRef
     controller: Controller = Field(default_factory=Controller)
     initial_error: InitialError = Field(default_factory=InitialError)
-    dt: float = _field(ROLLOUT["dt"])
-    sample_time: float | None = _field(ROLLOUT["sample_time"])
-    duration: float | None = _field(ROLLOUT["duration"])
+    dt: Float = _field(ROLLOUT["dt"])
+    sample_time: Float | None = _field(ROLLOUT["sample_time"])
+    duration: Float | None = _field(ROLLOUT["duration"])
     noise: Noise = Field(default_factory=Noise)
     limits: RolloutLimits = Field(default_factory=RolloutLimits)
     obstacles: list[Disc] = _list(ROLLOUT["obstacles"])
-    robot_radius: float = _field(ROLLOUT["robot_radius"])
-    timeout_s: float | None = _field(TIMEOUT)
+    robot_radius: Float = _field(ROLLOUT["robot_radius"])
+    timeout_s: Float | None = _field(TIMEOUT)
 
 
 class Rollout(_Loose):

@@ -67,7 +67,7 @@ def _problem(response) -> dict:
 @pytest.mark.parametrize(
     "change,field,words",
     [
-        ({"start": {"x": 0, "y": "nan"}}, "start.y", "finite"),
+        ({"start": {"x": 0, "y": "nan"}}, "start.y", "valid number"),  # a string is no number
         ({"obstacles": [{"x": 1, "y": 3, "radius": 0}]}, "obstacles.0.radius", "greater than 0"),
         (
             {"obstacles": [{"x": 9, "y": 9, "radius": 1}, {"x": 1, "y": 3, "radius": -2}]},

@@ -214,3 +214,57 @@ def test_direct_construction_refuses_bad_numbers_by_the_same_table():
     with pytest.raises(InvalidProblem) as caught:
         Problem(start=planner.Pose(0.0, 0.0, v=True), goal=goal)
     assert caught.value.field == "start.v"
+
+
+# --- numbers are strict ---------------------------------------------------------------------
+
+#: Every number of both requests, with a JSON bool and a numeric string in its place.
+NOT_NUMBERS = [
+    (endpoint, base, library, path, value)
+    for endpoint, base, library, table in (
+        ("/v1/plans", PLAN_BASE, Problem.from_dict, PROBLEM),
+        ("/v1/rollouts", ROLLOUT_BASE, RolloutRequest.from_dict, ROLLOUT),
+    )
+    for path, _ in _numbers(table)
+    for value in (True, False, "1.5", "2")
+]
+
+
+@pytest.mark.parametrize(
+    "endpoint,base,library,path,value",
+    NOT_NUMBERS,
+    ids=[f"{c[0].rsplit('/', 1)[-1]}:{'.'.join(map(str, c[3]))}={c[4]!r}" for c in NOT_NUMBERS],
+)
+def test_bools_and_strings_are_not_numbers(service, endpoint, base, library, path, value):
+    data = _with(base, path, value)
+    field = ".".join(map(str, path))
+    response = service.post(endpoint, json=data)
+    assert response.status_code == 422, response.text
+    body = response.json()
+    assert response.headers["content-type"] == "application/problem+json"
+    assert body["status"] == 422 and body["title"] == "Invalid input"
+    (entry,) = [e for e in body["errors"] if e["field"] == field]
+    assert entry["message"] in ("Input should be a valid number", "Input should be a valid integer")
+    assert field in body["detail"]
+    with pytest.raises(InvalidProblem) as caught:
+        library(data)
+    assert field in {e.field for e in caught.value.errors}
+
+
+def test_json_integers_stay_numbers_and_arrays_stay_pairs(service):
+    data = {
+        "start": {"x": 0, "y": 0, "theta": 0, "v": 0},
+        "goal": {"x": 5, "y": 5, "theta": 0},
+        "method": "cubic",
+        "final_time": 3,
+        "final_time_bounds": [1, 30],
+        "samples": 11.0,  # an integral float is an integer, as the library reads it
+        "limits": {"v_max": 100},
+    }
+    problem = models.Problem.model_validate_json(__import__("json").dumps(data))
+    assert problem.final_time_bounds == (1.0, 30.0) and problem.samples == 11
+    assert isinstance(problem.start.x, float) and isinstance(problem.final_time, float)
+    response = service.post("/v1/plans", json=data)
+    assert response.status_code == 200, response.text
+    assert response.json()["final_time"] == 3.0
+    assert len(response.json()["trajectory"]["t"]) == 11
