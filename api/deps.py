@@ -8,6 +8,7 @@ from typing import Annotated
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import APIKeyHeader
 
+from api.middleware import BAD_KEY
 from api.pool import SolverPool
 from api.settings import Settings
 
@@ -33,11 +34,15 @@ PoolDep = Annotated[SolverPool, Depends(get_pool)]
 async def require_api_key(
     settings: SettingsDep, given: Annotated[str | None, Depends(_api_key_header)]
 ) -> None:
-    """401 unless the configured key (if any) came in ``X-API-Key``."""
+    """401 unless the configured key (if any) came in ``X-API-Key``.
+
+    :class:`api.middleware.ApiKeyGate` checks it first, before the body is read; this
+    dependency declares the key in the OpenAPI schema and guards a route mounted elsewhere.
+    """
     if settings.api_key is None:
         return
     if given is None or not secrets.compare_digest(given.encode(), settings.api_key.encode()):
-        raise HTTPException(401, "missing or wrong X-API-Key")
+        raise HTTPException(401, BAD_KEY)
 
 
 ApiKeyDep = Annotated[None, Depends(require_api_key)]

@@ -16,7 +16,7 @@ from fastapi.middleware.cors import CORSMiddleware
 from fastapi.staticfiles import StaticFiles
 
 from api import errors
-from api.middleware import RequestIdAndBodyLimit
+from api.middleware import ApiKeyGate, RequestIdAndBodyLimit
 from api.pool import SolverPool
 from api.routers import health, page, plans, rollouts
 from api.settings import Settings, get_settings
@@ -57,6 +57,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router)
     app.include_router(page.router)
     app.mount("/static", StaticFiles(directory=page.STATIC_DIR), name="static")
+    if settings.api_key is not None:
+        # Innermost: CORS answers preflights (which carry no key) and adds its headers to
+        # the 401; the request id is set outside.
+        app.add_middleware(ApiKeyGate, api_key=settings.api_key)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

@@ -1,13 +1,17 @@
-"""ASGI middleware: request ids and the body-size limit."""
+"""ASGI middleware: request ids, the body-size limit and the API key."""
 
 from __future__ import annotations
 
 import json
+import secrets
 import uuid
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from api.errors import PROBLEM_JSON
+from api.errors import PROBLEM_JSON, problem
+
+#: The 401's detail, here and in :func:`api.deps.require_api_key`.
+BAD_KEY = "missing or wrong X-API-Key"
 
 
 class RequestIdAndBodyLimit:
@@ -81,3 +85,25 @@ class RequestIdAndBodyLimit:
 
 class _BodyTooLarge(Exception):
     pass
+
+
+class ApiKeyGate:
+    """401 for a request under ``prefix`` without the configured ``X-API-Key``, before its
+    body is read: a caller without the key learns nothing of what the body would give (not
+    even that it is malformed), and sends no body the service parses."""
+
+    def __init__(self, app: ASGIApp, api_key: str, prefix: str = "/v1/") -> None:
+        self.app = app
+        self.api_key = api_key.encode()
+        self.prefix = prefix
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or not scope["path"].startswith(self.prefix):
+            await self.app(scope, receive, send)
+            return
+        given = dict(scope.get("headers") or []).get(b"x-api-key")
+        if given is not None and secrets.compare_digest(given, self.api_key):
+            await self.app(scope, receive, send)
+            return
+        rid = scope.get("state", {}).get("request_id")
+        await problem(401, BAD_KEY, request_id=rid)(scope, receive, send)

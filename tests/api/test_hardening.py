@@ -1,0 +1,59 @@
+"""The service against hostile input: authentication first, bounded error bodies, chunked and
+deeply nested bodies, dead solver processes, offline docs and slow clients."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+from fastapi.testclient import TestClient
+
+from api.main import create_app
+from api.settings import Settings
+from tests.api.conftest import SEED
+
+KEY = "s3cret"
+MALFORMED = [b"{not json", b'{"start": {"x": true}, "colour": "red"}', b"[]"]
+
+
+def _problem_body(response, status: int) -> dict:
+    assert response.status_code == status, response.text
+    assert response.headers["content-type"] == "application/problem+json"
+    body = response.json()
+    assert body["status"] == status
+    assert body["request_id"] == response.headers["x-request-id"]
+    return body
+
+
+@pytest.fixture(scope="module")
+def keyed() -> Iterator[TestClient]:
+    app = create_app(Settings(workers=1, queue=4, warm_slots=(0,), api_key=KEY))
+    with TestClient(app) as client:
+        yield client
+
+
+@pytest.mark.parametrize("endpoint", ["/v1/plans", "/v1/rollouts"])
+@pytest.mark.parametrize("content", MALFORMED)
+@pytest.mark.parametrize("key", [None, "wrong"])
+def test_a_bad_key_is_401_before_the_body_is_read(keyed, endpoint, content, key):
+    headers = {"content-type": "application/json"} | ({"X-API-Key": key} if key else {})
+    body = _problem_body(keyed.post(endpoint, content=content, headers=headers), 401)
+    assert body["title"] == "Unauthorized"
+    assert body["detail"] == "missing or wrong X-API-Key"
+    assert body["errors"] == []
+
+
+@pytest.mark.parametrize("endpoint", ["/v1/plans", "/v1/rollouts"])
+def test_with_the_key_a_malformed_body_is_still_422(keyed, endpoint):
+    headers = {"content-type": "application/json", "X-API-Key": KEY}
+    body = _problem_body(keyed.post(endpoint, content=b"{not json", headers=headers), 422)
+    assert body["errors"][0]["field"] == "body"
+
+
+def test_with_the_key_a_plan_is_served_and_health_needs_none(keyed):
+    plan = keyed.post(
+        "/v1/plans", json={**SEED, "method": "cubic", "final_time": 2.0}, headers={"X-API-Key": KEY}
+    )
+    assert plan.status_code == 200 and plan.json()["method"] == "cubic"
+    assert keyed.get("/healthz").json() == {"status": "ok"}
+    assert keyed.get("/openapi.json").status_code == 200
