@@ -19,6 +19,9 @@ from planner import InvalidProblem
 log = logging.getLogger("uniplan.api")
 
 PROBLEM_JSON = "application/problem+json"
+#: Errors listed in a 422; the rest are counted in ``errors_omitted``, so that a body of many
+#: bad fields cannot make an answer many times its own size.
+MAX_ERRORS = 50
 _TITLES = {
     400: "Bad request",
     401: "Unauthorized",
@@ -40,8 +43,9 @@ def problem(
     request_id: str | None = None,
     headers: dict[str, str] | None = None,
     title: str | None = None,
+    extra: dict[str, Any] | None = None,
 ) -> JSONResponse:
-    """A problem+json response."""
+    """A problem+json response; ``extra`` adds fields to the body."""
     body: dict[str, Any] = {
         "type": "about:blank",
         "title": title or _TITLES.get(status, "Error"),
@@ -49,8 +53,20 @@ def problem(
         "detail": detail,
         "errors": errors or [],
         "request_id": request_id,
+        **(extra or {}),
     }
     return JSONResponse(body, status_code=status, media_type=PROBLEM_JSON, headers=headers)
+
+
+def invalid(errors: list[dict[str, str]], request_id: str | None) -> JSONResponse:
+    """The 422 of field errors: the first :data:`MAX_ERRORS`, with the count of the rest in
+    ``errors_omitted`` and at the end of ``detail``."""
+    shown, omitted = errors[:MAX_ERRORS], len(errors) - MAX_ERRORS
+    detail = "; ".join(f"{e['field']}: {e['message']}" for e in shown)
+    if omitted <= 0:
+        return problem(422, detail, shown, request_id)
+    detail += f"; and {omitted} more errors"
+    return problem(422, detail, shown, request_id, extra={"errors_omitted": omitted})
 
 
 def request_id_of(request: Request) -> str | None:
@@ -88,13 +104,13 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = field_errors(exc)
-        detail = "; ".join(f"{e['field']}: {e['message']}" for e in errors)
-        return problem(422, detail, errors, request_id_of(request))
+        return invalid(field_errors(exc), request_id_of(request))
 
     @app.exception_handler(InvalidProblem)
     async def _invalid_problem(request: Request, exc: InvalidProblem) -> JSONResponse:
         errors = [{"field": e.field, "message": e.message} for e in exc.errors]
+        if len(errors) > MAX_ERRORS:
+            return invalid(errors, request_id_of(request))
         return problem(422, str(exc), errors, request_id_of(request))
 
     @app.exception_handler(StarletteHTTPException)

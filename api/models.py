@@ -304,6 +304,8 @@ class ProblemDetails(_Loose):
     detail: str = ""
     errors: list[FieldProblem] = Field(default_factory=list)
     request_id: str | None = None
+    #: Field errors past the first 50 (a 422 lists no more), counted; absent when none.
+    errors_omitted: int | None = None
 
 
 class Health(_Loose):

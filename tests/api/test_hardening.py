@@ -57,3 +57,34 @@ def test_with_the_key_a_plan_is_served_and_health_needs_none(keyed):
     assert plan.status_code == 200 and plan.json()["method"] == "cubic"
     assert keyed.get("/healthz").json() == {"status": "ok"}
     assert keyed.get("/openapi.json").status_code == 200
+
+
+# --- the error list is capped ----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def open_app() -> Iterator[TestClient]:
+    app = create_app(Settings(workers=1, queue=4, warm_slots=(0,)))
+    with TestClient(app) as client:
+        yield client
+
+
+def test_thousands_of_unknown_fields_give_the_first_50_and_a_count(open_app):
+    extra = {f"field{i}": i for i in range(30_000)}
+    response = open_app.post("/v1/plans", json={**SEED, **extra})
+    body = _problem_body(response, 422)
+    assert len(response.content) < 20_000
+    assert [e["field"] for e in body["errors"]] == [f"field{i}" for i in range(50)]
+    assert {e["message"] for e in body["errors"]} == {"Extra inputs are not permitted"}
+    assert body["errors_omitted"] == 29_950
+    assert body["detail"].startswith("field0: Extra inputs are not permitted; field1: ")
+    assert body["detail"].endswith("; and 29950 more errors")
+
+
+def test_fifty_errors_are_all_listed_with_no_count(open_app):
+    extra = {f"field{i}": i for i in range(49)}
+    response = open_app.post("/v1/plans", json={**SEED, **extra, "samples": True})
+    body = _problem_body(response, 422)
+    assert len(body["errors"]) == 50 and "errors_omitted" not in body
+    assert "samples" in {e["field"] for e in body["errors"]}
+    assert "more errors" not in body["detail"]
