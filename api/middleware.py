@@ -38,26 +38,38 @@ class RequestIdAndBodyLimit:
             await send(message)
 
         declared = headers.get(b"content-length")
-        if declared is not None and declared.isdigit() and int(declared) > self.max_body_bytes:
+        if declared is not None:
+            # The server reads no more than a declared length, so it alone is checked.
+            if declared.isdigit() and int(declared) > self.max_body_bytes:
+                await self._too_large(send_with_id, rid)
+                return
+            await self.app(scope, receive, send_with_id)
+            return
+        body = await self._read_chunked(receive)
+        if body is None:
             await self._too_large(send_with_id, rid)
             return
+        await self.app(scope, _replay(body, receive), send_with_id)
+
+    async def _read_chunked(self, receive: Receive) -> bytes | None:
+        """A body of unknown length (chunked), read here up to the limit; None past it.
+
+        Read before the app sees it: once the app reads, an error in its receive becomes
+        the framework's 400 ("error parsing the body"), not a 413.
+        """
+        parts: list[bytes] = []
         received = 0
-        too_large = False
-
-        async def limited_receive() -> Message:
-            nonlocal received, too_large
+        while True:
             message = await receive()
-            if message["type"] == "http.request":
-                received += len(message.get("body", b""))
-                if received > self.max_body_bytes:
-                    too_large = True
-                    raise _BodyTooLarge()
-            return message
-
-        try:
-            await self.app(scope, limited_receive, send_with_id)
-        except _BodyTooLarge:
-            await self._too_large(send_with_id, rid)
+            if message["type"] != "http.request":  # the client left: nothing to answer
+                return b"".join(parts)
+            part = message.get("body", b"")
+            received += len(part)
+            if received > self.max_body_bytes:
+                return None
+            parts.append(part)
+            if not message.get("more_body", False):
+                return b"".join(parts)
 
     async def _too_large(self, send: Send, rid: str) -> None:
         body = json.dumps(
@@ -83,8 +95,18 @@ class RequestIdAndBodyLimit:
         await send({"type": "http.response.body", "body": body})
 
 
-class _BodyTooLarge(Exception):
-    pass
+def _replay(body: bytes, receive: Receive) -> Receive:
+    """A receive that gives the body read already, then the server's own messages."""
+    sent = False
+
+    async def replayed() -> Message:
+        nonlocal sent
+        if sent:
+            return await receive()
+        sent = True
+        return {"type": "http.request", "body": body, "more_body": False}
+
+    return replayed
 
 
 class ApiKeyGate:

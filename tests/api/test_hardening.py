@@ -3,6 +3,7 @@ deeply nested bodies, dead solver processes, offline docs and slow clients."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 
 import pytest
@@ -88,3 +89,35 @@ def test_fifty_errors_are_all_listed_with_no_count(open_app):
     assert len(body["errors"]) == 50 and "errors_omitted" not in body
     assert "samples" in {e["field"] for e in body["errors"]}
     assert "more errors" not in body["detail"]
+
+
+# --- chunked bodies ---------------------------------------------------------------------------
+
+
+def _chunks(data: bytes, size: int = 64 * 1024) -> Iterator[bytes]:
+    """A body without Content-Length: httpx sends it with chunked transfer encoding."""
+    for i in range(0, len(data), size):
+        yield data[i : i + size]
+
+
+@pytest.mark.parametrize("endpoint", ["/v1/plans", "/v1/rollouts"])
+def test_a_chunked_body_past_the_limit_is_413(open_app, endpoint):
+    data = b'{"start": {"x": 0, "y": 0}, "pad": "' + b"x" * 1_200_000 + b'"}'
+    response = open_app.post(
+        endpoint, content=_chunks(data), headers={"content-type": "application/json"}
+    )
+    assert "content-length" not in response.request.headers
+    body = _problem_body(response, 413)
+    assert body["title"] == "Request body too large"
+    assert body["detail"] == "the body exceeds 1000000 bytes"
+    assert body["errors"] == []
+
+
+def test_a_chunked_body_within_the_limit_is_served(open_app):
+    data = json.dumps({**SEED, "method": "cubic", "final_time": 2.0}).encode()
+    response = open_app.post(
+        "/v1/plans", content=_chunks(data, 7), headers={"content-type": "application/json"}
+    )
+    assert "content-length" not in response.request.headers
+    assert response.status_code == 200, response.text
+    assert response.json()["method"] == "cubic"
