@@ -118,6 +118,7 @@ def install(app: FastAPI) -> None:
         return problem(
             exc.status_code,
             str(exc.detail),
+            getattr(exc, "field_errors", None),  # api.body.BodyInvalid's
             request_id=request_id_of(request),
             headers=getattr(exc, "headers", None),
         )

@@ -7,12 +7,13 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, Request
 from fastapi.responses import Response
 
+from api.body import JsonRoute
 from api.deps import ApiKeyDep, PoolDep, SettingsDep
 from api.models import Plan, Problem
 from api.routers._run import ERROR_RESPONSES, discs, run_job
 from planner import problem as planner
 
-router = APIRouter(prefix="/v1", tags=["plans"])
+router = APIRouter(prefix="/v1", tags=["plans"], route_class=JsonRoute)
 
 EXAMPLES: dict[str, Any] = {
     "seed": {

@@ -7,12 +7,13 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, Request
 from fastapi.responses import Response
 
+from api.body import JsonRoute
 from api.deps import ApiKeyDep, PoolDep, SettingsDep
 from api.models import Rollout, RolloutRequest
 from api.routers._run import ERROR_RESPONSES, discs, run_job
 from planner import tracking
 
-router = APIRouter(prefix="/v1", tags=["rollouts"])
+router = APIRouter(prefix="/v1", tags=["rollouts"], route_class=JsonRoute)
 
 EXAMPLES: dict[str, Any] = {
     "offset": {

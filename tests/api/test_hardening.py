@@ -121,3 +121,65 @@ def test_a_chunked_body_within_the_limit_is_served(open_app):
     assert "content-length" not in response.request.headers
     assert response.status_code == 200, response.text
     assert response.json()["method"] == "cubic"
+
+
+# --- bodies the JSON parser refuses -----------------------------------------------------------
+
+JSON = {"content-type": "application/json"}
+DEEP = b"[" * 6000 + b"]" * 6000
+
+
+@pytest.mark.parametrize(
+    "endpoint,content",
+    [
+        (
+            "/v1/plans",
+            b'{"start": {"x": 0, "y": 0}, "goal": {"x": 1, "y": 1}, "obstacles": ' + DEEP + b"}",
+        ),
+        ("/v1/rollouts", b'{"plan": ' + b'{"a": ' * 6000 + b"1" + b"}" * 6000 + b"}"),
+        ("/v1/plans", DEEP),
+    ],
+)
+def test_deep_nesting_is_422_not_an_undocumented_400(open_app, endpoint, content):
+    body = _problem_body(open_app.post(endpoint, content=content, headers=JSON), 422)
+    assert body["title"] == "Invalid input"
+    assert body["errors"] == [{"field": "body", "message": "JSON nested too deeply"}]
+    assert body["detail"] == "body: JSON nested too deeply"
+
+
+@pytest.mark.parametrize(
+    "endpoint,template,field",
+    [
+        ("/v1/plans", '{"start": {"x": %s, "y": 0}, "goal": {"x": 1, "y": 1}}', "start.x"),
+        (
+            "/v1/plans",
+            '{"start": {"x": 0, "y": 0}, "goal": {"x": 1, "y": 1}, "samples": %s}',
+            "samples",
+        ),
+        (
+            "/v1/rollouts",
+            '{"plan": {"final_time": 1, "flat_outputs": {"basis": "monomial", '
+            '"final_time": 1, "x": [-%s], "y": [1]}}}',
+            "plan.flat_outputs.x.0",
+        ),
+    ],
+)
+@pytest.mark.parametrize("digits", [4000, 5000, 100_000])
+def test_huge_integers_are_422_naming_the_field(open_app, endpoint, template, field, digits):
+    content = (template % ("9" * digits)).encode()
+    body = _problem_body(open_app.post(endpoint, content=content, headers=JSON), 422)
+    assert field in {e["field"] for e in body["errors"]}, body
+
+
+def test_the_openapi_lists_every_status_the_solving_endpoints_give(open_app):
+    paths = open_app.get("/openapi.json").json()["paths"]
+    for path in ("/v1/plans", "/v1/rollouts"):
+        assert set(paths[path]["post"]["responses"]) == {
+            "200",
+            "401",
+            "413",
+            "422",
+            "500",
+            "503",
+            "504",
+        }
