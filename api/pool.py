@@ -42,6 +42,14 @@ class JobFailed(Exception):
     """The worker hit an unexpected error (its name only; details are in the logs)."""
 
 
+class WorkerLost(Exception):
+    """The worker died with the job, and so did the one it was retried on."""
+
+
+class _Died(Exception):
+    """The job's worker died (or could not be reached) before it answered."""
+
+
 @dataclass(eq=False)
 class _Worker:
     process: BaseProcess
@@ -147,7 +155,7 @@ class SolverPool:
         self._all.discard(w)
         for future in w.pending.values():
             if not future.done():
-                future.set_exception(JobFailed("worker stopped"))
+                future.set_exception(_Died())
 
     def _on_message(self, w: _Worker, message: Any) -> None:
         if message is None:  # the pipe closed
@@ -185,8 +193,22 @@ class SolverPool:
         """Run a job on a free worker within ``timeout`` seconds (waiting included).
 
         ``job`` is a validated problem (kind ``"plan"``) or rollout request (``"rollout"``),
-        pickled to the worker, which plans it as it is.
+        pickled to the worker, which plans it as it is. A job whose worker dies under it is
+        run once more on another (a worker may die of its own, and a request sent just then
+        is not to blame); if that one dies too, :class:`WorkerLost`.
         """
+        deadline = time.monotonic() + timeout
+        try:
+            return await self._run_once(kind, job, timeout)
+        except _Died:
+            log.warning("retrying a %s job: its solver process died", kind)
+        try:
+            return await self._run_once(kind, job, max(0.0, deadline - time.monotonic()))
+        except _Died:
+            raise WorkerLost() from None
+
+    async def _run_once(self, kind: str, job: Job, timeout: float) -> Any:
+        """One try of :meth:`run`; :class:`_Died` if the worker died first."""
         if self._idle.empty() and self._waiting >= self.queue_limit:
             raise Overloaded()
         deadline = time.monotonic() + timeout
@@ -197,8 +219,10 @@ class SolverPool:
             raise DeadlineExceeded() from exc
         finally:
             self._waiting -= 1
+        if w in self._all and not w.process.is_alive():  # dead, its reader not told yet
+            self._on_death(w)
         if w not in self._all:  # stopped while idle
-            return await self.run(kind, job, max(0.0, deadline - time.monotonic()))
+            return await self._run_once(kind, job, max(0.0, deadline - time.monotonic()))
         if deadline - time.monotonic() <= 0:  # spent waiting: give the worker back unharmed
             self._idle.put_nowait(w)
             raise DeadlineExceeded()
@@ -215,10 +239,12 @@ class SolverPool:
             self._stop(w)
             self._replace()
             raise DeadlineExceeded() from exc
-        except (OSError, EOFError) as exc:
-            self._stop(w)
-            self._replace()
-            raise JobFailed("solver process unreachable") from exc
+        except (OSError, EOFError) as exc:  # the pipe broke: the worker is gone
+            if w in self._all:
+                self._on_death(w)
+            raise _Died() from exc
+        finally:
+            w.pending.pop(job_id, None)
         if w in self._all:
             self._idle.put_nowait(w)
         if outcome == "ok":

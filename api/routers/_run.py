@@ -10,7 +10,7 @@ from api import models
 from api.deps import deadline
 from api.errors import request_id_of
 from api.models import ProblemDetails
-from api.pool import DeadlineExceeded, Job, JobFailed, Overloaded, SolverPool
+from api.pool import DeadlineExceeded, Job, JobFailed, Overloaded, SolverPool, WorkerLost
 from api.settings import Settings
 from planner.problem import Disc
 
@@ -26,7 +26,7 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
         (413, "Body too large."),
         (422, "Invalid input; `errors` has one entry per bad field."),
         (500, "Unexpected server error; the body carries the request id, never a traceback."),
-        (503, "At capacity; retry after the Retry-After header's seconds."),
+        (503, "At capacity, or a solver process died; retry after Retry-After seconds."),
         (504, "The request's deadline passed."),
     )
 }
@@ -40,7 +40,8 @@ async def run_job(
     job: Job,
     timeout_s: float | None,
 ) -> Any:
-    """Run a job within the request's deadline; errors become 500, 503 or 504."""
+    """Run a job within the request's deadline; errors become 500 (the job's own error), 503
+    (capacity, or solver processes dying under it) or 504."""
     seconds = deadline(settings, timeout_s)
     try:
         return await pool.run(kind, job, seconds)
@@ -48,6 +49,14 @@ async def run_job(
         raise HTTPException(
             503,
             "all solver processes are busy and the queue is full",
+            headers={"Retry-After": str(settings.retry_after_s)},
+        ) from None
+    except WorkerLost:
+        # Two solver processes died under this job (each is replaced): the service, not
+        # the request, is at fault for now.
+        raise HTTPException(
+            503,
+            "the solver process died; retry",
             headers={"Retry-After": str(settings.retry_after_s)},
         ) from None
     except DeadlineExceeded:

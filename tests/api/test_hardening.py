@@ -10,6 +10,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from api.main import create_app
+from api.pool import WorkerLost
 from api.settings import Settings
 from tests.api.conftest import SEED
 
@@ -183,3 +184,21 @@ def test_the_openapi_lists_every_status_the_solving_endpoints_give(open_app):
             "503",
             "504",
         }
+
+
+# --- a dead solver process is never a 500 ------------------------------------------------------
+
+
+class _LostPool:
+    async def run(self, kind: str, job: object, timeout: float) -> bytes:
+        raise WorkerLost()
+
+
+def test_a_lost_worker_is_503_with_retry_after(open_app, monkeypatch):
+    monkeypatch.setattr(open_app.app.state, "pool", _LostPool())
+    response = open_app.post("/v1/plans", json={**SEED, "method": "cubic", "final_time": 2.0})
+    body = _problem_body(response, 503)
+    assert response.headers["retry-after"] == "1"
+    assert body["title"] == "Service overloaded"
+    assert body["detail"] == "the solver process died; retry"
+    assert body["errors"] == []

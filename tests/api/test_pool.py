@@ -11,7 +11,7 @@ import signal
 import pytest
 import uvloop
 
-from api.pool import SolverPool
+from api.pool import SolverPool, WorkerLost
 from planner import Problem
 
 PROBLEM = Problem.from_dict(
@@ -82,3 +82,57 @@ def test_a_stopped_worker_is_replaced_at_the_deadline_and_the_loop_stays_free():
     assert outcome == "DeadlineExceeded"
     assert ticks >= 10  # about 0.8 s of 50 ms ticks while the worker was frozen
     assert served
+
+
+def _head_of_queue(pool: SolverPool):
+    """The idle worker the next job goes to."""
+    return pool._idle._queue[0]
+
+
+def test_a_job_on_a_worker_that_dies_is_retried_once_on_a_live_one():
+    # The job is in the worker's pipe when it dies (SIGSTOP holds it there, then SIGKILL):
+    # what a request sent just after a solver process died meets.
+    async def main() -> tuple[int, str, int]:
+        pool = SolverPool(2, 8, (0,))
+        await pool.start()
+        try:
+            doomed = _head_of_queue(pool)
+            os.kill(doomed.process.pid, signal.SIGSTOP)
+            job = asyncio.ensure_future(pool.run("plan", PROBLEM, 60))
+            await asyncio.sleep(0.3)
+            assert doomed.pending and not job.done()
+            os.kill(doomed.process.pid, signal.SIGKILL)
+            body = await job
+            return (
+                pool.replaced,
+                json.loads(body)["method"],
+                len(json.loads(body)["trajectory"]["t"]),
+            )
+        finally:
+            await pool.close()
+
+    replaced, method, samples = asyncio.run(main())
+    assert (replaced, method, samples) == (1, "cubic", 10001)
+
+
+def test_a_job_whose_retry_dies_too_is_worker_lost_not_job_failed():
+    async def main() -> tuple[str, int]:
+        pool = SolverPool(2, 8, (0,))
+        await pool.start()
+        try:
+            workers = list(pool._idle._queue)
+            for w in workers:
+                os.kill(w.process.pid, signal.SIGSTOP)
+            job = asyncio.ensure_future(pool.run("plan", PROBLEM, 60))
+            for w in workers:  # the first holds the job, then the retry's
+                await asyncio.sleep(0.3)
+                assert w.pending and not job.done()
+                os.kill(w.process.pid, signal.SIGKILL)
+            with pytest.raises(WorkerLost):
+                await job
+            return type(job.exception()).__name__, pool.replaced
+        finally:
+            await pool.close()
+
+    name, replaced = asyncio.run(main())
+    assert (name, replaced) == ("WorkerLost", 2)
