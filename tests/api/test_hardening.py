@@ -4,6 +4,7 @@ deeply nested bodies, dead solver processes, offline docs and slow clients."""
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Iterator
 
 import pytest
@@ -202,3 +203,26 @@ def test_a_lost_worker_is_503_with_retry_after(open_app, monkeypatch):
     assert body["title"] == "Service overloaded"
     assert body["detail"] == "the solver process died; retry"
     assert body["errors"] == []
+
+
+# --- /docs works offline ----------------------------------------------------------------------
+
+
+def test_docs_load_only_local_assets_and_each_is_served(open_app):
+    page = open_app.get("/docs")
+    assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
+    assert "http://" not in page.text and "https://" not in page.text
+    assets = re.findall(r"""(?:src|href)=['"]([^'"]+)['"]""", page.text)
+    assert {a.rsplit("/", 1)[-1] for a in assets} >= {
+        "swagger-ui-bundle.js",
+        "swagger-ui.css",
+        "favicon.ico",
+    }
+    for asset in assets:
+        assert asset.startswith("/"), asset
+        served = open_app.get(asset)
+        assert served.status_code == 200, asset
+        assert len(served.content) > 0, asset
+    bundle = open_app.get(next(a for a in assets if a.endswith("swagger-ui-bundle.js")))
+    assert "javascript" in bundle.headers["content-type"] and len(bundle.content) > 100_000
+    assert "'/openapi.json'" in page.text or '"/openapi.json"' in page.text
