@@ -1,13 +1,17 @@
-"""ASGI middleware: request ids and the body-size limit."""
+"""ASGI middleware: request ids, the body-size limit and the API key."""
 
 from __future__ import annotations
 
 import json
+import secrets
 import uuid
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from api.errors import PROBLEM_JSON
+from api.errors import PROBLEM_JSON, problem
+
+#: The 401's detail, here and in :func:`api.deps.require_api_key`.
+BAD_KEY = "missing or wrong X-API-Key"
 
 
 class RequestIdAndBodyLimit:
@@ -34,26 +38,38 @@ class RequestIdAndBodyLimit:
             await send(message)
 
         declared = headers.get(b"content-length")
-        if declared is not None and declared.isdigit() and int(declared) > self.max_body_bytes:
+        if declared is not None:
+            # The server reads no more than a declared length, so it alone is checked.
+            if declared.isdigit() and int(declared) > self.max_body_bytes:
+                await self._too_large(send_with_id, rid)
+                return
+            await self.app(scope, receive, send_with_id)
+            return
+        body = await self._read_chunked(receive)
+        if body is None:
             await self._too_large(send_with_id, rid)
             return
+        await self.app(scope, _replay(body, receive), send_with_id)
+
+    async def _read_chunked(self, receive: Receive) -> bytes | None:
+        """A body of unknown length (chunked), read here up to the limit; None past it.
+
+        Read before the app sees it: once the app reads, an error in its receive becomes
+        the framework's 400 ("error parsing the body"), not a 413.
+        """
+        parts: list[bytes] = []
         received = 0
-        too_large = False
-
-        async def limited_receive() -> Message:
-            nonlocal received, too_large
+        while True:
             message = await receive()
-            if message["type"] == "http.request":
-                received += len(message.get("body", b""))
-                if received > self.max_body_bytes:
-                    too_large = True
-                    raise _BodyTooLarge()
-            return message
-
-        try:
-            await self.app(scope, limited_receive, send_with_id)
-        except _BodyTooLarge:
-            await self._too_large(send_with_id, rid)
+            if message["type"] != "http.request":  # the client left: nothing to answer
+                return b"".join(parts)
+            part = message.get("body", b"")
+            received += len(part)
+            if received > self.max_body_bytes:
+                return None
+            parts.append(part)
+            if not message.get("more_body", False):
+                return b"".join(parts)
 
     async def _too_large(self, send: Send, rid: str) -> None:
         body = json.dumps(
@@ -79,5 +95,37 @@ class RequestIdAndBodyLimit:
         await send({"type": "http.response.body", "body": body})
 
 
-class _BodyTooLarge(Exception):
-    pass
+def _replay(body: bytes, receive: Receive) -> Receive:
+    """A receive that gives the body read already, then the server's own messages."""
+    sent = False
+
+    async def replayed() -> Message:
+        nonlocal sent
+        if sent:
+            return await receive()
+        sent = True
+        return {"type": "http.request", "body": body, "more_body": False}
+
+    return replayed
+
+
+class ApiKeyGate:
+    """401 for a request under ``prefix`` without the configured ``X-API-Key``, before its
+    body is read: a caller without the key learns nothing of what the body would give (not
+    even that it is malformed), and sends no body the service parses."""
+
+    def __init__(self, app: ASGIApp, api_key: str, prefix: str = "/v1/") -> None:
+        self.app = app
+        self.api_key = api_key.encode()
+        self.prefix = prefix
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or not scope["path"].startswith(self.prefix):
+            await self.app(scope, receive, send)
+            return
+        given = dict(scope.get("headers") or []).get(b"x-api-key")
+        if given is not None and secrets.compare_digest(given, self.api_key):
+            await self.app(scope, receive, send)
+            return
+        rid = scope.get("state", {}).get("request_id")
+        await problem(401, BAD_KEY, request_id=rid)(scope, receive, send)
