@@ -32,7 +32,8 @@ The same suite gives the same status, cost and final time on every backend: each
 fresh ``plan()`` call with no warm start, and only wall times and workers differ.
 
 Resuming: records already in the output file are skipped, matched by (scenario, method) and
-the problem's digest; a torn last line (a run killed mid-write) is dropped. ``Ctrl-C`` stops
+the problem's digest; a torn last line (a run killed mid-write) is dropped, and a whole
+last record without its newline gets one before the next is appended. ``Ctrl-C`` stops
 scheduling, keeps every record that finished, and leaves the file ready to resume.
 """
 
@@ -383,7 +384,9 @@ def read_records(path: Path, repair: bool = False) -> list[Record]:
 
     Only the last line can be torn (a run killed while writing it): one without a newline
     that is not a record is dropped, and cut from the file when ``repair`` is true (the runner
-    does so before it appends). Blank lines are skipped.
+    does so before it appends). A last line without a newline that is a whole record is kept,
+    and ``repair`` gives it its newline, so that the next record starts a line of its own.
+    Blank lines are skipped.
 
     Raises
     ------
@@ -402,6 +405,9 @@ def read_records(path: Path, repair: bool = False) -> list[Record]:
         record = _as_record(line)
         if record is not None:
             records.append(record)
+            if repair and number == len(lines) and not line.endswith(b"\n"):
+                with path.open("ab") as handle:
+                    handle.write(b"\n")
             continue
         if number == len(lines) and not line.endswith(b"\n"):  # torn
             if repair:

@@ -435,3 +435,21 @@ def test_a_suite_file_that_is_not_text_is_refused(tmp_path: Path) -> None:
     suite.write_bytes(b"\xff\xfe\x00binary")
     with pytest.raises(SuiteFormatError, match="not UTF-8"):
         read_suite(suite)
+
+
+def test_a_whole_last_record_without_its_newline_is_kept_on_resume(tmp_path: Path) -> None:
+    # A file ending in a complete record but no newline (a hand edit, another writer):
+    # resume must not append the next record onto that line.
+    out = tmp_path / "records.jsonl"
+    tasks = tasks_for(generate(["seed"])[:3], ["cubic"])
+    run_batch(tasks[:2], out, _InProcess(), progress=False)
+    out.write_bytes(out.read_bytes().rstrip(b"\n"))
+    outcome = run_batch(tasks, out, _InProcess(), progress=False)
+    assert outcome.skipped == 2 and len(outcome.written) == 1
+    lines = out.read_bytes().splitlines(keepends=True)
+    assert len(lines) == 3 and all(line.endswith(b"\n") for line in lines)
+    records = read_records(out)
+    assert [r["scenario"] for r in records] == ["seed/000", "seed/001", "seed/002"]
+    # A second resume finds every task done and loses nothing.
+    again = run_batch(tasks, out, _InProcess(), progress=False)
+    assert again.skipped == 3 and again.written == [] and len(read_records(out)) == 3
