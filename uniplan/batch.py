@@ -34,7 +34,9 @@ fresh ``plan()`` call with no warm start, and only wall times and workers differ
 Resuming: records already in the output file are skipped, matched by (scenario, method) and
 the problem's digest; a torn last line (a run killed mid-write) is dropped, and a whole
 last record without its newline gets one before the next is appended. ``Ctrl-C`` stops
-scheduling, keeps every record that finished, and leaves the file ready to resume.
+scheduling, keeps every record that finished, and leaves the file ready to resume. A run
+locks its output file, so a second runner on the same file refuses instead of running
+every task again.
 """
 
 from __future__ import annotations
@@ -52,11 +54,16 @@ import time
 from collections.abc import Callable, Generator, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import IO, Any, Protocol
 
 import numpy as np
 
 from uniplan.suites import SUITES, Scenario
+
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None  # type: ignore[assignment]
 
 METHODS = ("optimal", "seed", "cubic")
 STOP_GRACE_S = 30.0  # how long a stopped run waits for its running tasks, s
@@ -365,6 +372,31 @@ class RecordsFileError(ValueError):
     """A records file with a line that is not a record; the message names the line."""
 
 
+class OutputInUse(RuntimeError):
+    """Another runner holds the records file: two runners would each run every task."""
+
+
+def _lock(handle: IO[str], path: Path) -> None:
+    """Take the records file for this runner, for as long as ``handle`` is open.
+
+    An advisory ``flock`` on the file itself: it goes with the open file, so a runner that
+    dies (even by SIGKILL) releases it, and no stale lock file is left to clean up.
+
+    Raises
+    ------
+    OutputInUse
+        If another runner holds it.
+    """
+    if fcntl is None:  # not POSIX: no lock, as before
+        return
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise OutputInUse(
+            f"{path} is in use by another runner; wait for it to finish, or write to another file"
+        ) from None
+
+
 #: Fields every record has (the summary and the resume read them).
 RECORD_KEYS = ("suite", "scenario", "method", "status", "wall_time_ms")
 
@@ -463,13 +495,21 @@ def run_batch(
     """Run the tasks that ``output`` has no record of, appending a line per finished task.
 
     Each line is flushed and synced as soon as its task finishes, so a crash or ``Ctrl-C``
-    loses at most the tasks still running.
+    loses at most the tasks still running. The file is locked for the run.
+
+    Raises
+    ------
+    OutputInUse
+        If another runner is writing to ``output``.
+    RecordsFileError, RecordsMismatch
+        See :func:`read_records` and :func:`pending_tasks`.
     """
-    done = read_records(output, repair=True)
-    todo = pending_tasks(tasks, done)
-    written: list[Record] = []
-    interrupted = False
     with output.open("a") as handle:
+        _lock(handle, output)  # before reading: what is done must not change under us
+        done = read_records(output, repair=True)
+        todo = pending_tasks(tasks, done)
+        written: list[Record] = []
+        interrupted = False
         bar = _progress(len(todo), progress)
 
         def keep(record: Record) -> None:

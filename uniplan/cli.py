@@ -29,6 +29,7 @@ from planner.tracking import RolloutRequest, rollout
 from uniplan.batch import (
     METHODS,
     DaskBackend,
+    OutputInUse,
     ProcessBackend,
     RecordsFileError,
     RecordsMismatch,
@@ -381,7 +382,7 @@ def cmd_bench_run(args: argparse.Namespace) -> int:
     backend = _backend(args)
     try:
         outcome = run_batch(tasks, output, backend, progress=not args.no_progress)
-    except (RecordsMismatch, RecordsFileError) as exc:
+    except (RecordsMismatch, RecordsFileError, OutputInUse) as exc:
         _fail(f"--output: {exc}")
     except OSError as exc:
         _fail(f"--output: cannot write {output}: {exc.strerror or exc}")

@@ -7,6 +7,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -453,3 +454,43 @@ def test_a_whole_last_record_without_its_newline_is_kept_on_resume(tmp_path: Pat
     # A second resume finds every task done and loses nothing.
     again = run_batch(tasks, out, _InProcess(), progress=False)
     assert again.skipped == 3 and again.written == [] and len(read_records(out)) == 3
+
+
+class _Blocking(_InProcess):
+    """A backend whose first record waits for ``release``: a runner caught mid-run."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.started, self.release = threading.Event(), threading.Event()
+
+    def run(self, tasks: list[Task]) -> Iterator[dict]:
+        self.started.set()
+        self.release.wait(timeout=60)
+        yield from super().run(tasks)
+
+
+def test_a_second_runner_on_the_same_output_refuses(tmp_path: Path) -> None:
+    suite, out = tmp_path / "suite.jsonl", tmp_path / "records.jsonl"
+    write_suite(suite, generate(["seed"])[:3])
+    tasks = tasks_for(read_suite(suite), ["cubic"])
+    first = _Blocking()
+    runner = threading.Thread(
+        target=run_batch, args=(tasks, out, first), kwargs={"progress": False}, daemon=True
+    )
+    runner.start()
+    assert first.started.wait(timeout=30)
+    try:
+        second = subprocess.run(
+            [str(UNIPLAN), "bench", "run", str(suite), "-o", str(out), "--methods", "cubic",
+             "--workers", "1", "--no-progress"],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    finally:
+        first.release.set()
+        runner.join(timeout=60)
+    assert second.returncode == 2, second.stderr
+    assert f"--output: {out} is in use by another runner" in second.stderr
+    assert "plans run" not in second.stderr  # it ran nothing
+    records = read_records(out)
+    assert len(records) == 3  # each task once, by the first runner
+    _by_key(records)
