@@ -55,6 +55,8 @@ MAX_DT_FRACTION = 0.1
 #: gain x dt (and gain x sample_time) at most this: the P error loop e' = -K e is stable
 #: under RK4 up to K dt = 2.78 and under a zero-order hold up to K T = 2.
 MAX_GAIN_STEP = 1.0
+#: A plan's final_time and its flat outputs' may differ by this fraction (their digits).
+FINAL_TIME_RTOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -561,10 +563,38 @@ def curve_of_plan(plan: Any) -> BezierCurve | MonomialCurve | Phases:
         message = "field required (an object), or null with the plan's phases"
         raise InvalidProblem(FieldError("plan.flat_outputs", message))
     final_time = plan.get("final_time", flat_outputs.get("final_time"))
+    raise_if_any(_final_time_conflicts(final_time, flat_outputs.get("final_time")))
     try:
         return curve_from_dict({**flat_outputs, "final_time": final_time})
     except (KeyError, TypeError, ValueError) as exc:
         raise InvalidProblem(FieldError("plan.flat_outputs", str(exc))) from None
+
+
+def _final_time_conflicts(plan_time: Any, curve_time: Any) -> list[FieldError]:
+    """A plan's final time against its flat outputs': the rollout would follow one and the
+    caller may mean the other (a curve of 1000 s cut at 7.8 s, or held at rest from 7.8 s).
+
+    Only two finite numbers are compared; anything else is the curve's check to name.
+    """
+    times = (plan_time, curve_time)
+    if any(isinstance(t, bool) or not isinstance(t, (int, float)) for t in times):
+        return []
+    if not all(math.isfinite(t) for t in times):
+        return []
+    if abs(plan_time - curve_time) <= FINAL_TIME_RTOL * max(abs(plan_time), abs(curve_time)):
+        return []
+    agree = f"they must agree to a relative {FINAL_TIME_RTOL:g}"
+    return [
+        FieldError(
+            "plan.final_time",
+            f"{plan_time:g} s disagrees with plan.flat_outputs.final_time ({curve_time:g} s); "
+            + agree,
+        ),
+        FieldError(
+            "plan.flat_outputs.final_time",
+            f"{curve_time:g} s disagrees with plan.final_time ({plan_time:g} s); " + agree,
+        ),
+    ]
 
 
 def _fields_of(values: dict[str, Any]) -> dict[str, Any]:

@@ -290,3 +290,22 @@ def test_gain_beyond_the_integrators_stability_is_refused(seed_plan):
             {"plan": seed_plan, "controller": {"gain": 50}, "dt": 0.001, "sample_time": 0.1}
         )
     assert info.value.field == "sample_time"
+
+
+def test_a_plan_final_time_other_than_its_curves_is_refused(seed_plan):
+    # 7.8 s against a curve of 1000 s: which one the rollout would follow is a guess.
+    curve = {**seed_plan["flat_outputs"], "final_time": 1000.0}
+    with pytest.raises(InvalidProblem) as info:
+        RolloutRequest.from_dict({"plan": {**seed_plan, "final_time": 7.8, "flat_outputs": curve}})
+    errors = {e.field: e.message for e in info.value.errors}
+    assert set(errors) == {"plan.final_time", "plan.flat_outputs.final_time"}
+    assert errors["plan.final_time"].startswith(
+        "7.8 s disagrees with plan.flat_outputs.final_time (1000 s)"
+    )
+    assert errors["plan.flat_outputs.final_time"].startswith(
+        "1000 s disagrees with plan.final_time (7.8 s)"
+    )
+    # Rounding (a plan written with fewer digits) is within the tolerance.
+    final_time = seed_plan["final_time"]
+    close = {**seed_plan, "final_time": final_time * (1 + 1e-9)}
+    assert RolloutRequest.from_dict({"plan": close}).curve.final_time == pytest.approx(final_time)
