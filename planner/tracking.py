@@ -55,6 +55,16 @@ MAX_DT_FRACTION = 0.1
 #: gain x dt (and gain x sample_time) at most this: the P error loop e' = -K e is stable
 #: under RK4 up to K dt = 2.78 and under a zero-order hold up to K T = 2.
 MAX_GAIN_STEP = 1.0
+#: (K + |v| / epsilon) x dt at most this. The heading's own loop: omega = (v_P . n) / epsilon
+#: with n = (-sin theta, cos theta), and d omega / d theta = -K - (v_P . e) / epsilon, where
+#: v_P . e = v is the commanded speed. So the heading settles at a rate K + |v| / epsilon,
+#: which RK4 follows up to rate x dt = 2.78; 2 leaves room for a speed above the plan's
+#: (the initial error's share of v_P) or between the samples the peak is taken at.
+MAX_HEADING_STEP = 2.0
+#: The same rate x sample_time at most this: a held command is unstable past 2.
+MAX_HEADING_HOLD = 1.5
+#: Instants at which the plan's peak speed is read for the heading's rate.
+SPEED_SAMPLES = 1025
 #: A plan's final_time and its flat outputs' may differ by this fraction (their digits).
 FINAL_TIME_RTOL = 1e-6
 
@@ -632,6 +642,8 @@ def _wire_view(r: RolloutRequest) -> dict[str, Any]:
 def _conflicts(r: RolloutRequest) -> list[FieldError]:
     """Numbers valid one by one that do not go together, then the step budget."""
     errors = _step_conflicts(r) + _period_conflicts(r)
+    if not errors:
+        errors = _stiffness_conflicts(r)
     if not errors and r.steps > MAX_STEPS:
         errors.append(
             FieldError(
@@ -658,6 +670,42 @@ def _step_conflicts(r: RolloutRequest) -> list[FieldError]:
         )
         return [FieldError("controller.gain", message)]
     return []
+
+
+def _stiffness_conflicts(r: RolloutRequest) -> list[FieldError]:
+    """epsilon against dt (or the controller's period) and the plan's speed.
+
+    A small epsilon makes the heading's loop fast, K + |v| / epsilon (see
+    :data:`MAX_HEADING_STEP`): past what the step can follow the error grows instead of
+    decaying, with |omega| of order 1 / epsilon.
+    """
+    eps, gain = r.controller.epsilon, r.controller.gain
+    t = np.linspace(0.0, r.curve.final_time, SPEED_SAMPLES)
+    traj = r.curve.sample(t) if isinstance(r.curve, Phases) else sample(r.curve, t)
+    speed = float(np.abs(traj.v).max())
+    step, limit, name = r.dt, MAX_HEADING_STEP, "dt"
+    if r.sample_time is not None and (gain + speed / eps) * r.sample_time > MAX_HEADING_HOLD:
+        step, limit, name = r.sample_time, MAX_HEADING_HOLD, "sample_time"
+    with np.errstate(over="ignore"):
+        rate = gain + speed / eps
+    if rate * step <= limit:
+        return []
+    stable = "RK4 is stable to about 2.8" if name == "dt" else "a held command, to 2"
+    # gain x step <= MAX_GAIN_STEP < limit (checked before), so the least epsilon is finite.
+    least = _round_up(speed / (limit / step - gain))
+    message = (
+        f"epsilon = {eps:.3g} m is too small for {name} = {step:.3g} s and the plan's speed "
+        f"(|v| up to {speed:.3g} m/s): the heading settles at a rate K + |v| / epsilon = "
+        f"{rate:.3g} 1/s, and rate x {name} = {rate * step:.3g} must be at most {limit:g} "
+        f"({stable}); use epsilon >= {least:g} m, or a smaller {name}"
+    )
+    return [FieldError("controller.epsilon", message)]
+
+
+def _round_up(value: float) -> float:
+    """value rounded up to 3 significant digits: a bound that, as printed, still holds."""
+    unit = 10.0 ** (math.floor(math.log10(value)) - 2)
+    return math.ceil(value / unit * (1 - 1e-12)) * unit
 
 
 def _period_conflicts(r: RolloutRequest) -> list[FieldError]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -309,3 +310,39 @@ def test_a_plan_final_time_other_than_its_curves_is_refused(seed_plan):
     final_time = seed_plan["final_time"]
     close = {**seed_plan, "final_time": final_time * (1 + 1e-9)}
     assert RolloutRequest.from_dict({"plan": close}).curve.final_time == pytest.approx(final_time)
+
+
+@pytest.mark.parametrize("epsilon", [1e-9, 1e-300, 1e-3])
+def test_an_epsilon_that_makes_the_heading_stiff_is_refused(seed_plan, epsilon):
+    # omega = (v_Py cos - v_Px sin) / epsilon: the heading settles at a rate K + |v| / epsilon,
+    # which RK4 at dt follows only up to about 2.8 / dt. Past it the error grows (|omega| 2e9).
+    with pytest.raises(InvalidProblem) as info:
+        RolloutRequest.from_dict({"plan": seed_plan, "controller": {"epsilon": epsilon}})
+    assert [e.field for e in info.value.errors] == ["controller.epsilon"]
+    message = info.value.errors[0].message
+    assert message.startswith(f"epsilon = {epsilon:.3g} m is too small for dt = 0.01 s")
+    assert "K + |v| / epsilon" in message and "at most 2 (RK4 is stable to about 2.8)" in message
+    # The least epsilon it names is accepted, and the loop it gives converges.
+    least = float(re.search(r"epsilon >= ([0-9.e+-]+) m", message).group(1))
+    run = rollout(
+        RolloutRequest.from_dict(
+            {"plan": seed_plan, "controller": {"epsilon": least}, "initial_error": {"x": 0.1}}
+        )
+    )
+    assert run.metrics["final_position_error"] < 1e-6
+    assert run.metrics["max_abs_omega"] < 100
+
+
+def test_a_held_command_refuses_an_epsilon_too_small_for_its_period(seed_plan):
+    # A zero-order hold over sample_time is stable only while rate x sample_time < 2.
+    with pytest.raises(InvalidProblem) as info:
+        RolloutRequest.from_dict(
+            {
+                "plan": seed_plan,
+                "controller": {"epsilon": 0.01},
+                "dt": 0.001,
+                "sample_time": 0.05,
+            }
+        )
+    assert [e.field for e in info.value.errors] == ["controller.epsilon"]
+    assert "sample_time = 0.05 s" in info.value.errors[0].message
