@@ -42,6 +42,7 @@ every task again.
 from __future__ import annotations
 
 import concurrent.futures
+import ctypes
 import hashlib
 import json
 import logging
@@ -50,6 +51,8 @@ import multiprocessing
 import os
 import signal
 import socket
+import sys
+import threading
 import time
 from collections.abc import Callable, Generator, Iterable, Sequence
 from dataclasses import dataclass
@@ -212,6 +215,43 @@ def _worker_init() -> None:
     # Ctrl-C goes to the parent, which stops scheduling and lets running tasks finish.
     # Solvers are built on first use and kept for the life of the process.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent()
+
+
+#: prctl(2) option: the signal the kernel sends this process when its parent dies.
+PR_SET_PDEATHSIG = 1
+PARENT_POLL_S = 1.0  # how often a worker without prctl checks its parent, s
+
+
+def _die_with_parent() -> None:
+    """End this worker when its runner dies, even by SIGKILL, which gives the runner no
+    chance to stop its pool: a busy worker would otherwise solve on, holding its memory.
+
+    On Linux the kernel does it (``PR_SET_PDEATHSIG``; it fires when the thread that spawned
+    the worker ends, which for the pool is the runner's thread, alive for the whole batch).
+    Elsewhere a daemon thread polls the parent's pid.
+    """
+    parent = multiprocessing.parent_process()
+    expected = parent.pid if parent is not None else os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            armed = libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+        if armed:
+            if os.getppid() != expected:  # the runner died before the signal was armed
+                os._exit(1)
+            return
+    threading.Thread(target=_watch_parent, args=(expected,), daemon=True).start()
+
+
+def _watch_parent(expected: int) -> None:
+    """Exit the process once its parent is no longer ``expected`` (it died; we were
+    reparented)."""
+    while os.getppid() == expected:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)  # not sys.exit: this is not the main thread, and nothing is left to flush
 
 
 class ProcessBackend:

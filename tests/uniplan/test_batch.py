@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import subprocess
@@ -494,3 +495,70 @@ def test_a_second_runner_on_the_same_output_refuses(tmp_path: Path) -> None:
     records = read_records(out)
     assert len(records) == 3  # each task once, by the first runner
     _by_key(records)
+
+
+def _workers_of(pid: int) -> set[int]:
+    """Pids of the process pool workers that ``pid`` spawned (and that are not zombies)."""
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            command = (entry / "cmdline").read_bytes()
+        except OSError:  # gone meanwhile
+            continue
+        state, ppid = stat.rsplit(")", 1)[1].split()[:2]
+        if int(ppid) == pid and state != "Z" and b"spawn_main" in command:
+            found.add(int(entry.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_workers_die_with_a_killed_runner(tmp_path: Path) -> None:
+    # Two long solves (a walled-off goal with heavy options), so the workers are busy when
+    # the runner is killed: SIGKILL leaves it no time to stop them itself.
+    ring = [
+        {"x": 5 + 1.6 * np.cos(a), "y": 5 + 1.6 * np.sin(a), "radius": 0.75}
+        for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    ]
+    heavy = {"max_attempts": 20, "degree": 20, "disc_samples": 40, "max_wall_time": 600}
+    walled = {**read_problem("seed/000"), "obstacles": ring, "options": heavy}
+    suite, out = tmp_path / "suite.jsonl", tmp_path / "records.jsonl"
+    with suite.open("w") as handle:
+        for k in range(2):
+            header = {"format": 1, "suite": "walled", "id": f"walled/{k:03d}"}
+            handle.write(json.dumps({"scenario": header, **walled}) + "\n")
+    runner = subprocess.Popen(
+        [str(UNIPLAN), "bench", "run", str(suite), "-o", str(out), "--workers", "2",
+         "--methods", "optimal", "--no-progress"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        workers: set[int] = set()
+        while time.monotonic() < deadline and len(workers) < 2:
+            time.sleep(0.1)
+            workers = _workers_of(runner.pid)
+        assert len(workers) == 2, "the runner started no workers"
+        time.sleep(3.0)  # into their solves
+        assert all(_alive(pid) for pid in workers)
+    finally:
+        runner.kill()
+        runner.wait(timeout=30)
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and any(_alive(pid) for pid in workers):
+        time.sleep(0.1)
+    left = [pid for pid in workers if _alive(pid)]
+    for pid in left:  # do not leave them behind for the rest of the suite
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"workers {left} outlived their runner"
+    assert read_records(out) == []  # nothing finished, nothing recorded
