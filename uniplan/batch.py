@@ -345,14 +345,39 @@ class DaskBackend:
                 cluster.close()
 
 
+#: How much longer than a request's deadline the client waits for the service's answer, s:
+#: the service's own 504 (recorded as ``timeout``) should arrive before the client gives up.
+CLIENT_GRACE_S = 10.0
+
+
 class ServiceBackend:
-    """Tasks sent to a running service through :class:`api.client.PlannerClient`."""
+    """Tasks sent to a running service through :class:`api.client.PlannerClient`.
+
+    ``request_timeout`` (s) is sent as each request's ``timeout_s``, the service's deadline
+    for it (which the service caps at its ``UNIPLAN_MAX_TIMEOUT_S``); the client then waits
+    that long plus :data:`CLIENT_GRACE_S`. Without it the service's default deadline applies
+    and the client waits ``timeout``.
+    """
 
     def __init__(
-        self, url: str, jobs: int = 2, api_key: str | None = None, timeout: float = 60.0
+        self,
+        url: str,
+        jobs: int = 2,
+        api_key: str | None = None,
+        timeout: float = 60.0,
+        request_timeout: float | None = None,
     ) -> None:
-        self.url, self.jobs, self.api_key, self.timeout = url, jobs, api_key, timeout
+        self.url, self.jobs, self.api_key = url, jobs, api_key
+        self.request_timeout = request_timeout
+        self.timeout = timeout if request_timeout is None else request_timeout + CLIENT_GRACE_S
         self.finished_after_stop: list[Record] = []
+
+    def _body(self, problem: dict[str, Any]) -> dict[str, Any]:
+        # The deadline goes in the request only: the record's problem (and digest) stay
+        # the scenario's, so a rerun with another --timeout still resumes.
+        if self.request_timeout is None:
+            return problem
+        return {**problem, "timeout_s": self.request_timeout}
 
     def _run_one(self, client: Any, task: Task) -> Record:
         from api.client import (
@@ -364,7 +389,8 @@ class ServiceBackend:
 
         began = time.perf_counter()
         try:
-            plan = client.plan(_with_method(task.problem, task.method)).model_dump(mode="json")
+            body = self._body(_with_method(task.problem, task.method))
+            plan = client.plan(body).model_dump(mode="json")
             elapsed = _ms(began)
         except InvalidProblemError as exc:
             message = "; ".join(f"{e.field}: {e.message}" for e in exc.errors) or str(exc)
@@ -378,7 +404,7 @@ class ServiceBackend:
             # the scenario. Nothing is recorded; the batch stops and a rerun resumes.
             raise ServiceUnavailable(f"{self.url}: {exc}") from exc
         try:
-            cubic = client.plan(_cubic_at(task.problem, plan["final_time"]))
+            cubic = client.plan(self._body(_cubic_at(task.problem, plan["final_time"])))
             cubic_json = cubic.model_dump(mode="json")
         except PlannerError:
             cubic_json = None

@@ -25,6 +25,7 @@ from typing import Any, NoReturn, TypeAlias
 from planner.errors import InvalidProblem
 from planner.planning import plan
 from planner.problem import Problem
+from planner.schema import MAX_TIME, TIMEOUT
 from planner.tracking import RolloutRequest, rollout
 from uniplan.batch import (
     METHODS,
@@ -46,6 +47,8 @@ from uniplan.export import FORMATS, render
 from uniplan.suites import Scenario, SuiteFormatError, generate, read_suite
 
 EXIT_UNSAFE = 1
+#: The least deadline a request may ask for, s (the contract's timeout_s).
+MIN_TIMEOUT_S = TIMEOUT.ge
 EXIT_INVALID = 2
 EXIT_INTERRUPTED = 130
 
@@ -333,12 +336,24 @@ def _backend(args: argparse.Namespace) -> DaskBackend | ProcessBackend | Service
     chosen = [flag for flag in ("scheduler", "url") if getattr(args, flag)]
     if len(chosen) > 1:
         _fail("--scheduler and --url: choose one backend")
+    if args.timeout is not None:
+        # Only the service has a deadline to set: local processes and Dask run a plan to its
+        # end (the problem's own options.max_wall_time bounds it there).
+        if not args.url:
+            _fail("--timeout: only with --url (local processes and Dask have no deadline)")
+        if not MIN_TIMEOUT_S <= args.timeout <= MAX_TIME:
+            _fail(
+                f"--timeout: must be >= {MIN_TIMEOUT_S:g} s and <= {MAX_TIME:g} s, "
+                f"got {args.timeout:g}"
+            )
     if args.scheduler:
         _require("batch", "--scheduler", "distributed")
         return DaskBackend(args.scheduler)
     if args.url:
         _require("batch", "--url", "httpx", "pydantic")
-        return ServiceBackend(args.url, jobs=args.jobs, api_key=args.api_key)
+        return ServiceBackend(
+            args.url, jobs=args.jobs, api_key=args.api_key, request_timeout=args.timeout
+        )
     return ProcessBackend(args.workers)
 
 
@@ -545,6 +560,13 @@ def _add_bench_run_parser(bench: Subparsers) -> None:
     run.add_argument("--url", help="a running uniplan service")
     run.add_argument("--jobs", type=_positive_int, default=2, help="concurrent requests with --url")
     run.add_argument("--api-key", default=os.environ.get("UNIPLAN_API_KEY"), help="with --url")
+    run.add_argument(
+        "--timeout",
+        type=float,
+        metavar="SECONDS",
+        help="with --url: each request's deadline (timeout_s; the service caps it at its "
+        "UNIPLAN_MAX_TIMEOUT_S), default the service's own (UNIPLAN_DEADLINE_S, 10 s)",
+    )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--plots", metavar="DIR", help="write distributions.png and plans.png")
     run.set_defaults(handler=cmd_bench_run)

@@ -268,6 +268,55 @@ def test_service_deadline_is_recorded_as_timeout(tmp_path: Path) -> None:
     assert 900 < late["wall_time_ms"] < 5000
 
 
+def _walled_problem() -> dict:
+    """A walled-off goal with heavy options: every attempt runs to Ipopt's iteration cap."""
+    ring = [
+        {"x": 5 + 1.6 * np.cos(a), "y": 5 + 1.6 * np.sin(a), "radius": 0.75}
+        for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    ]
+    heavy = {"max_attempts": 20, "degree": 20, "disc_samples": 40, "max_wall_time": 600}
+    return {**read_problem("seed/000"), "obstacles": ring, "options": heavy}
+
+
+@pytest.mark.service
+def test_bench_run_timeout_is_the_request_deadline(tmp_path: Path) -> None:
+    # The server's default deadline is 1 s; --timeout 3 asks for 3 s in each request
+    # (timeout_s), so the slow scene is cut at 3 s, not 1 s, and still recorded as timeout.
+    suite, out = tmp_path / "suite.jsonl", tmp_path / "records.jsonl"
+    header = {"format": 1, "suite": "walled", "id": "walled/000"}
+    suite.write_text(json.dumps({"scenario": header, **_walled_problem()}) + "\n")
+    with LoopbackServer(deadline_s="1", workers="1") as server:
+        done = subprocess.run(
+            [str(UNIPLAN), "bench", "run", str(suite), "-o", str(out), "--url", server.url,
+             "--methods", "optimal", "--timeout", "3", "--no-progress"],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (record,) = read_records(out)
+    assert record["status"] == "timeout" and record["cost"] is None
+    assert record["error"].endswith("no answer within 3 s")
+    assert 2900 < record["wall_time_ms"] < 8000
+    assert "timeout_s" not in record["problem"]  # a deadline is not part of the problem
+
+
+def test_bench_run_timeout_needs_the_service_and_a_sane_value(tmp_path: Path) -> None:
+    suite = tmp_path / "suite.jsonl"
+    write_suite(suite, generate(["seed"])[:1])
+    out = str(tmp_path / "records.jsonl")
+    for args, message in (
+        (["--timeout", "5"], "--timeout: only with --url"),
+        (["--url", "http://127.0.0.1:1", "--timeout", "0.01"], "--timeout: must be >= 0.1 s"),
+        (["--url", "http://127.0.0.1:1", "--timeout", "nan"], "--timeout: must be >= 0.1 s"),
+    ):
+        done = subprocess.run(
+            [str(UNIPLAN), "bench", "run", str(suite), "-o", out, "--no-progress", *args],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert done.returncode == 2, (args, done.stderr)
+        assert message in done.stderr, done.stderr
+    assert not Path(out).exists()  # refused before anything ran
+
+
 def test_resume_refuses_another_problem_under_the_same_id(tmp_path: Path) -> None:
     out = tmp_path / "records.jsonl"
     scenarios = generate(["seed"], count=1)[:1]
