@@ -32,13 +32,17 @@ The same suite gives the same status, cost and final time on every backend: each
 fresh ``plan()`` call with no warm start, and only wall times and workers differ.
 
 Resuming: records already in the output file are skipped, matched by (scenario, method) and
-the problem's digest; a torn last line (a run killed mid-write) is dropped. ``Ctrl-C`` stops
-scheduling, keeps every record that finished, and leaves the file ready to resume.
+the problem's digest; a torn last line (a run killed mid-write) is dropped, and a whole
+last record without its newline gets one before the next is appended. ``Ctrl-C`` stops
+scheduling, keeps every record that finished, and leaves the file ready to resume. A run
+locks its output file, so a second runner on the same file refuses instead of running
+every task again.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import ctypes
 import hashlib
 import json
 import logging
@@ -47,15 +51,22 @@ import multiprocessing
 import os
 import signal
 import socket
+import sys
+import threading
 import time
 from collections.abc import Callable, Generator, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import IO, Any, Protocol
 
 import numpy as np
 
 from uniplan.suites import SUITES, Scenario
+
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None  # type: ignore[assignment]
 
 METHODS = ("optimal", "seed", "cubic")
 STOP_GRACE_S = 30.0  # how long a stopped run waits for its running tasks, s
@@ -204,6 +215,43 @@ def _worker_init() -> None:
     # Ctrl-C goes to the parent, which stops scheduling and lets running tasks finish.
     # Solvers are built on first use and kept for the life of the process.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent()
+
+
+#: prctl(2) option: the signal the kernel sends this process when its parent dies.
+PR_SET_PDEATHSIG = 1
+PARENT_POLL_S = 1.0  # how often a worker without prctl checks its parent, s
+
+
+def _die_with_parent() -> None:
+    """End this worker when its runner dies, even by SIGKILL, which gives the runner no
+    chance to stop its pool: a busy worker would otherwise solve on, holding its memory.
+
+    On Linux the kernel does it (``PR_SET_PDEATHSIG``; it fires when the thread that spawned
+    the worker ends, which for the pool is the runner's thread, alive for the whole batch).
+    Elsewhere a daemon thread polls the parent's pid.
+    """
+    parent = multiprocessing.parent_process()
+    expected = parent.pid if parent is not None else os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            armed = libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+        if armed:
+            if os.getppid() != expected:  # the runner died before the signal was armed
+                os._exit(1)
+            return
+    threading.Thread(target=_watch_parent, args=(expected,), daemon=True).start()
+
+
+def _watch_parent(expected: int) -> None:
+    """Exit the process once its parent is no longer ``expected`` (it died; we were
+    reparented)."""
+    while os.getppid() == expected:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)  # not sys.exit: this is not the main thread, and nothing is left to flush
 
 
 class ProcessBackend:
@@ -297,14 +345,39 @@ class DaskBackend:
                 cluster.close()
 
 
+#: How much longer than a request's deadline the client waits for the service's answer, s:
+#: the service's own 504 (recorded as ``timeout``) should arrive before the client gives up.
+CLIENT_GRACE_S = 10.0
+
+
 class ServiceBackend:
-    """Tasks sent to a running service through :class:`api.client.PlannerClient`."""
+    """Tasks sent to a running service through :class:`api.client.PlannerClient`.
+
+    ``request_timeout`` (s) is sent as each request's ``timeout_s``, the service's deadline
+    for it (which the service caps at its ``UNIPLAN_MAX_TIMEOUT_S``); the client then waits
+    that long plus :data:`CLIENT_GRACE_S`. Without it the service's default deadline applies
+    and the client waits ``timeout``.
+    """
 
     def __init__(
-        self, url: str, jobs: int = 2, api_key: str | None = None, timeout: float = 60.0
+        self,
+        url: str,
+        jobs: int = 2,
+        api_key: str | None = None,
+        timeout: float = 60.0,
+        request_timeout: float | None = None,
     ) -> None:
-        self.url, self.jobs, self.api_key, self.timeout = url, jobs, api_key, timeout
+        self.url, self.jobs, self.api_key = url, jobs, api_key
+        self.request_timeout = request_timeout
+        self.timeout = timeout if request_timeout is None else request_timeout + CLIENT_GRACE_S
         self.finished_after_stop: list[Record] = []
+
+    def _body(self, problem: dict[str, Any]) -> dict[str, Any]:
+        # The deadline goes in the request only: the record's problem (and digest) stay
+        # the scenario's, so a rerun with another --timeout still resumes.
+        if self.request_timeout is None:
+            return problem
+        return {**problem, "timeout_s": self.request_timeout}
 
     def _run_one(self, client: Any, task: Task) -> Record:
         from api.client import (
@@ -316,7 +389,8 @@ class ServiceBackend:
 
         began = time.perf_counter()
         try:
-            plan = client.plan(_with_method(task.problem, task.method)).model_dump(mode="json")
+            body = self._body(_with_method(task.problem, task.method))
+            plan = client.plan(body).model_dump(mode="json")
             elapsed = _ms(began)
         except InvalidProblemError as exc:
             message = "; ".join(f"{e.field}: {e.message}" for e in exc.errors) or str(exc)
@@ -330,7 +404,7 @@ class ServiceBackend:
             # the scenario. Nothing is recorded; the batch stops and a rerun resumes.
             raise ServiceUnavailable(f"{self.url}: {exc}") from exc
         try:
-            cubic = client.plan(_cubic_at(task.problem, plan["final_time"]))
+            cubic = client.plan(self._body(_cubic_at(task.problem, plan["final_time"])))
             cubic_json = cubic.model_dump(mode="json")
         except PlannerError:
             cubic_json = None
@@ -364,6 +438,31 @@ class RecordsFileError(ValueError):
     """A records file with a line that is not a record; the message names the line."""
 
 
+class OutputInUse(RuntimeError):
+    """Another runner holds the records file: two runners would each run every task."""
+
+
+def _lock(handle: IO[str], path: Path) -> None:
+    """Take the records file for this runner, for as long as ``handle`` is open.
+
+    An advisory ``flock`` on the file itself: it goes with the open file, so a runner that
+    dies (even by SIGKILL) releases it, and no stale lock file is left to clean up.
+
+    Raises
+    ------
+    OutputInUse
+        If another runner holds it.
+    """
+    if fcntl is None:  # not POSIX: no lock, as before
+        return
+    try:
+        fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise OutputInUse(
+            f"{path} is in use by another runner; wait for it to finish, or write to another file"
+        ) from None
+
+
 #: Fields every record has (the summary and the resume read them).
 RECORD_KEYS = ("suite", "scenario", "method", "status", "wall_time_ms")
 
@@ -383,7 +482,9 @@ def read_records(path: Path, repair: bool = False) -> list[Record]:
 
     Only the last line can be torn (a run killed while writing it): one without a newline
     that is not a record is dropped, and cut from the file when ``repair`` is true (the runner
-    does so before it appends). Blank lines are skipped.
+    does so before it appends). A last line without a newline that is a whole record is kept,
+    and ``repair`` gives it its newline, so that the next record starts a line of its own.
+    Blank lines are skipped.
 
     Raises
     ------
@@ -402,6 +503,9 @@ def read_records(path: Path, repair: bool = False) -> list[Record]:
         record = _as_record(line)
         if record is not None:
             records.append(record)
+            if repair and number == len(lines) and not line.endswith(b"\n"):
+                with path.open("ab") as handle:
+                    handle.write(b"\n")
             continue
         if number == len(lines) and not line.endswith(b"\n"):  # torn
             if repair:
@@ -457,13 +561,21 @@ def run_batch(
     """Run the tasks that ``output`` has no record of, appending a line per finished task.
 
     Each line is flushed and synced as soon as its task finishes, so a crash or ``Ctrl-C``
-    loses at most the tasks still running.
+    loses at most the tasks still running. The file is locked for the run.
+
+    Raises
+    ------
+    OutputInUse
+        If another runner is writing to ``output``.
+    RecordsFileError, RecordsMismatch
+        See :func:`read_records` and :func:`pending_tasks`.
     """
-    done = read_records(output, repair=True)
-    todo = pending_tasks(tasks, done)
-    written: list[Record] = []
-    interrupted = False
     with output.open("a") as handle:
+        _lock(handle, output)  # before reading: what is done must not change under us
+        done = read_records(output, repair=True)
+        todo = pending_tasks(tasks, done)
+        written: list[Record] = []
+        interrupted = False
         bar = _progress(len(todo), progress)
 
         def keep(record: Record) -> None:

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -266,6 +268,55 @@ def test_service_deadline_is_recorded_as_timeout(tmp_path: Path) -> None:
     assert 900 < late["wall_time_ms"] < 5000
 
 
+def _walled_problem() -> dict:
+    """A walled-off goal with heavy options: every attempt runs to Ipopt's iteration cap."""
+    ring = [
+        {"x": 5 + 1.6 * np.cos(a), "y": 5 + 1.6 * np.sin(a), "radius": 0.75}
+        for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    ]
+    heavy = {"max_attempts": 20, "degree": 20, "disc_samples": 40, "max_wall_time": 600}
+    return {**read_problem("seed/000"), "obstacles": ring, "options": heavy}
+
+
+@pytest.mark.service
+def test_bench_run_timeout_is_the_request_deadline(tmp_path: Path) -> None:
+    # The server's default deadline is 1 s; --timeout 3 asks for 3 s in each request
+    # (timeout_s), so the slow scene is cut at 3 s, not 1 s, and still recorded as timeout.
+    suite, out = tmp_path / "suite.jsonl", tmp_path / "records.jsonl"
+    header = {"format": 1, "suite": "walled", "id": "walled/000"}
+    suite.write_text(json.dumps({"scenario": header, **_walled_problem()}) + "\n")
+    with LoopbackServer(deadline_s="1", workers="1") as server:
+        done = subprocess.run(
+            [str(UNIPLAN), "bench", "run", str(suite), "-o", str(out), "--url", server.url,
+             "--methods", "optimal", "--timeout", "3", "--no-progress"],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (record,) = read_records(out)
+    assert record["status"] == "timeout" and record["cost"] is None
+    assert record["error"].endswith("no answer within 3 s")
+    assert 2900 < record["wall_time_ms"] < 8000
+    assert "timeout_s" not in record["problem"]  # a deadline is not part of the problem
+
+
+def test_bench_run_timeout_needs_the_service_and_a_sane_value(tmp_path: Path) -> None:
+    suite = tmp_path / "suite.jsonl"
+    write_suite(suite, generate(["seed"])[:1])
+    out = str(tmp_path / "records.jsonl")
+    for args, message in (
+        (["--timeout", "5"], "--timeout: only with --url"),
+        (["--url", "http://127.0.0.1:1", "--timeout", "0.01"], "--timeout: must be >= 0.1 s"),
+        (["--url", "http://127.0.0.1:1", "--timeout", "nan"], "--timeout: must be >= 0.1 s"),
+    ):
+        done = subprocess.run(
+            [str(UNIPLAN), "bench", "run", str(suite), "-o", out, "--no-progress", *args],
+            capture_output=True, text=True, timeout=60,
+        )  # fmt: skip
+        assert done.returncode == 2, (args, done.stderr)
+        assert message in done.stderr, done.stderr
+    assert not Path(out).exists()  # refused before anything ran
+
+
 def test_resume_refuses_another_problem_under_the_same_id(tmp_path: Path) -> None:
     out = tmp_path / "records.jsonl"
     scenarios = generate(["seed"], count=1)[:1]
@@ -435,3 +486,128 @@ def test_a_suite_file_that_is_not_text_is_refused(tmp_path: Path) -> None:
     suite.write_bytes(b"\xff\xfe\x00binary")
     with pytest.raises(SuiteFormatError, match="not UTF-8"):
         read_suite(suite)
+
+
+def test_a_whole_last_record_without_its_newline_is_kept_on_resume(tmp_path: Path) -> None:
+    # A file ending in a complete record but no newline (a hand edit, another writer):
+    # resume must not append the next record onto that line.
+    out = tmp_path / "records.jsonl"
+    tasks = tasks_for(generate(["seed"])[:3], ["cubic"])
+    run_batch(tasks[:2], out, _InProcess(), progress=False)
+    out.write_bytes(out.read_bytes().rstrip(b"\n"))
+    outcome = run_batch(tasks, out, _InProcess(), progress=False)
+    assert outcome.skipped == 2 and len(outcome.written) == 1
+    lines = out.read_bytes().splitlines(keepends=True)
+    assert len(lines) == 3 and all(line.endswith(b"\n") for line in lines)
+    records = read_records(out)
+    assert [r["scenario"] for r in records] == ["seed/000", "seed/001", "seed/002"]
+    # A second resume finds every task done and loses nothing.
+    again = run_batch(tasks, out, _InProcess(), progress=False)
+    assert again.skipped == 3 and again.written == [] and len(read_records(out)) == 3
+
+
+class _Blocking(_InProcess):
+    """A backend whose first record waits for ``release``: a runner caught mid-run."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.started, self.release = threading.Event(), threading.Event()
+
+    def run(self, tasks: list[Task]) -> Iterator[dict]:
+        self.started.set()
+        self.release.wait(timeout=60)
+        yield from super().run(tasks)
+
+
+def test_a_second_runner_on_the_same_output_refuses(tmp_path: Path) -> None:
+    suite, out = tmp_path / "suite.jsonl", tmp_path / "records.jsonl"
+    write_suite(suite, generate(["seed"])[:3])
+    tasks = tasks_for(read_suite(suite), ["cubic"])
+    first = _Blocking()
+    runner = threading.Thread(
+        target=run_batch, args=(tasks, out, first), kwargs={"progress": False}, daemon=True
+    )
+    runner.start()
+    assert first.started.wait(timeout=30)
+    try:
+        second = subprocess.run(
+            [str(UNIPLAN), "bench", "run", str(suite), "-o", str(out), "--methods", "cubic",
+             "--workers", "1", "--no-progress"],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+    finally:
+        first.release.set()
+        runner.join(timeout=60)
+    assert second.returncode == 2, second.stderr
+    assert f"--output: {out} is in use by another runner" in second.stderr
+    assert "plans run" not in second.stderr  # it ran nothing
+    records = read_records(out)
+    assert len(records) == 3  # each task once, by the first runner
+    _by_key(records)
+
+
+def _workers_of(pid: int) -> set[int]:
+    """Pids of the process pool workers that ``pid`` spawned (and that are not zombies)."""
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            command = (entry / "cmdline").read_bytes()
+        except OSError:  # gone meanwhile
+            continue
+        state, ppid = stat.rsplit(")", 1)[1].split()[:2]
+        if int(ppid) == pid and state != "Z" and b"spawn_main" in command:
+            found.add(int(entry.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_workers_die_with_a_killed_runner(tmp_path: Path) -> None:
+    # Two long solves (a walled-off goal with heavy options), so the workers are busy when
+    # the runner is killed: SIGKILL leaves it no time to stop them itself.
+    ring = [
+        {"x": 5 + 1.6 * np.cos(a), "y": 5 + 1.6 * np.sin(a), "radius": 0.75}
+        for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    ]
+    heavy = {"max_attempts": 20, "degree": 20, "disc_samples": 40, "max_wall_time": 600}
+    walled = {**read_problem("seed/000"), "obstacles": ring, "options": heavy}
+    suite, out = tmp_path / "suite.jsonl", tmp_path / "records.jsonl"
+    with suite.open("w") as handle:
+        for k in range(2):
+            header = {"format": 1, "suite": "walled", "id": f"walled/{k:03d}"}
+            handle.write(json.dumps({"scenario": header, **walled}) + "\n")
+    runner = subprocess.Popen(
+        [str(UNIPLAN), "bench", "run", str(suite), "-o", str(out), "--workers", "2",
+         "--methods", "optimal", "--no-progress"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        workers: set[int] = set()
+        while time.monotonic() < deadline and len(workers) < 2:
+            time.sleep(0.1)
+            workers = _workers_of(runner.pid)
+        assert len(workers) == 2, "the runner started no workers"
+        time.sleep(3.0)  # into their solves
+        assert all(_alive(pid) for pid in workers)
+    finally:
+        runner.kill()
+        runner.wait(timeout=30)
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and any(_alive(pid) for pid in workers):
+        time.sleep(0.1)
+    left = [pid for pid in workers if _alive(pid)]
+    for pid in left:  # do not leave them behind for the rest of the suite
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"workers {left} outlived their runner"
+    assert read_records(out) == []  # nothing finished, nothing recorded
