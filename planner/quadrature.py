@@ -62,3 +62,18 @@ def gauss_rule(
         Read-only arrays; ``sum(weights * f(nodes))`` approximates the integral of f on [0, 1].
     """
     return _rule(int(intervals), int(order), float(grading), int(end_decades))
+
+
+def piecewise_rule(
+    breaks: FloatArray, intervals: int, order: int, grading: float, end_decades: int
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`gauss_rule` on each piece between consecutive ``breaks`` (sorted, from 0 to 1).
+
+    Each piece is graded towards both its ends, so a thin layer at a breakpoint (a speed
+    minimum inside the curve, where the heading can swing fast) gets nodes at every scale
+    down to 10^-end_decades of the piece, just as a rest end does.
+    """
+    unit_nodes, unit_weights = gauss_rule(intervals, order, grading, end_decades)
+    lo, hi = np.asarray(breaks[:-1])[:, None], np.asarray(breaks[1:])[:, None]
+    width = hi - lo
+    return (lo + width * unit_nodes).ravel(), (width * unit_weights).ravel()

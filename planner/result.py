@@ -17,7 +17,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from planner import clearance, quadrature
+from planner import bezier, clearance, quadrature
 from planner.curve import (
     BezierCurve,
     FlatCurve,
@@ -44,12 +44,25 @@ DENSE_POINTS = 2001
 #: A heading change of more than this (rad) between dense-grid neighbours that the turn rate
 #: does not explain is a reversal (cusp).
 REVERSAL_TOLERANCE = 0.3
-#: Accurate quadrature: graded Gauss intervals and points per interval.
+#: Accurate quadrature: graded Gauss intervals (shared among the pieces between speed
+#: minima, at least ACCURATE_MIN_INTERVALS each) and points per interval.
 ACCURATE_INTERVALS = 200
+ACCURATE_MIN_INTERVALS = 24
 ACCURATE_ORDER = 8
 ACCURATE_GRADING = 0.95
-#: The end intervals are split geometrically over this many decades (down to ~1e-14 T).
+#: Each piece's end intervals are split geometrically over this many decades (to ~1e-14 T).
 ACCURATE_END_DECADES = 10
+#: The accurate cost is reported only if it agrees with the rule of twice the nodes to this
+#: (relative); beyond it the plan carries a ``cost_accuracy`` violation of the gap.
+COST_TOLERANCE = 1e-3
+#: Speed minima are bracketed on this many points of tau, then bisected.
+SPEED_GRID = 4097
+#: A speed minimum inside the curve below this fraction of its peak speed is a near-stop;
+#: if the heading turns by more than pi / 2 across it, the plan hides a turn in place
+#: (``forward_motion``): there Z' ~ a + b dtau with a . b = 0, so the turn across
+#: +-STOP_LAYER |a| / |b| is 2 atan(STOP_LAYER), about pi.
+NEAR_STOP = 1e-3
+STOP_LAYER = 10.0
 
 
 @dataclass(frozen=True)
@@ -94,29 +107,111 @@ def _dense_grid(points: int) -> FloatArray:
     return grid
 
 
-def accurate_effort(curve: FlatCurve, omega_weight: float) -> float:
-    """:math:`\\int_0^T (v^2 + w_\\omega \\omega^2) dt` on a Gauss rule graded towards the ends.
+def speed_minima(curve: FlatCurve) -> FloatArray:
+    """Normalised times of the local minima of the speed inside (0, 1), ascending.
 
-    200 graded intervals of 8 Gauss points, the end intervals (about 1e-4 T wide) split
-    geometrically down to about 1e-14 T: a fast heading swing near an end (a rest end, or
-    a nearly-stopped moving one; see the planning notes) is resolved whatever its width.
+    They are the sign changes from - to + of d|Z'|^2/dtau = 2 Z'.Z'' on SPEED_GRID points,
+    bisected to machine precision. Two minima closer than the grid's step may merge; the
+    doubled rule of :func:`effort_and_gap` then disagrees, and says so.
     """
-    nodes, weights = quadrature.gauss_rule(
-        ACCURATE_INTERVALS, ACCURATE_ORDER, ACCURATE_GRADING, ACCURATE_END_DECADES
+    points = curve.bezier_points()
+    if points.shape[0] < 3:
+        return np.zeros(0)
+    hodograph = bezier.derivative_points(points)
+
+    def slope(tau: FloatArray) -> FloatArray:
+        values = bezier.evaluate(hodograph, tau, 1)
+        return np.einsum("nd,nd->n", values[0], values[1])
+
+    grid = _dense_grid(SPEED_GRID)
+    g = slope(grid)
+    index = np.nonzero((g[:-1] < 0.0) & (g[1:] >= 0.0))[0]
+    lo, hi = grid[index].copy(), grid[index + 1].copy()
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        falling = slope(mid) < 0.0
+        lo, hi = np.where(falling, mid, lo), np.where(falling, hi, mid)
+    roots = 0.5 * (lo + hi)
+    return roots[(roots > 1e-12) & (roots < 1.0 - 1e-12)]
+
+
+def _effort_on(curve: FlatCurve, omega_weight: float, breaks: FloatArray, scale: int) -> float:
+    intervals = max(ACCURATE_MIN_INTERVALS, -(-ACCURATE_INTERVALS // (breaks.size - 1)))
+    nodes, weights = quadrature.piecewise_rule(
+        breaks, scale * intervals, ACCURATE_ORDER, ACCURATE_GRADING, ACCURATE_END_DECADES
     )
     v, omega = speed_and_turn_rate(curve, nodes)
     return float(curve.final_time * np.dot(weights, v * v + omega_weight * omega * omega))
 
 
+def effort_and_gap(curve: FlatCurve, omega_weight: float) -> tuple[float, float]:
+    r""":math:`\int_0^T (v^2 + w_\omega \omega^2) dt` and its relative error estimate.
+
+    The rule does not depend on any solver option. Its breakpoints are both ends and every
+    speed minimum (:func:`speed_minima`): where the curve nearly stops, the heading swings in
+    a layer of width about v_min / |dv|, and the omega^2 there can dominate the cost (the
+    planning notes). Each piece gets graded Gauss intervals whose end intervals are split
+    geometrically down to about 1e-14 of the piece, so such a layer gets nodes at its own
+    scale. The result is the rule of twice the intervals; the gap is its relative
+    difference from the base rule.
+    """
+    breaks = np.concatenate([[0.0], speed_minima(curve), [1.0]])
+    base = _effort_on(curve, omega_weight, breaks, 1)
+    refined = _effort_on(curve, omega_weight, breaks, 2)
+    scale = max(abs(refined), abs(base))
+    gap = abs(refined - base) / scale if scale > 0.0 else 0.0
+    return refined, float(gap) if math.isfinite(gap) else math.inf
+
+
+def accurate_effort(curve: FlatCurve, omega_weight: float) -> float:
+    """The effort of :func:`effort_and_gap`, without its error estimate."""
+    return effort_and_gap(curve, omega_weight)[0]
+
+
+def stop_turn(curve: FlatCurve) -> float:
+    """The largest heading turn across a near-stop inside the curve, rad (0 if none).
+
+    A near-stop is a speed minimum below NEAR_STOP of the peak speed: a forward drive that
+    slows almost to rest and swings round there is a turn in place in disguise, which no
+    grid of fixed step sees when the layer is thinner than the step.
+    """
+    minima = speed_minima(curve)
+    if minima.size == 0:
+        return 0.0
+    hodograph = bezier.derivative_points(curve.bezier_points())
+    peak = float(np.abs(bezier.evaluate(hodograph, _dense_grid(SPEED_GRID))[0]).max())
+    values = bezier.evaluate(hodograph, minima, 1)
+    speed = np.linalg.norm(values[0], axis=1)
+    bend = np.maximum(np.linalg.norm(values[1], axis=1), 1e-300)
+    near = speed < NEAR_STOP * peak
+    if not near.any():
+        return 0.0
+    width = np.clip(STOP_LAYER * speed[near] / bend[near], 1e-9, None)
+    before = bezier.evaluate(hodograph, np.clip(minima[near] - width, 0.0, 1.0))[0]
+    after = bezier.evaluate(hodograph, np.clip(minima[near] + width, 0.0, 1.0))[0]
+    turn = wrap_angle(np.arctan2(after[:, 1], after[:, 0]) - np.arctan2(before[:, 1], before[:, 0]))
+    return float(np.abs(turn).max())
+
+
 def assess(problem: Problem, curve: FlatCurve) -> Assessment:
     """Measure cost, clearance, limits and end conditions of a curve for a problem."""
-    effort = accurate_effort(curve, problem.weights.omega)
+    effort, gap = effort_and_gap(curve, problem.weights.omega)
     traj = sample_normalised(curve, _dense_grid(max(DENSE_POINTS, problem.samples)))
     violations: list[Violation] = []
+    _judge_effort(gap, stop_turn(curve), violations)
     clearances = _disc_clearances(problem, curve, traj, violations)
     reversal = _unexplained_turn(traj.theta, traj.omega, curve.final_time)
     peaks = _peaks(problem.limits, Phases.of(curve))
     return _assessment(problem, effort, traj, clearances, reversal, peaks, violations)
+
+
+def _judge_effort(gap: float, turn: float, violations: list[Violation]) -> None:
+    """Add ``cost_accuracy`` if the cost's two rules disagree beyond COST_TOLERANCE, and
+    ``forward_motion`` if the curve swings round at a near-stop (:func:`stop_turn`)."""
+    if gap > COST_TOLERANCE:
+        violations.append(Violation("cost_accuracy", gap))
+    if turn > 0.5 * math.pi:
+        violations.append(Violation("forward_motion", turn))
 
 
 def _peaks(limits: Limits, phases: Phases) -> dict[str, float]:
@@ -506,7 +601,8 @@ def assess_phases(problem: Problem, phases: Phases) -> Assessment:
     curve = phases.single_curve
     if curve is not None:
         return assess(problem, curve)
-    effort = sum(accurate_effort(d.curve, problem.weights.omega) for d in phases.drives)
+    judged = [effort_and_gap(d.curve, problem.weights.omega) for d in phases.drives]
+    effort = sum(e for e, _ in judged)
     effort += problem.weights.omega * sum(turn.turn_integral() for turn in phases.turns)
     points = max(DENSE_POINTS, problem.samples)
     samples = [p.sample(np.linspace(p.start_time, p.end_time, points)) for p in phases.items]
@@ -517,6 +613,11 @@ def assess_phases(problem: Problem, phases: Phases) -> Assessment:
         }
     )
     violations: list[Violation] = []
+    _judge_effort(
+        max((g for _, g in judged), default=0.0),
+        max((stop_turn(d.curve) for d in phases.drives), default=0.0),
+        violations,
+    )
     clearances = _phase_clearances(problem, phases, traj, violations)
     reversal = (
         max(
