@@ -279,6 +279,8 @@ class _Attempt:
     limit_scale: dict[str, float]
     refinements: int = 0
     deficit: float = math.inf  # the smallest total clearance deficit of its solves so far, m
+    #: Each tightened limit's last (scale, excess over its bound) pair, for the secant step.
+    limit_excess: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -573,11 +575,36 @@ def _tighten(
             name = v.constraint.split(".", 1)[1]
             bound = getattr(lim, name)
             if bound:
-                scale = attempt.limit_scale.get(name, 1.0)
-                tighter = scale * (1 - 1.5 * v.amount / bound) - 1e-6
-                attempt.limit_scale[name] = max(tighter, 0.5 * scale)
+                attempt.limit_scale[name] = _tightened_scale(attempt, name, bound, v.amount)
                 changed = True
     return changed
+
+
+#: The secant step aims the proven peak this far (relative) under its bound.
+LIMIT_AIM = 1e-4
+
+
+def _tightened_scale(attempt: _Attempt, name: str, bound: float, excess: float) -> float:
+    """The next scale of a limit whose proven peak exceeds ``bound`` by ``excess``.
+
+    The first step tightens by 1.5 times the relative excess. The overshoot between samples
+    can grow as the samples' bound tightens: with a moving start, the optimum brakes at the
+    bound right at the end sample, and braking keeps rising before the first interior
+    sample. There the proportional step only converges geometrically (issue 14: excesses
+    0.0199, 0.0072, 0.0017, ... of a_max, still 3e-5 over after 6 solves). Later steps are
+    secant steps on excess(scale), aimed LIMIT_AIM under the bound; never looser than the
+    proportional step, nor tighter than half the scale.
+    """
+    scale = attempt.limit_scale.get(name, 1.0)
+    step = scale * (1 - 1.5 * excess / bound) - 1e-6
+    previous = attempt.limit_excess.get(name)
+    attempt.limit_excess[name] = (scale, excess)
+    if previous is not None and previous[0] != scale and previous[1] != excess:
+        slope = (excess - previous[1]) / (scale - previous[0])
+        if slope > 0.0:  # a looser scale, a larger excess: the secant is meaningful
+            secant = scale - (excess + LIMIT_AIM * bound) / slope
+            step = min(step, secant)
+    return max(step, 0.5 * scale)
 
 
 #: Disc slot counts whose solvers :func:`warm_up` builds by default.

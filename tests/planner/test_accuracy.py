@@ -85,3 +85,19 @@ def test_issue_14_cost_is_the_curves_own_with_two_quadrature_intervals() -> None
     else:
         names = {v.constraint for v in result.violations}
         assert names & {"cost_accuracy", "forward_motion"} or result.status == "timeout"
+
+
+def test_issue_14_a_max_with_a_moving_start_is_met() -> None:
+    """The optimum brakes at a_max right at the moving start; the limit's refinement must
+    still reach a plan proven within it in the default budget (it ended 3e-5 over)."""
+    data = _issue_problem("issue14_a_max.json")
+    result = plan(Problem.from_dict(data))
+    assert result.status == "optimal", result.violations
+    curve = result.curve
+    flag = curve.flag(np.linspace(0.0, curve.final_time, 200_001), 2)
+    dx, dy, ddx, ddy = flag[0, 1], flag[1, 1], flag[0, 2], flag[1, 2]
+    accel = (dx * ddx + dy * ddy) / np.hypot(dx, dy)
+    a_max = data["limits"]["a_max"]
+    assert np.abs(accel).max() <= a_max * (1 + 1e-6)
+    assert np.abs(accel).max() >= 0.99 * a_max  # it still brakes as hard as allowed
+    assert np.hypot(dx[0], dy[0]) == pytest.approx(data["start"]["v"], abs=1e-6)
