@@ -260,7 +260,14 @@ def graph_routes(
         return
     if sides is None:
         sides = 12 if len(radii) <= 16 else 8
-    offset = np.maximum(0.1 * radii, 0.02 * max(distance, 1e-3)) if margin is None else margin
+    scale = max(distance, 1e-3)
+    # The stand-off scales with the disc, but never beyond 5% of the trip: 10% of a disc
+    # far larger than the scene (1e4 m under a 400 m trip) put the route 1 km up.
+    offset = (
+        np.maximum(np.minimum(0.1 * radii, 0.05 * scale), 0.02 * scale)
+        if margin is None
+        else margin
+    )
     nodes = _graph_nodes(start, goal, centres, radii, offset, sides)
     graph = _VisibilityGraph(nodes, centres, radii)
     seen: set[tuple[int, ...]] = set()
@@ -291,15 +298,42 @@ def _graph_nodes(
 ) -> FloatArray:
     """Start, goal, and the vertices of a polygon of ``sides`` around each disc, ``offset``
     (m) off it, that lie outside every disc; shape (N, 2)."""
-    angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
-    ring = np.column_stack([np.cos(angles), np.sin(angles)])
-    # A polygon circumscribing a circle of radius r' has its vertices at r' / cos(pi / K).
-    grown = (radii + offset) / math.cos(math.pi / sides)
-    corners = (centres[:, None, :] + grown[:, None, None] * ring).reshape(-1, 2)
-    nodes = np.concatenate([[start, goal], corners])
+    reach = radii + np.broadcast_to(offset, radii.shape)
+    scale = max(float(np.linalg.norm(goal - start)), 1e-3)
+    corners = [
+        _ring(centre, r, start, goal, scale, sides)
+        for centre, r in zip(centres, reach, strict=True)
+    ]
+    nodes = np.concatenate([[start, goal], *corners])
     inside = np.any(np.linalg.norm(nodes[:, None, :] - centres[None], axis=2) <= radii, axis=1)
     inside[:2] = False
     return nodes[~inside]
+
+
+def _ring(
+    centre: FloatArray, reach: float, start: FloatArray, goal: FloatArray, scale: float, sides: int
+) -> FloatArray:
+    """``sides`` polygon vertices around a disc grown to radius ``reach``, shape (sides, 2).
+
+    A disc no larger than the scene (the trip's length ``scale``) gets a whole polygon. A
+    larger one gets its vertices on the arc within about 2 ``scale`` of the point nearest
+    the start-goal segment: a whole 12-gon around a disc of 1e4 m has vertices 373 m off it
+    and 5 km apart, none of them near a 400 m trip.
+    """
+    if reach <= scale:
+        angles = np.linspace(0.0, 2.0 * np.pi, sides, endpoint=False)
+        step = 2.0 * np.pi / sides
+    else:
+        chord = goal - start
+        u = float(np.clip(np.dot(centre - start, chord) / max(np.dot(chord, chord), 1e-300), 0, 1))
+        facing = start + u * chord - centre
+        middle = math.atan2(facing[1], facing[0])
+        half = min(math.pi * (1 - 1 / sides), 2.0 * scale / reach)
+        angles = middle + np.linspace(-half, half, sides)
+        step = 2.0 * half / (sides - 1)
+    ring = np.column_stack([np.cos(angles), np.sin(angles)])
+    # A polygon circumscribing a circle of radius r' has its vertices at r' / cos(step / 2).
+    return centre + reach / math.cos(0.5 * step) * ring
 
 
 class _VisibilityGraph:

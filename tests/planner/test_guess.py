@@ -175,3 +175,24 @@ def test_loops_through_a_disc_are_not_offered():
     assert free.status == limited.status == "optimal"
     assert limited.solver.return_status == "Solve_Succeeded"
     assert limited.cost == pytest.approx(free.cost, rel=1e-3)
+
+
+def test_a_giant_disc_under_the_trip_is_hugged() -> None:
+    """Issue 14: a disc of radius 1e4 m standing 1 m into a 400 m trip. The route over it
+    must hug the bump: cost within 3% of the bound min_T (D^2 / T + w_T T) (Cauchy-Schwarz,
+    the path being no shorter than D, omega^2 >= 0), not climb a polygon vertex 1.4 km up."""
+    data = {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+        "goal": {"x": 400.0, "y": 0.0, "theta": 0.0},
+        "obstacles": [{"x": 200.0, "y": -1e4 + 1.0, "radius": 1e4}],
+    }
+    problem = Problem.from_dict(data)
+    result = plan(problem, cache=SolverCache())
+    assert result.status == "optimal", result.violations
+    trajectory = result.trajectory()
+    top = 1.0 + problem.robot_radius
+    assert trajectory["y"].max() < top + 1.0
+    distance, w_time = 400.0, problem.weights.time
+    times = np.linspace(*problem.final_time_bounds, 100_001)
+    bound = float(np.min(distance**2 / times + w_time * times))
+    assert bound <= result.cost <= 1.03 * bound
