@@ -71,7 +71,9 @@ def test_a_cluttered_corridor_gets_a_route_plan_that_is_collision_free():
 def test_a_plan_that_only_breaks_limits_is_slowed_until_they_hold():
     data = json.loads((ROOT / "examples" / "problem.json").read_text())
     data["limits"] = {"v_max": 0.5, "omega_max": 1.0}
-    result = plan(Problem.from_dict(data))
+    # Three solves: the limits' secant refinement proves them in five (an optimal plan),
+    # so the budget is cut before it to leave the fallback a plan that breaks them.
+    result = plan(Problem.from_dict({**data, "options": {"max_attempts": 3}}))
     assert result.status == "feasible"
     assert result.solver.return_status == SLOWED
     s = _dense(result)
