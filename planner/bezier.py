@@ -210,3 +210,46 @@ def gram_matrix(degree: int) -> FloatArray:
             for i in range(m + 1)
         ]
     )
+
+
+def product(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Bernstein coefficients of the product of two polynomials given by theirs (degrees p
+    and q, in any mix):
+
+    .. math:: c_k = \\sum_{i + j = k} \\frac{\\binom{p}{i}\\binom{q}{j}}{\\binom{p+q}{k}} a_i b_j.
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    weights = _product_table(a.size - 1, b.size - 1)
+    out = np.zeros(a.size + b.size - 1)
+    np.add.at(out, _sum_index(a.size, b.size), (weights * np.outer(a, b)).ravel())
+    return out
+
+
+@lru_cache(maxsize=64)
+def _product_table(p: int, q: int) -> FloatArray:
+    table = np.array(
+        [[comb(p, i) * comb(q, j) / comb(p + q, i + j) for j in range(q + 1)] for i in range(p + 1)]
+    )
+    table.setflags(write=False)
+    return table
+
+
+@lru_cache(maxsize=64)
+def _sum_index(rows: int, columns: int) -> NDArray[np.int64]:
+    index = np.add.outer(np.arange(rows), np.arange(columns)).ravel()
+    index.setflags(write=False)
+    return index
+
+
+@lru_cache(maxsize=64)
+def power_matrix(degree: int) -> FloatArray:
+    """M with ``M @ b`` the power-basis coefficients (lowest first) of the polynomial whose
+    Bernstein coefficients are b: :math:`c_j = \\sum_{k \\le j} \\binom{n}{j}
+    \\binom{j}{k} (-1)^{j - k} b_k`."""
+    n = degree
+    m = np.zeros((n + 1, n + 1))
+    for j in range(n + 1):
+        for k in range(j + 1):
+            m[j, k] = comb(n, j) * comb(j, k) * (-1) ** (j - k)
+    m.setflags(write=False)
+    return m

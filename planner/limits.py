@@ -22,7 +22,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
-from math import comb
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,16 +38,6 @@ FloatArray = NDArray[np.float64]
 TOLERANCE = 1e-7
 #: Halvings of [0, 1] at most, and intervals at most at one depth.
 MAX_DEPTH, MAX_PIECES = 40, 4096
-
-
-def _product(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Bernstein coefficients of the product of two polynomials given by theirs."""
-    p, q = a.size - 1, b.size - 1
-    out = np.zeros(p + q + 1)
-    for i in range(p + 1):
-        for j in range(q + 1):
-            out[i + j] += comb(p, i) * comb(q, j) / comb(p + q, i + j) * a[i] * b[j]
-    return out
 
 
 def _elevate(c: FloatArray, degree: int) -> FloatArray:
@@ -93,11 +82,11 @@ class PiecePolynomials:
         k = w.shape[0] - 1
         dw = k * np.diff(w, axis=0) if k > 0 else np.zeros((1, 2))
         s, ds = _end_factor(r0, r1)
-        norm2 = _product(w[:, 0], w[:, 0]) + _product(w[:, 1], w[:, 1])
-        cross = _product(w[:, 0], dw[:, 1]) - _product(w[:, 1], dw[:, 0])
-        dot = _product(w[:, 0], dw[:, 0]) + _product(w[:, 1], dw[:, 1])
-        accel = _add(_product(ds, norm2), _product(s, dot))
-        return cls(_product(_product(s, s), norm2), norm2, cross, accel)
+        norm2 = bezier.product(w[:, 0], w[:, 0]) + bezier.product(w[:, 1], w[:, 1])
+        cross = bezier.product(w[:, 0], dw[:, 1]) - bezier.product(w[:, 1], dw[:, 0])
+        dot = bezier.product(w[:, 0], dw[:, 0]) + bezier.product(w[:, 1], dw[:, 1])
+        accel = _add(bezier.product(ds, norm2), bezier.product(s, dot))
+        return cls(bezier.product(bezier.product(s, s), norm2), norm2, cross, accel)
 
 
 @lru_cache(maxsize=8)

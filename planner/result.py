@@ -57,6 +57,10 @@ ACCURATE_END_DECADES = 10
 COST_TOLERANCE = 1e-3
 #: Speed minima are bracketed on this many points of tau, then bisected.
 SPEED_GRID = 4097
+#: Halvings of a grid step that bracket a speed minimum: 2^-12 down to about 2^-48.
+BISECTIONS = 36
+#: Newton steps that polish an eigenvalue root of the speed's slope.
+NEWTON_POLISH = 2
 #: A speed minimum inside the curve below this fraction of its peak speed is a near-stop;
 #: if the heading turns by more than pi / 2 across it, the plan hides a turn in place
 #: (``forward_motion``): there Z' ~ a + b dtau with a . b = 0, so the turn across
@@ -140,41 +144,101 @@ def _dense_grid(points: int) -> FloatArray:
 def speed_minima(curve: FlatCurve) -> FloatArray:
     """Normalised times of the local minima of the speed inside (0, 1), ascending.
 
-    They are the sign changes from - to + of d|Z'|^2/dtau = 2 Z'.Z'' on SPEED_GRID points,
-    bisected to machine precision. Two minima closer than the grid's step may merge; the
-    doubled rule of :func:`effort_and_gap` then disagrees, and says so.
+    They are the sign changes from - to + of :math:`g = Z' \\cdot Z''` (half of
+    d|Z'|^2/dtau, a polynomial of degree 2n - 3) on SPEED_GRID points, bisected to machine
+    precision on its power forms about the two ends. Two minima closer than the grid's step
+    may merge; the doubled rule of :func:`effort_and_gap` then disagrees, and says so.
     """
     points = curve.bezier_points()
     if points.shape[0] < 3:
         return np.zeros(0)
-    hodograph = bezier.derivative_points(points)
+    q = bezier.derivative_points(points)
+    r = bezier.derivative_points(q)
+    g = bezier.product(q[:, 0], r[:, 0]) + bezier.product(q[:, 1], r[:, 1])
+    # Power forms about each end, each used on its half, where it is accurate: g(tau) about
+    # tau = 0, and g(1 - u) (the coefficients reversed) about tau = 1, where a rest end's
+    # rounding would otherwise make spurious sign changes.
+    to_power = bezier.power_matrix(g.size - 1)
+    near_start, near_goal = to_power @ g, to_power @ g[::-1]
+    polyval = np.polynomial.polynomial.polyval
 
     def slope(tau: FloatArray) -> FloatArray:
-        values = bezier.evaluate(hodograph, tau, 1)
-        return np.einsum("nd,nd->n", values[0], values[1])
+        out = np.empty(tau.size)
+        first = tau <= 0.5
+        out[first] = polyval(tau[first], near_start)
+        out[~first] = polyval(1.0 - tau[~first], near_goal)
+        return out
 
     grid = _dense_grid(SPEED_GRID)
-    g = slope(grid)
-    index = np.nonzero((g[:-1] < 0.0) & (g[1:] >= 0.0))[0]
+    values = bezier.basis_matrix(g.size - 1, grid) @ g  # the grid's basis is cached
+    # A rest goal ends the curve with g = 0 exactly: that is the end, not a minimum inside.
+    index = np.nonzero((values[:-1] < 0.0) & (values[1:] >= 0.0))[0]
+    if values[-1] == 0.0:
+        index = index[index < grid.size - 2]
+    if index.size == 0:
+        return np.zeros(0)
     lo, hi = grid[index].copy(), grid[index + 1].copy()
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        falling = slope(mid) < 0.0
-        lo, hi = np.where(falling, mid, lo), np.where(falling, hi, mid)
-    roots = 0.5 * (lo + hi)
+    roots = _bracketed_roots(lo, hi, near_start, near_goal)
+    missing = np.isnan(roots)
+    if np.any(missing):  # no eigenvalue root in its bracket (rounding): bisect there
+        a, b = lo[missing], hi[missing]
+        for _ in range(BISECTIONS):  # from the grid's step down to rounding
+            mid = 0.5 * (a + b)
+            falling = slope(mid) < 0.0
+            a, b = np.where(falling, mid, a), np.where(falling, b, mid)
+        roots[missing] = 0.5 * (a + b)
     return roots[(roots > 1e-12) & (roots < 1.0 - 1e-12)]
 
 
-def _effort_on(curve: FlatCurve, omega_weight: float, breaks: FloatArray, scale: int) -> float:
-    intervals = max(ACCURATE_MIN_INTERVALS, -(-ACCURATE_INTERVALS // (breaks.size - 1)))
+def _bracketed_roots(
+    lo: FloatArray, hi: FloatArray, near_start: FloatArray, near_goal: FloatArray
+) -> FloatArray:
+    """A real root of g in each bracket [lo, hi] from the eigenvalues of its power forms
+    (about tau = 0 for brackets in the first half, about 1 for the second), polished by
+    Newton steps on that form; NaN where none falls within a step of the bracket."""
+    out = np.full(lo.size, np.nan)
+    step = float(np.max(hi - lo))
+    poly = np.polynomial.polynomial
+    for power, first in ((near_start, True), (near_goal, False)):
+        which = np.flatnonzero((lo <= 0.5) == first)
+        if which.size == 0:
+            continue
+        candidates = poly.polyroots(power)
+        tiny = np.abs(candidates.imag) <= 1e-6 * np.maximum(1.0, np.abs(candidates))
+        local = candidates.real[tiny]  # in tau about the start, in 1 - tau about the goal
+        target = local if first else 1.0 - local
+        slope = poly.polyder(power)
+        for k in which:
+            near = local[(target >= lo[k] - step) & (target <= hi[k] + step)]
+            if near.size == 0:
+                continue
+            u = float(near[0])
+            for _ in range(NEWTON_POLISH):
+                derivative = float(poly.polyval(u, slope))
+                if derivative == 0.0:
+                    break
+                u -= float(poly.polyval(u, power)) / derivative
+            root = u if first else 1.0 - u
+            if lo[k] - step <= root <= hi[k] + step:
+                out[k] = root
+    return out
+
+
+def _effort_on(curve: FlatCurve, omega_weight: float, breaks: FloatArray, halves: int) -> float:
+    """The effort on ``halves`` / 2 of the accurate rule's intervals (1: the base, 2: the
+    rule reported)."""
+    pieces = breaks.size - 1
+    intervals = halves * max(ACCURATE_MIN_INTERVALS // 2, -(-ACCURATE_INTERVALS // (2 * pieces)))
     nodes, weights = quadrature.piecewise_rule(
-        breaks, scale * intervals, ACCURATE_ORDER, ACCURATE_GRADING, ACCURATE_END_DECADES
+        breaks, intervals, ACCURATE_ORDER, ACCURATE_GRADING, ACCURATE_END_DECADES
     )
     v, omega = speed_and_turn_rate(curve, nodes)
     return float(curve.final_time * np.dot(weights, v * v + omega_weight * omega * omega))
 
 
-def effort_and_gap(curve: FlatCurve, omega_weight: float) -> tuple[float, float]:
+def effort_and_gap(
+    curve: FlatCurve, omega_weight: float, minima: FloatArray | None = None
+) -> tuple[float, float]:
     r""":math:`\int_0^T (v^2 + w_\omega \omega^2) dt` and its relative error estimate.
 
     The rule does not depend on any solver option. Its breakpoints are both ends and every
@@ -185,7 +249,8 @@ def effort_and_gap(curve: FlatCurve, omega_weight: float) -> tuple[float, float]
     scale. The result is the rule of twice the intervals; the gap is its relative
     difference from the base rule.
     """
-    breaks = np.concatenate([[0.0], speed_minima(curve), [1.0]])
+    minima = speed_minima(curve) if minima is None else minima
+    breaks = np.concatenate([[0.0], minima, [1.0]])
     base = _effort_on(curve, omega_weight, breaks, 1)
     refined = _effort_on(curve, omega_weight, breaks, 2)
     scale = max(abs(refined), abs(base))
@@ -198,20 +263,24 @@ def accurate_effort(curve: FlatCurve, omega_weight: float) -> float:
     return effort_and_gap(curve, omega_weight)[0]
 
 
-def stop_turn(curve: FlatCurve) -> float:
+def stop_turn(curve: FlatCurve, minima: FloatArray | None = None) -> float:
     """The largest heading turn across a near-stop inside the curve, rad (0 if none).
 
     A near-stop is a speed minimum below NEAR_STOP of the peak speed: a forward drive that
     slows almost to rest and swings round there is a turn in place in disguise, which no
     grid of fixed step sees when the layer is thinner than the step.
     """
-    minima = speed_minima(curve)
+    minima = speed_minima(curve) if minima is None else minima
     if minima.size == 0:
         return 0.0
     hodograph = bezier.derivative_points(curve.bezier_points())
-    peak = float(np.abs(bezier.evaluate(hodograph, _dense_grid(SPEED_GRID))[0]).max())
     values = bezier.evaluate(hodograph, minima, 1)
     speed = np.linalg.norm(values[0], axis=1)
+    # The hodograph's control points bound the peak speed from above (convex hull): minima
+    # clear of NEAR_STOP of that bound need no dense look for the peak itself.
+    if speed.min() >= NEAR_STOP * float(np.linalg.norm(hodograph, axis=1).max()):
+        return 0.0
+    peak = float(np.abs(bezier.evaluate(hodograph, _dense_grid(SPEED_GRID))[0]).max())
     bend = np.maximum(np.linalg.norm(values[1], axis=1), 1e-300)
     near = speed < NEAR_STOP * peak
     if not near.any():
@@ -225,10 +294,11 @@ def stop_turn(curve: FlatCurve) -> float:
 
 def assess(problem: Problem, curve: FlatCurve) -> Assessment:
     """Measure cost, clearance, limits and end conditions of a curve for a problem."""
-    effort, gap = effort_and_gap(curve, problem.weights.omega)
+    minima = speed_minima(curve)  # shared by the cost's breakpoints and the stop check
+    effort, gap = effort_and_gap(curve, problem.weights.omega, minima)
     traj = sample_normalised(curve, _dense_grid(max(DENSE_POINTS, problem.samples)))
     violations: list[Violation] = []
-    _judge_effort(gap, stop_turn(curve), violations)
+    _judge_effort(gap, stop_turn(curve, minima), violations)
     clearances = _disc_clearances(problem, curve, traj, violations)
     reversal = _unexplained_turn(traj.theta, traj.omega, curve.final_time)
     peaks = _peaks(problem.limits, Phases.of(curve))
