@@ -75,6 +75,7 @@ def _issue_problem(name: str) -> dict:
     return json.loads((DATA / name).read_text())
 
 
+@pytest.mark.slow
 def test_issue_14_cost_is_the_curves_own_with_two_quadrature_intervals() -> None:
     data = _issue_problem("issue14_quadrature.json")
     assert data["options"] == {"quadrature_intervals": 2}

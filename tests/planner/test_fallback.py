@@ -43,6 +43,7 @@ def _min_clearance(data: dict, x: np.ndarray, y: np.ndarray) -> float:
     )
 
 
+@pytest.mark.slow
 def test_a_cluttered_corridor_gets_a_route_plan_that_is_collision_free():
     result = plan(Problem.from_dict(CLUTTERED))
     assert result.status == "feasible"
@@ -105,6 +106,7 @@ def test_a_route_plan_over_http_rolls_out_from_its_phases():
     assert run.metrics["max_position_error"] < 0.25
 
 
+@pytest.mark.slow
 def test_a_walled_goal_or_moving_ends_are_not_rescued():
     ring = [
         {"x": 5 + 1.6 * math.cos(a), "y": 5 + 1.6 * math.sin(a), "radius": 0.75}

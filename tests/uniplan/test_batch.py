@@ -572,6 +572,7 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.slow
 def test_workers_die_with_a_killed_runner(tmp_path: Path) -> None:
     # Two long solves (a walled-off goal with heavy options), so the workers are busy when
     # the runner is killed: SIGKILL leaves it no time to stop them itself.
