@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from planner import bezier, flat
 from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample
 from planner.errors import FieldError, InvalidProblem
-from planner.schema import MAX_COEFFICIENTS, MAX_PHASES
+from planner.schema import MAX_COEFFICIENTS, MAX_PHASES, Number, number_error
 
 FloatArray = NDArray[np.float64]
 
@@ -214,14 +214,15 @@ class Phases:
         return cls(items)
 
 
+#: A phase's numbers: any finite number, read by the wire schema's own rule.
+_NUMBER = Number()
+
+
 def _number(obj: dict[str, Any], key: str, path: str) -> float:
-    value = obj.get(key)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InvalidProblem([FieldError(f"{path}.{key}", "must be a number")])
-    number = float(value)
-    if not math.isfinite(number):
-        raise InvalidProblem([FieldError(f"{path}.{key}", "must be a finite number")])
-    return number
+    message = number_error(_NUMBER, obj.get(key))
+    if message:
+        raise InvalidProblem([FieldError(f"{path}.{key}", message)])
+    return float(obj[key])
 
 
 def _phase_from_dict(item: Any, path: str) -> Phase:

@@ -333,7 +333,7 @@ class _Reader:
             return spec.default
         if value is None and spec.default is None:
             return None
-        message = _number_error(spec, value)
+        message = number_error(spec, value)
         if message:
             self.fail(path, message)
             return math.nan
@@ -379,7 +379,7 @@ def _join(path: str, key: str) -> str:
     return f"{path}.{key}" if path else key
 
 
-def _number_error(spec: Number, value: Any) -> str:
+def number_error(spec: Number, value: Any) -> str:
     """What is wrong with ``value`` as the number ``spec`` describes; "" if nothing."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return "must be an integer" if spec.integer else "must be a number"
