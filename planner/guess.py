@@ -237,7 +237,8 @@ def graph_routes(
         Most shortest-path searches to run.
     margin : float, optional
         How far (m) the circumscribing polygons stand off each inflated disc. By default
-        ``max(0.1 R, 0.02 |goal - start|)``: room for a smooth curve to follow the route.
+        ``max(min(0.1 R, 0.05 D), 0.02 D)`` with D = |goal - start|: room for a smooth
+        curve to follow the route.
         A polyline driven as it is needs far less, and a smaller margin opens gaps.
     sides : int, optional
         Vertices of each polygon: by default 12, or 8 with more than 16 discs. More sides
@@ -254,7 +255,6 @@ def graph_routes(
     centres = np.array([[d.x, d.y] for d in problem.obstacles]).reshape(-1, 2)
     radii = np.array(problem.inflated_radii, dtype=float)
     distance = float(np.linalg.norm(goal - start))
-    head, tail = [start], [goal]
     if radii.size == 0:  # nothing in the way: the straight line is the only route
         yield np.array([start, goal])
         return
@@ -269,11 +269,16 @@ def graph_routes(
         else margin
     )
     nodes = _graph_nodes(start, goal, centres, radii, offset, sides)
-    graph = _VisibilityGraph(nodes, centres, radii)
+    yield from _distinct_routes(_VisibilityGraph(nodes, centres, radii), limit)
+
+
+def _distinct_routes(graph: _VisibilityGraph, limit: int) -> Iterator[FloatArray]:
+    """Shortest paths from node 0 (the start) to node 1 (the goal), each new one yielded,
+    with the edges of every path found penalised for the next search."""
     seen: set[tuple[int, ...]] = set()
     previous: tuple[int, ...] | None = None
     for _ in range(limit):
-        path = _shortest_path(graph.row, nodes, 0, 1)
+        path = _shortest_path(graph.row, graph.nodes, 0, 1)
         if path is None:
             return
         key = tuple(path)
@@ -282,7 +287,7 @@ def graph_routes(
         previous = key
         if key not in seen:
             seen.add(key)
-            yield np.array(head[:-1] + [nodes[k] for k in path] + tail[1:])
+            yield graph.nodes[list(path)]
         for a, b in itertools.pairwise(path):
             graph.penalty[a, b] *= 4.0
             graph.penalty[b, a] *= 4.0
