@@ -247,12 +247,7 @@ def test_bench_run_refuses_bad_flags_naming_them(tmp_path: Path) -> None:
 def test_service_deadline_is_recorded_as_timeout(tmp_path: Path) -> None:
     # A walled-off goal with heavy options: every attempt runs to Ipopt's iteration cap, far
     # past the server's 1 s deadline, so the service answers 504 and the record says timeout.
-    ring = [
-        {"x": 5 + 1.6 * np.cos(a), "y": 5 + 1.6 * np.sin(a), "radius": 0.75}
-        for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)
-    ]
-    heavy = {"max_attempts": 20, "degree": 20, "disc_samples": 40, "max_wall_time": 600}
-    walled = {**read_problem("seed/000"), "obstacles": ring, "options": heavy}
+    walled = _walled_problem()
     tasks = [
         *tasks_for(generate(["seed"])[:1], ["optimal"]),
         Task("walled", "walled/000", "optimal", walled),
@@ -576,12 +571,7 @@ def _alive(pid: int) -> bool:
 def test_workers_die_with_a_killed_runner(tmp_path: Path) -> None:
     # Two long solves (a walled-off goal with heavy options), so the workers are busy when
     # the runner is killed: SIGKILL leaves it no time to stop them itself.
-    ring = [
-        {"x": 5 + 1.6 * np.cos(a), "y": 5 + 1.6 * np.sin(a), "radius": 0.75}
-        for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)
-    ]
-    heavy = {"max_attempts": 20, "degree": 20, "disc_samples": 40, "max_wall_time": 600}
-    walled = {**read_problem("seed/000"), "obstacles": ring, "options": heavy}
+    walled = _walled_problem()
     suite, out = tmp_path / "suite.jsonl", tmp_path / "records.jsonl"
     with suite.open("w") as handle:
         for k in range(2):
