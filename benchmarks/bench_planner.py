@@ -119,9 +119,9 @@ def _long_fields_lines(per_group: int) -> list[str]:
     lines = [
         "\nLong fields (robot radius 0.1 m, discs 0.3-0.9 m at 0.2 discs/m^2, a route "
         "confirmed by a grid search):\n",
-        "| length | discs | fields | safe plans | optimal | slowed / route fallbacks | median ms "
-        "| p90 ms |",
-        "|---|---|---|---|---|---|---|---|",
+        "| length | discs | fields | safe plans | optimal | in pieces | slowed / route fallbacks "
+        "| median ms | p90 ms |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for length in (20.0, 30.0):
         for count in (20, 40, 64):
@@ -140,8 +140,10 @@ def _long_fields_lines(per_group: int) -> list[str]:
             safe = sum(r.status in ("optimal", "feasible") and not r.violations for r in results)
             optimal = sum(r.status == "optimal" for r in results)
             fallbacks = sum("fallback" in r.options for r in results)
+            in_pieces = sum("pieces" in r.options and "fallback" not in r.options for r in results)
             lines.append(
-                f"| {length:.0f} m | {count} | {len(fields)} | {safe} | {optimal} | {fallbacks} "
+                f"| {length:.0f} m | {count} | {len(fields)} | {safe} | {optimal} | {in_pieces} "
+                f"| {fallbacks} "
                 f"| {statistics.median(times):.0f} | {float(np.percentile(times, 90)):.0f} |"
             )
     return lines

@@ -54,7 +54,7 @@ def record(names: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         out[name] = {
             "status": result.status,
             "cost": result.cost,
-            "final_time": result.curve.final_time,
+            "final_time": result.final_time,
             "points": None if points is None else points.tolist(),
         }
     return out

@@ -86,6 +86,10 @@ class SolverShape:
         reverses.
     quadrature_grading : float
         Grading of the Gauss intervals towards the ends (:func:`planner.quadrature.gauss_rule`).
+    pieces : int
+        Bezier pieces of the flat outputs, joined C2 (:class:`PieceLayout`). With more than
+        one, ``degree``, ``slots``, ``constraint_samples`` and ``quadrature_intervals`` are
+        per piece.
     """
 
     degree: int
@@ -99,21 +103,27 @@ class SolverShape:
     warm: bool = False
     speed_floor: bool = True
     quadrature_grading: float = 0.9
+    pieces: int = 1
 
     @property
     def decision(self) -> DecisionLayout:
         return DecisionLayout(self.degree, self.rest_start, self.rest_end)
 
     @property
+    def piecewise(self) -> PieceLayout:
+        return PieceLayout(self.degree, self.pieces, self.rest_start, self.rest_end)
+
+    @property
     def parameters(self) -> ParameterLayout:
-        return ParameterLayout(self.slots, self.disc_samples)
+        """Slots of every piece, piece after piece (piece k owns slots k S .. k S + S - 1)."""
+        return ParameterLayout(self.slots * self.pieces, self.disc_samples)
 
 
 def has_fast_path(shape: SolverShape) -> bool:
     """Whether the numpy fast paths (:mod:`planner.newton`, :mod:`planner.interior`) solve
     this shape's NLPs first: no limits and no safeguards, so that the only constraints are
     discs and bounds. Otherwise Ipopt solves every one."""
-    return not shape.speed_floor and not any(shape.limits)
+    return not shape.speed_floor and not any(shape.limits) and shape.pieces == 1
 
 
 # --- layouts -------------------------------------------------------------------------------
@@ -162,6 +172,69 @@ class DecisionLayout:
     @property
     def size(self) -> int:
         return 1 + self.rest_start + self.rest_end + 2 * len(self.free_points)
+
+
+@dataclass(frozen=True)
+class PieceLayout:
+    """The decision vector of a plan of K Bezier pieces joined C2.
+
+    x = [T_0..T_{K-1}, mu_0?, mu_f?, joins..., free points...]: the pieces' durations (s),
+    the rest-end parameters as in :class:`DecisionLayout`, then at each of the K - 1 joins
+    the flat output's position J (m), velocity V (m/s) and acceleration A (m/s^2), then
+    each piece's free control points as (x, y) pairs. The three control points next to a
+    join follow from its state and the piece's duration T, so every join is C2 by
+    construction:
+
+    .. math:: P_0 = J,\\; P_1 = J + T V / n,\\; P_2 = J + 2 T V / n + T^2 A / (n (n - 1)),
+
+    and mirrored at a piece's end (:math:`P_n = J`, :math:`P_{n-1} = J - T V / n`, ...).
+    """
+
+    degree: int
+    pieces: int
+    rest_start: bool
+    rest_end: bool
+
+    @property
+    def durations(self) -> range:
+        return range(self.pieces)
+
+    @property
+    def mu_start(self) -> int | None:
+        return self.pieces if self.rest_start else None
+
+    @property
+    def mu_goal(self) -> int | None:
+        return self.pieces + self.rest_start if self.rest_end else None
+
+    @property
+    def mu(self) -> range:
+        return range(self.pieces, self.pieces + self.rest_start + self.rest_end)
+
+    def join(self, index: int) -> tuple[slice, slice, slice]:
+        """Where join ``index`` (0 .. K - 2) keeps J, V and A in x."""
+        first = self.pieces + self.rest_start + self.rest_end + 6 * index
+        return slice(first, first + 2), slice(first + 2, first + 4), slice(first + 4, first + 6)
+
+    def free_points(self, piece: int) -> range:
+        """Indices of piece ``piece``'s control points that are free decision variables: all
+        but the three at each end (two at a moving end of the plan, whose P_2 is free)."""
+        first = 2 if piece == 0 and not self.rest_start else 3
+        last = self.degree - (2 if piece == self.pieces - 1 and not self.rest_end else 3)
+        return range(first, last + 1)
+
+    def point(self, piece: int, index: int) -> slice:
+        """Where free control point ``index`` of piece ``piece`` sits in x."""
+        first = self.pieces + self.rest_start + self.rest_end + 6 * (self.pieces - 1)
+        for k in range(piece):
+            first += 2 * len(self.free_points(k))
+        first += 2 * (index - self.free_points(piece).start)
+        return slice(first, first + 2)
+
+    @property
+    def size(self) -> int:
+        last = self.pieces - 1
+        return self.point(last, self.free_points(last).stop).start
 
 
 #: The problem-wide parameters in the order they sit in p, with their lengths:
@@ -319,6 +392,51 @@ def control_points(shape: SolverShape, decision: Any, p: Any) -> list[Any]:
     return pts
 
 
+def piece_points(shape: SolverShape, decision: Any, p: Any) -> list[list[Any]]:
+    """Control points of every piece (:class:`PieceLayout`): K lists of n + 1 2-vectors.
+
+    Works on numpy arrays and on CasADi symbols alike. The plan's ends are built in as in
+    :func:`control_points`, each in its end piece's own duration.
+    """
+    layout, params = shape.piecewise, shape.parameters
+    n = shape.degree
+    start, goal = params.get(p, "start"), params.get(p, "goal")
+    e_start, e_goal = params.get(p, "e_start"), params.get(p, "e_goal")
+    pieces: list[list[Any]] = []
+    for k in layout.durations:
+        duration = decision[k]
+        pts: list[Any] = [None] * (n + 1)
+        if k == 0:
+            pts[0] = start
+            pts[1] = start + duration * params.get(p, "v_start") * e_start / n
+            if layout.mu_start is not None:
+                pts[2] = start + decision[layout.mu_start] * e_start
+        else:
+            pts[0], pts[1], pts[2] = _join_points(decision, layout.join(k - 1), duration, n, 1)
+        if k == layout.pieces - 1:
+            pts[n] = goal
+            pts[n - 1] = goal - duration * params.get(p, "v_goal") * e_goal / n
+            if layout.mu_goal is not None:
+                pts[n - 2] = goal - decision[layout.mu_goal] * e_goal
+        else:
+            pts[n], pts[n - 1], pts[n - 2] = _join_points(decision, layout.join(k), duration, n, -1)
+        for i in layout.free_points(k):
+            pts[i] = decision[layout.point(k, i)]
+        pieces.append(pts)
+    return pieces
+
+
+def _join_points(
+    decision: Any, where: tuple[slice, slice, slice], duration: Any, n: int, side: int
+) -> tuple[Any, Any, Any]:
+    """The three control points next to a join, from its state (J, V, A) and the piece's
+    duration: ``side`` 1 where the piece begins there, -1 where it ends."""
+    position, velocity, accel = (decision[s] for s in where)
+    step = side * duration * velocity / n
+    bend = duration**2 * accel / (n * (n - 1))
+    return position, position + step, position + 2 * step + bend
+
+
 def reduced_hodograph_matrix(shape: SolverShape) -> FloatArray:
     """Map from control points P (n + 1) to those of W, where Z' = s W.
 
@@ -328,9 +446,13 @@ def reduced_hodograph_matrix(shape: SolverShape) -> FloatArray:
     which follows from :math:`B_{k,m} = \\binom{m}{k} / \\binom{m - r_0 - r_1}{k - r_0}\\,
     s\\, B_{k - r_0, m - r_0 - r_1}`.
     """
-    n = shape.degree
+    return hodograph_matrix(shape.degree, shape.rest_start, shape.rest_end)
+
+
+def hodograph_matrix(n: int, rest_start: bool, rest_end: bool) -> FloatArray:
+    """:func:`reduced_hodograph_matrix` of a degree-n curve with the given rest ends."""
     m = n - 1
-    r0, r1 = int(shape.rest_start), int(shape.rest_end)
+    r0, r1 = int(rest_start), int(rest_end)
     q = bezier.derivative_matrix(n)
     rows = []
     for j in range(m - r0 - r1 + 1):
@@ -359,12 +481,17 @@ class Nlp:
     params : ndarray, shape (ParameterLayout.size,)
     lbx, ubx : ndarray, shape (DecisionLayout.size,)
         Bounds on x (T_f in s, mu in m; infinite where unbounded).
+    lbg, ubg : ndarray, shape (rows,), optional
+        Bounds on the constraint rows where they are not g(x) >= 0 (a plan of pieces bounds
+        its final time, the sum of the durations, in its last row).
     """
 
     compiled: CompiledSolver
     params: FloatArray
     lbx: FloatArray
     ubx: FloatArray
+    lbg: FloatArray | None = None
+    ubg: FloatArray | None = None
 
     @property
     def shape(self) -> SolverShape:

@@ -52,7 +52,8 @@ from planner.nlp import (
     SolverShape,
     control_points,
     has_fast_path,
-    reduced_hodograph_matrix,
+    hodograph_matrix,
+    piece_points,
     sample_times,
 )
 
@@ -118,6 +119,8 @@ def build(shape: SolverShape) -> CompiledSolver:
 
 
 def _build(shape: SolverShape) -> CompiledSolver:
+    if shape.pieces > 1:
+        return _build_pieces(shape)
     began = time.perf_counter()
     x = ca.SX.sym("x", shape.decision.size)
     p = ca.SX.sym("p", shape.parameters.size)
@@ -127,7 +130,7 @@ def _build(shape: SolverShape) -> CompiledSolver:
     constraints = [
         *(_safeguard_rows(shape, p, curve) if shape.speed_floor else []),
         *_disc_rows(shape, p, points),
-        *_limit_rows(shape, x, p, curve),
+        *_limit_rows(shape, x[shape.decision.final_time], p, curve),
     ]
     g = ca.vertcat(*constraints) if constraints else ca.SX(0, 1)
     options = {**IPOPT_OPTIONS, **(WARM_OPTIONS if shape.warm else {})}
@@ -139,18 +142,56 @@ def _build(shape: SolverShape) -> CompiledSolver:
     )
 
 
+def _build_pieces(shape: SolverShape) -> CompiledSolver:
+    """The NLP of K pieces (:class:`planner.nlp.PieceLayout`): each piece's terms are those
+    of one curve in its own duration T_k; the last constraint row is T_f = sum T_k, bounded
+    by the solve's ``lbg``/``ubg`` (:class:`planner.nlp.Nlp`). The speed floor is a speed
+    here: ``w_min`` in m/s, with Z' = s W as for one curve, so that the floor ramps from
+    zero at a rest end."""
+    began = time.perf_counter()
+    params = shape.parameters
+    x = ca.SX.sym("x", shape.piecewise.size)
+    p = ca.SX.sym("p", params.size)
+    durations = [x[k] for k in shape.piecewise.durations]
+    objective = params.get(p, "w_time") * sum(durations)
+    constraints: list[Any] = []
+    stacked = []
+    for k, pts in enumerate(piece_points(shape, x, p)):
+        points = ca.horzcat(*pts).T  # (n + 1, 2)
+        stacked.append(points)
+        rest = (k == 0 and shape.rest_start, k == shape.pieces - 1 and shape.rest_end)
+        curve = _Hodograph(shape, points, rest)
+        speed_integral, turn_integral = _effort(shape, points, curve)
+        objective += (speed_integral + params.get(p, "w_omega") * turn_integral) / durations[k]
+        constraints += _disc_rows(shape, p, points, range(k * shape.slots, (k + 1) * shape.slots))
+        constraints += _limit_rows(shape, durations[k], p, curve)
+        if shape.speed_floor:  # |W(tau_j)| >= w_min T_k: the piece's speed ramps, never stops
+            _, _, norm2, _, _ = curve.along(sample_times(shape))
+            constraints.append(norm2 - (params.get(p, "w_min") * durations[k]) ** 2)
+    constraints.append(sum(durations))
+    g = ca.vertcat(*constraints)
+    options = {**IPOPT_OPTIONS, **(WARM_OPTIONS if shape.warm else {})}
+    solver = ca.nlpsol("pieces", "ipopt", {"x": x, "p": p, "f": objective, "g": g}, options)
+    points_fn = ca.Function("points", [x, p], [ca.vertcat(*stacked)])
+    return CompiledSolver(shape, solver, points_fn, int(g.shape[0]), time.perf_counter() - began)
+
+
 class _Hodograph:
     """Z' = s W with W a Bezier curve (see the module docstring), evaluated symbolically."""
 
-    def __init__(self, shape: SolverShape, points: Any) -> None:
-        self.w_points = ca.mtimes(ca.DM(reduced_hodograph_matrix(shape)), points)
+    def __init__(
+        self, shape: SolverShape, points: Any, rest: tuple[bool, bool] | None = None
+    ) -> None:
+        rest_start, rest_end = (shape.rest_start, shape.rest_end) if rest is None else rest
+        matrix = hodograph_matrix(shape.degree, rest_start, rest_end)
+        self.w_points = ca.mtimes(ca.DM(matrix), points)
         self.w_deg = self.w_points.shape[0] - 1
         self.dw_points = (
             ca.mtimes(ca.DM(bezier.derivative_matrix(self.w_deg)), self.w_points)
             if self.w_deg > 0
             else ca.DM.zeros(1, 2)
         )
-        self.r0, self.r1 = int(shape.rest_start), int(shape.rest_end)
+        self.r0, self.r1 = int(rest_start), int(rest_end)
 
     def along(self, tau: FloatArray) -> tuple[Any, Any, Any, FloatArray, FloatArray]:
         """W, W', |W|^2 at tau, plus s(tau) and s'(tau)."""
@@ -177,6 +218,15 @@ def _cost(shape: SolverShape, x: Any, p: Any, points: Any, curve: _Hodograph) ->
     Omega = (W x W') / |W|^2, is rational: graded Gauss.
     """
     params = shape.parameters
+    speed_integral, turn_integral = _effort(shape, points, curve)
+    final_time = x[shape.decision.final_time]
+    return (speed_integral + params.get(p, "w_omega") * turn_integral) / final_time + params.get(
+        p, "w_time"
+    ) * final_time
+
+
+def _effort(shape: SolverShape, points: Any, curve: _Hodograph) -> tuple[Any, Any]:
+    """(int |Z'|^2 dtau, int Omega^2 dtau) of one curve: see :func:`_cost`."""
     n = shape.degree
     hodograph = ca.mtimes(ca.DM(bezier.derivative_matrix(n)), points)
     speed_integral = ca.sum1(
@@ -187,11 +237,7 @@ def _cost(shape: SolverShape, x: Any, p: Any, points: Any, curve: _Hodograph) ->
     )
     w, dw, norm2, _, _ = curve.along(np.asarray(nodes))
     cross = w[:, 0] * dw[:, 1] - w[:, 1] * dw[:, 0]
-    turn_integral = ca.dot(ca.DM(weights), cross**2 / norm2**2)
-    final_time = x[shape.decision.final_time]
-    return (speed_integral + params.get(p, "w_omega") * turn_integral) / final_time + params.get(
-        p, "w_time"
-    ) * final_time
+    return speed_integral, ca.dot(ca.DM(weights), cross**2 / norm2**2)
 
 
 def _safeguard_rows(shape: SolverShape, p: Any, curve: _Hodograph) -> list[Any]:
@@ -213,11 +259,11 @@ def _safeguard_rows(shape: SolverShape, p: Any, curve: _Hodograph) -> list[Any]:
     ]
 
 
-def _disc_rows(shape: SolverShape, p: Any, points: Any) -> list[Any]:
-    """|Z(tau_j) - c|^2 - R^2 >= 0 at each slot's sample times; an inactive slot
-    (flag 0) becomes the constant row 1 >= 0."""
+def _disc_rows(shape: SolverShape, p: Any, points: Any, slots: range | None = None) -> list[Any]:
+    """|Z(tau_j) - c|^2 - R^2 >= 0 at each slot's sample times (all slots, or ``slots``);
+    an inactive slot (flag 0) becomes the constant row 1 >= 0."""
     rows = []
-    for i in range(shape.slots):
+    for i in range(shape.slots) if slots is None else slots:
         cx, cy, radius, active, times = shape.parameters.slot(p, i)
         z = ca.mtimes(bernstein(shape.degree, times), points)
         clearance2 = (z[:, 0] - cx) ** 2 + (z[:, 1] - cy) ** 2 - radius**2
@@ -225,13 +271,13 @@ def _disc_rows(shape: SolverShape, p: Any, points: Any) -> list[Any]:
     return rows
 
 
-def _limit_rows(shape: SolverShape, x: Any, p: Any, curve: _Hodograph) -> list[Any]:
-    """The limits at the samples and at both ends, each multiplied out by T (or T^2)."""
+def _limit_rows(shape: SolverShape, final_time: Any, p: Any, curve: _Hodograph) -> list[Any]:
+    """The limits at the samples and at both ends of a curve of duration ``final_time``,
+    each multiplied out by T (or T^2)."""
     has_v, has_omega, has_a, has_wheel = shape.limits
     if not any(shape.limits):
         return []
     params = shape.parameters
-    final_time = x[shape.decision.final_time]
     tau_all = np.concatenate([[0.0], sample_times(shape), [1.0]])
     w, dw, norm2, s, ds = curve.along(tau_all)
     norm = ca.sqrt(norm2)
@@ -269,8 +315,8 @@ def solve(nlp: Nlp, x0: FloatArray, warm: Multipliers | None = None) -> SolveRes
         "p": nlp.params,
         "lbx": nlp.lbx,
         "ubx": nlp.ubx,
-        "lbg": 0.0,
-        "ubg": np.inf,
+        "lbg": 0.0 if nlp.lbg is None else nlp.lbg,
+        "ubg": np.inf if nlp.ubg is None else nlp.ubg,
     }
     if warm is not None and warm.constraints.size == compiled.constraint_count:
         kwargs["lam_x0"], kwargs["lam_g0"] = warm.bounds, warm.constraints

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from planner import bezier, fallback, guess, interior, newton, optimal
+from planner import bezier, fallback, guess, interior, newton, optimal, pieces
 from planner.cubic import plan_cubic
 from planner.curve import BezierCurve
 from planner.nlp import (
@@ -348,8 +348,26 @@ class SolverChain:
         return replace(solved, iterations=spent + solved.iterations)
 
 
+class _Routes:
+    """The graph's routes of :func:`planner.guess.iter_routes`, each computed when first
+    needed and kept, so that a peek at the first one costs no second search."""
+
+    def __init__(self, problem: Problem, turn_at_rest: bool) -> None:
+        self._source = guess.iter_routes(problem, turn_at_rest=turn_at_rest)
+        self._found: list[FloatArray] = []
+
+    def first(self) -> FloatArray | None:
+        return next(iter(self), None)
+
+    def __iter__(self) -> Iterator[FloatArray]:
+        yield from self._found
+        for route in self._source:
+            self._found.append(route)
+            yield route
+
+
 def _starting_points(
-    problem: Problem, base: SolverShape, warm_start: Plan | None, fast_paths: bool
+    problem: Problem, base: SolverShape, warm_start: Plan | None, routes: _Routes
 ) -> Iterator[Any]:
     """A compatible warm start first, then the graph's routes, each computed when needed."""
     previous = warm_start.warm if warm_start is not None else None
@@ -358,8 +376,7 @@ def _starting_points(
     ) == replace(base, quadrature_intervals=previous.shape.quadrature_intervals):
         yield previous
     found = False
-    turn_at_rest = fast_paths and has_fast_path(base)
-    for route in guess.iter_routes(problem, turn_at_rest=turn_at_rest):
+    for route in routes:
         found = True
         yield route
     if not found:  # walled off: a straight line still gives the solver somewhere to start
@@ -403,15 +420,21 @@ def plan_optimal(
     bounds = _bounds(problem, base)
     budget = Budget(problem.options.max_attempts, problem.options.max_wall_time)
     chain = SolverChain(fast_paths, newton_first=not guess.turns_at_rest(problem))
-    best: Plan | None = None
-    for guess_index, start in enumerate(_starting_points(problem, base, warm_start, fast_paths)):
-        if not budget.allows_solve():
+    routes = _Routes(problem, fast_paths and has_fast_path(base))
+    # Only a scene of many discs can have PIECES_FIRST of them near its route.
+    in_pieces = len(problem.obstacles) >= pieces.PIECES_FIRST and pieces.wanted_first(
+        problem, routes.first()
+    )
+    best = _in_pieces(problem, routes.first(), None, budget, cache) if in_pieces else None
+    for guess_index, start in enumerate(_starting_points(problem, base, warm_start, routes)):
+        if (best is not None and best.status == "optimal") or not budget.allows_solve():
             break
         attempt = _attempt_from(problem, base, start, *bounds)
         best = _follow(problem, attempt, guess_index, bounds, budget, cache, chain, best)
-        if best.status == "optimal":
-            break
     assert best is not None and best.solver is not None
+    if best.status not in ("optimal", "feasible") and not in_pieces and problem.obstacles:
+        best = _in_pieces(problem, routes.first(), best, budget, cache)
+    assert best is not None
     if best.status not in ("optimal", "feasible"):
         best = fallback.rescue(problem, best) or best
     if best.status in ("infeasible", "failed") and budget.spent() >= budget.max_wall_time:
@@ -425,6 +448,29 @@ def plan_optimal(
         build_time_ms=budget.build_ms,
     )
     return best
+
+
+def _in_pieces(
+    problem: Problem,
+    route: FloatArray | None,
+    best: Plan | None,
+    budget: Budget,
+    cache: SolverCache,
+) -> Plan | None:
+    """The better of ``best`` and a plan of pieces along the shortest ``route``
+    (:mod:`planner.pieces`), with ``max_attempts`` more solves in the budget; ``best``
+    where there is no route."""
+    if route is None:
+        return best
+    budget.max_solves += problem.options.max_attempts
+    made = pieces.plan_pieces(problem, route, cache, budget)
+    if made is None:
+        return best
+    if best is None or _RANK[made.status] < _RANK[best.status]:
+        return made
+    # Between two unsafe plans keep the one curve's: the fallback slows a single curve.
+    safe = made.status in ("optimal", "feasible")
+    return made if safe and made.status == best.status and made.cost < best.cost else best
 
 
 def _follow(

@@ -65,13 +65,27 @@ def place_windows(
     only : bool ndarray, shape (M,), optional
         Re-place only these discs and keep the others from ``previous``.
     """
-    m = len(problem.obstacles)
-    if m == 0:  # nothing to place: skip the curve's evaluation
+    centres = np.array([(d.x, d.y) for d in problem.obstacles]).reshape(-1, 2)
+    radii = np.asarray(problem.inflated_radii, dtype=float)
+    placed = disc_windows(centres, radii, points, count)
+    times, margins = placed.times, placed.margins
+    if previous is not None:
+        margins = np.maximum(margins, previous.margins)
+        if only is not None:
+            keep = ~np.asarray(only, dtype=bool)
+            times[keep], margins[keep] = previous.times[keep], previous.margins[keep]
+    return DiscWindows(times, margins)
+
+
+def disc_windows(
+    centres: FloatArray, radii: FloatArray, points: FloatArray, count: int
+) -> DiscWindows:
+    """The windows and initial margins of :func:`place_windows` for discs given as arrays:
+    ``centres`` (M, 2) and inflated ``radii`` (M,), in m."""
+    if radii.size == 0:  # nothing to place: skip the curve's evaluation
         return DiscWindows(np.zeros((0, count)), np.zeros(0))
     values = bezier.evaluate(points, _WINDOW_GRID, 1)
     z, speed = values[0], np.hypot(values[1][:, 0], values[1][:, 1])
-    centres = np.array([(d.x, d.y) for d in problem.obstacles])
-    radii = np.asarray(problem.inflated_radii, dtype=float)
     # Clearance of every grid point from every disc, (M, G).
     gap = np.hypot(z[:, 0] - centres[:, 0:1], z[:, 1] - centres[:, 1:2]) - radii[:, None]
     near = gap < np.maximum(0.5 * radii, 0.1)[:, None]
@@ -88,11 +102,6 @@ def place_windows(
     # the disc when (R + m)^2 >= R^2 + (l / 2)^2: m = sqrt(R^2 + l^2 / 4) - R, which is
     # l^2 / (8 R) for a large disc and l / 2 for a tiny one.
     margins = np.sqrt(radii**2 + chord**2 / 4) - radii
-    if previous is not None:
-        margins = np.maximum(margins, previous.margins)
-        if only is not None:
-            keep = ~np.asarray(only, dtype=bool)
-            times[keep], margins[keep] = previous.times[keep], previous.margins[keep]
     return DiscWindows(times, margins)
 
 

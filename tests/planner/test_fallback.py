@@ -15,7 +15,9 @@ from planner import Problem, RolloutRequest, plan, rollout
 from planner.fallback import ALONG_ROUTE, SLOWED
 
 ROOT = Path(__file__).resolve().parents[2]
-#: A 20 m corridor whose discs the single-curve NLP does not get past with the defaults.
+#: A 20 m corridor whose discs the single-curve NLP does not get past with the defaults
+#: (issue 13). Pieces get past them (tests/planner/test_pieces.py); with one solve each way,
+#: neither one curve nor pieces do, and the route fallback decides.
 CLUTTERED = {
     "start": {"x": 0, "y": 5, "theta": 0},
     "goal": {"x": 20, "y": 5, "theta": 0},
@@ -27,6 +29,7 @@ CLUTTERED = {
         {"x": 8.471, "y": 5.54, "radius": 0.836},
     ],
     "robot_radius": 0.1,
+    "options": {"max_attempts": 1},
 }
 
 

@@ -1,0 +1,456 @@
+"""Plans of several Bezier pieces joined C2, for routes one curve cannot follow.
+
+One curve of degree n has n - 5 free control points: on a long cluttered route it cannot
+bend round every disc, and the single-curve NLP fails there (issue 13). This planner splits
+the route into K pieces of degree :data:`PIECE_DEGREE`, joined with continuous position,
+velocity and acceleration (:class:`planner.nlp.PieceLayout`), and solves the same NLP,
+piece by piece in the same terms (:func:`planner.optimal._build_pieces`):
+
+.. math::
+    \\min \\sum_k \\frac{1}{T_k} \\int_0^1 (|Z_k'|^2 + w_\\omega \\Omega_k^2) d\\tau
+        + w_T \\sum_k T_k
+
+with each piece's discs imposed at its own sample windows and the final time
+:math:`T_f = \\sum_k T_k` within its bounds.
+
+The loop follows the single-curve planner's (:mod:`planner.planning`): fit the route,
+solve, judge every piece independently of the solver (:func:`planner.result.assess_phases`),
+and where a piece's certified clearance from a disc is negative, give the piece that disc or
+widen its margin, and solve again from the last solution.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner import bezier, clearance, guess
+from planner.curve import BezierCurve
+from planner.nlp import (
+    PROBLEM_PARAMETER_SIZE,
+    Nlp,
+    SolveResult,
+    SolverShape,
+    piece_points,
+    slots_for,
+)
+from planner.optimal import SolverCache, solve
+from planner.phases import Drive, Phases
+from planner.problem import Problem
+from planner.result import Plan, SolverStats, plan_of_phases, solver_status
+from planner.windows import disc_windows
+
+if TYPE_CHECKING:
+    from planner.planning import Budget
+
+FloatArray = NDArray[np.float64]
+
+#: Degree of each piece: two free control points between the three at each join.
+PIECE_DEGREE = 7
+#: Piece counts with solvers of their own (a route takes the smallest that fits).
+PIECE_COUNTS: tuple[int, ...] = (2, 3, 4, 5, 6, 8, 10, 12, 16)
+#: Discs a piece can bend round, about; the route's discs set the piece count.
+DISCS_PER_PIECE = 3
+#: Discs near the route from which pieces are tried before one curve.
+PIECES_FIRST = 10
+#: Samples per disc and piece, limit samples and Gauss intervals per piece.
+PIECE_DISC_SAMPLES, PIECE_LIMIT_SAMPLES, PIECE_QUADRATURE = 8, 12, 8
+#: The speed floor of the pieces, as a share of the guess's mean speed.
+SPEED_FLOOR = 0.2
+#: Refinements of one route's solve, at most.
+MAX_REFINEMENTS = 6
+
+
+@dataclass
+class PieceSlots:
+    """Which discs each piece keeps clear of, where, and with what margin.
+
+    Attributes
+    ----------
+    discs : list of ndarray of int
+        Per piece, the indices of the problem's discs it is given.
+    times : list of ndarray, shape (len(discs[k]), PIECE_DISC_SAMPLES)
+        Their sample times in the piece's normalised time.
+    margins : list of ndarray, shape (len(discs[k]),)
+        Extra radius per disc and piece, m.
+    """
+
+    discs: list[FloatArray]
+    times: list[FloatArray]
+    margins: list[FloatArray]
+
+    @property
+    def per_piece(self) -> int:
+        return max((len(d) for d in self.discs), default=0)
+
+
+def near_discs(problem: Problem, route: FloatArray) -> int:
+    """How many discs the route passes closer than their own (inflated) radius."""
+    centres, radii = _discs(problem)
+    if radii.size == 0:
+        return 0
+    dense = _resample(route, max(64, int(8 * len(route))))
+    gap = np.hypot(dense[:, None, 0] - centres[:, 0], dense[:, None, 1] - centres[:, 1])
+    return int(np.sum((gap - radii).min(axis=0) < radii))
+
+
+def piece_count(problem: Problem, route: FloatArray) -> int:
+    """K from the scene: one piece per :data:`DISCS_PER_PIECE` discs near the route
+    (:func:`near_discs`), at least two."""
+    wanted = max(2, math.ceil(near_discs(problem, route) / DISCS_PER_PIECE))
+    return next((k for k in PIECE_COUNTS if k >= wanted), PIECE_COUNTS[-1])
+
+
+def wanted_first(problem: Problem, route: FloatArray | None) -> bool:
+    """Whether the route passes so many discs (:data:`PIECES_FIRST`) that pieces are tried
+    before one curve: a degree-11 curve rarely bends round more (docs/tuning.md). False
+    where there is no route."""
+    return route is not None and near_discs(problem, route) >= PIECES_FIRST
+
+
+def _discs(problem: Problem) -> tuple[FloatArray, FloatArray]:
+    centres = np.array([(d.x, d.y) for d in problem.obstacles], dtype=float).reshape(-1, 2)
+    return centres, np.asarray(problem.inflated_radii, dtype=float)
+
+
+def _resample(route: FloatArray, count: int) -> FloatArray:
+    """``count`` points evenly spaced in arc length along a polyline."""
+    steps = np.linalg.norm(np.diff(route, axis=0), axis=1)
+    along = np.concatenate([[0.0], np.cumsum(steps)])
+    at = np.linspace(0.0, along[-1], count)
+    return np.column_stack([np.interp(at, along, route[:, 0]), np.interp(at, along, route[:, 1])])
+
+
+def piece_shape(problem: Problem, pieces: int, slots: int) -> SolverShape:
+    """The solver shape of a plan of ``pieces`` pieces with ``slots`` disc slots each."""
+    return SolverShape(
+        degree=PIECE_DEGREE,
+        slots=slots_for(slots),
+        constraint_samples=PIECE_LIMIT_SAMPLES,
+        disc_samples=PIECE_DISC_SAMPLES,
+        quadrature_intervals=PIECE_QUADRATURE,
+        rest_start=problem.start.v == 0.0,
+        rest_end=problem.goal.v == 0.0,
+        limits=problem.limits.active(),
+        speed_floor=True,
+        pieces=pieces,
+    )
+
+
+def _time_law(tau: FloatArray, rest_start: bool, rest_end: bool) -> FloatArray:
+    """Arc-length fraction u(tau) of the guess: 3 tau^2 - 2 tau^3 from rest to rest, and so
+    on (as :func:`planner.planning._fit`)."""
+    if rest_start and rest_end:
+        return 3 * tau**2 - 2 * tau**3
+    if rest_start:
+        return tau**2
+    if rest_end:
+        return 1 - (1 - tau) ** 2
+    return tau
+
+
+def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: float) -> FloatArray:
+    """Decision vector whose pieces follow ``route``, each 1/K of ``final_time``, by least
+    squares on everything but the durations (the control points are affine in it)."""
+    layout = shape.piecewise
+    e_start = np.array([math.cos(problem.start.theta), math.sin(problem.start.theta)])
+    e_goal = np.array([math.cos(problem.goal.theta), math.sin(problem.goal.theta)])
+    local = np.linspace(0.0, 1.0, 4 * shape.degree + 1)
+    basis = bezier.basis_matrix(shape.degree, local)
+    global_tau = (np.arange(shape.pieces)[:, None] + local) / shape.pieces
+    law = _time_law(global_tau, shape.rest_start, shape.rest_end)
+    target = guess.smooth_path(route, e_start, e_goal, law.ravel()).reshape(shape.pieces, -1, 2)
+    p = problem_vector(problem)
+    base = np.zeros(layout.size)
+    base[list(layout.durations)] = final_time / shape.pieces
+    columns = [_curves(shape, base, p, basis)]
+    for k in range(shape.pieces, layout.size):
+        unit = base.copy()
+        unit[k] = 1.0
+        columns.append(_curves(shape, unit, p, basis) - columns[0])
+    offset = columns[0]
+    matrix = np.stack(columns[1:], axis=-1).reshape(-1, layout.size - shape.pieces)
+    x = base.copy()
+    x[shape.pieces :], *_ = np.linalg.lstsq(matrix, (target - offset).ravel(), rcond=None)
+    for k in layout.mu:
+        x[k] = max(x[k], 2.0 * mu_floor(problem, shape, route))
+    return x
+
+
+def _curves(shape: SolverShape, x: FloatArray, p: FloatArray, basis: FloatArray) -> FloatArray:
+    """Every piece sampled on the fit grid, shape (K, samples, 2)."""
+    pieces = piece_points(shape, x, p)
+    return np.stack([basis @ np.stack(np.broadcast_arrays(*pts)) for pts in pieces])
+
+
+def mu_floor(problem: Problem, shape: SolverShape, route: FloatArray) -> float:
+    """Lower bound of mu at a rest end, as for one curve with the first piece's share of
+    the route (see :func:`planner.planning._mu_min`)."""
+    n = shape.degree
+    return 0.5 * guess.path_length(route) / shape.pieces / (n * (n - 1))
+
+
+def problem_vector(problem: Problem) -> FloatArray:
+    """The problem-wide part of the parameter vector (:func:`planner.planning`)."""
+    from planner.planning import _problem_parameters  # the one place it is built
+
+    return _problem_parameters(problem)
+
+
+def points_of(shape: SolverShape, x: FloatArray, p: FloatArray) -> list[FloatArray]:
+    """Control points (n + 1, 2) of every piece."""
+    return [np.stack(np.broadcast_arrays(*pts)).astype(float) for pts in piece_points(shape, x, p)]
+
+
+def place_slots(problem: Problem, pieces: list[FloatArray]) -> PieceSlots:
+    """Give each piece the discs its curve passes within reach of, with sample windows.
+
+    The reach is generous, a disc's radius or a fifth of the piece's length, because the
+    solve moves the curve; a disc a piece crosses later is added by :func:`refine_slots`.
+    """
+    centres, radii = _discs(problem)
+    discs, times, margins = [], [], []
+    for points in pieces:
+        z = bezier.evaluate(points, np.linspace(0.0, 1.0, 201))[0]
+        length = float(np.sum(np.linalg.norm(np.diff(z, axis=0), axis=1)))
+        gap = (
+            (np.hypot(z[:, None, 0] - centres[:, 0], z[:, None, 1] - centres[:, 1]) - radii).min(
+                axis=0
+            )
+            if radii.size
+            else np.zeros(0)
+        )
+        chosen = np.flatnonzero(gap < np.maximum(radii, 0.2 * length))
+        windows = disc_windows(centres[chosen], radii[chosen], points, PIECE_DISC_SAMPLES)
+        discs.append(chosen)
+        times.append(windows.times)
+        margins.append(windows.margins)
+    return PieceSlots(discs, times, margins)
+
+
+def parameters(problem: Problem, shape: SolverShape, line: _Line) -> FloatArray:
+    """The solver's parameter vector: the problem (limits tightened by the line's
+    ``limit_scale``, the speed floor a share of the guess's mean speed), then each piece's
+    slots; unused slots are switched off."""
+    slots, limit_scale = line.slots, line.limit_scale
+    fixed = problem_vector(problem)
+    layout = shape.parameters
+    fixed[layout.index("w_min")] = SPEED_FLOOR * line.mean_speed
+    for name, scale in limit_scale.items():
+        fixed[layout.index(name)] *= scale
+    per_piece, count = shape.slots, shape.slots * shape.pieces
+    all_centres, all_radii = _discs(problem)
+    centres, radii = np.zeros((count, 2)), np.ones(count)
+    times = np.tile(np.linspace(0.0, 1.0, shape.disc_samples), (count, 1))
+    active = np.zeros(count, dtype=bool)
+    for k, chosen in enumerate(slots.discs):
+        at = slice(k * per_piece, k * per_piece + len(chosen))
+        centres[at], times[at] = all_centres[chosen], slots.times[k]
+        radii[at] = all_radii[chosen] + slots.margins[k]
+        active[at] = True
+    p = layout.pack(fixed, centres, radii, times)
+    table = p[PROBLEM_PARAMETER_SIZE:].reshape(count, layout.slot_size)
+    table[~active, 0:4] = 0.0
+    return p
+
+
+def bounds(
+    problem: Problem, shape: SolverShape, route: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """(lbx, ubx): every duration positive, mu above its floor."""
+    layout = shape.piecewise
+    lo, hi = _time_bounds(problem)
+    lbx, ubx = np.full(layout.size, -np.inf), np.full(layout.size, np.inf)
+    lbx[: shape.pieces], ubx[: shape.pieces] = MIN_DURATION * lo / shape.pieces, hi
+    for k in layout.mu:
+        lbx[k] = mu_floor(problem, shape, route)
+    return lbx, ubx
+
+
+def _time_bounds(problem: Problem) -> tuple[float, float]:
+    if problem.final_time is not None:
+        return problem.final_time, problem.final_time
+    return problem.final_time_bounds
+
+
+#: Shortest piece, as a share of the shortest final time over K.
+MIN_DURATION = 1e-3
+
+
+@dataclass
+class _Line:
+    """One route's line of solves: the shape, the last solution, the slots and limits."""
+
+    route: FloatArray
+    shape: SolverShape
+    x: FloatArray
+    slots: PieceSlots
+    mean_speed: float
+    limit_scale: dict[str, float] = field(default_factory=dict)
+    refinements: int = 0
+
+
+def plan_pieces(
+    problem: Problem, route: FloatArray, cache: SolverCache, budget: Budget
+) -> Plan | None:
+    """The best plan of pieces along ``route`` (K, 2) within the budget (see the module
+    docstring); None if the budget allows no solve."""
+    line = start_line(problem, route)
+    best: Plan | None = None
+    while budget.allows_solve() and line.refinements <= MAX_REFINEMENTS:
+        solved, params = _solve(problem, line, cache, budget)
+        plan, points = judge(problem, line.shape, solved, params, budget, line)
+        if best is None or _rank(plan) < _rank(best):
+            best = plan
+        if plan.status == "optimal" or not refine(problem, line, plan, points):
+            break
+        if solved.converged:  # a solve that broke down restarts from the last good point
+            line.x = solved.x
+        line.refinements += 1
+    return best
+
+
+def start_line(problem: Problem, route: FloatArray) -> _Line:
+    """The fitted guess of a route, its piece count and its first slots."""
+    pieces = piece_count(problem, route)
+    shape = piece_shape(problem, pieces, 1)
+    length = guess.path_length(route)
+    lo, hi = _time_bounds(problem)
+    w_time = problem.weights.time
+    final_time = hi if w_time <= 0 else math.sqrt(1.2 * length**2 / w_time)
+    final_time = min(max(final_time, lo), hi)
+    x = fit(problem, shape, route, final_time)
+    slots = place_slots(problem, points_of(shape, x, problem_vector(problem)))
+    # A slot to spare, so that a disc added by refinement rarely needs a solver of its own.
+    shape = piece_shape(problem, pieces, slots.per_piece + 1)
+    return _Line(route, shape, x, slots, length / final_time)
+
+
+def _solve(
+    problem: Problem, line: _Line, cache: SolverCache, budget: Budget
+) -> tuple[SolveResult, FloatArray]:
+    params = parameters(problem, line.shape, line)
+    lbx, ubx = bounds(problem, line.shape, line.route)
+    with cache.lease(line.shape) as compiled:
+        if compiled.leases == 1:  # built for this call
+            budget.build_ms += 1e3 * compiled.build_time
+        lbg, ubg = np.zeros(compiled.constraint_count), np.full(compiled.constraint_count, np.inf)
+        lbg[-1], ubg[-1] = _time_bounds(problem)  # the last row is T_f = sum T_k
+        nlp = Nlp(compiled, params, lbx, ubx, lbg, ubg)
+        solved = solve(nlp, np.clip(line.x, lbx, ubx), None)
+    budget.charge(solved)
+    return solved, params
+
+
+_RANKS = {"optimal": 0, "feasible": 1, "timeout": 2, "infeasible": 3, "failed": 4}
+
+
+def _rank(plan: Plan) -> tuple[int, float]:
+    return _RANKS[plan.status], plan.cost
+
+
+def judge(
+    problem: Problem,
+    shape: SolverShape,
+    solved: SolveResult,
+    params: FloatArray,
+    budget: Budget,
+    line: _Line,
+) -> tuple[Plan, list[FloatArray]]:
+    """The plan of one solve, judged independently of the solver, and its pieces' points."""
+    points = points_of(shape, solved.x, params)
+    items, clock = [], 0.0
+    for k, pts in enumerate(points):
+        duration = float(solved.x[k])
+        items.append(Drive(clock, BezierCurve(pts, duration)))
+        clock += duration
+    stats = SolverStats(
+        iterations=budget.iterations,
+        wall_time_ms=0.0,
+        return_status=solved.status,
+        solves=budget.solves,
+        objective=float(solved.f) if np.isfinite(solved.f) else None,
+        build_time_ms=budget.build_ms,
+    )
+    options = {
+        **vars(problem.options),
+        "pieces": shape.pieces,
+        "piece_degree": shape.degree,
+        "limit_scale": dict(line.limit_scale),
+    }
+    plan = plan_of_phases(problem, "optimal", Phases(tuple(items)), None, stats, options)
+    plan.status = solver_status(solved.status, solved.converged, plan.assessment)
+    accurate = plan.cost
+    gap = abs(stats.objective - accurate) if stats.objective is not None else math.inf
+    if plan.status == "optimal" and gap > OBJECTIVE_GAP * max(abs(accurate), 1e-9):
+        plan.status = "feasible"  # constraints hold, but the optimum was of a wrong cost
+    return plan, points
+
+
+#: As :data:`planner.planning.OBJECTIVE_GAP`: the solver's objective against the accurate
+#: cost, relative.
+OBJECTIVE_GAP = 1e-4
+
+
+def refine(problem: Problem, line: _Line, plan: Plan, points: list[FloatArray]) -> bool:
+    """Change the line for its next solve; False if nothing can be changed.
+
+    A piece that crosses a disc it was not given gets it; one that crosses a disc it has
+    gets that disc's window moved to the crossing, or its margin grown by 1.5 times the
+    deficit where the crossing lies inside the window. A limit exceeded is tightened by 1.5
+    times its excess. The quadrature nodes double where the solver's objective was not the
+    accurate cost.
+    """
+    changed = _refine_discs(problem, line, points)
+    for v in plan.assessment.violations:
+        if v.constraint.startswith("limits."):
+            name = v.constraint.split(".", 1)[1]
+            bound = getattr(problem.limits, name)
+            if bound:
+                scale = line.limit_scale.get(name, 1.0)
+                line.limit_scale[name] = max(0.5 * scale, scale * (1 - 1.5 * v.amount / bound))
+                changed = True
+    if plan.status == "feasible" and not plan.assessment.violations:
+        line.shape = replace(line.shape, quadrature_intervals=2 * line.shape.quadrature_intervals)
+        changed = True
+    if line.slots.per_piece > line.shape.slots:
+        line.shape = replace(line.shape, slots=slots_for(line.slots.per_piece + 1))
+    return changed
+
+
+def _refine_discs(problem: Problem, line: _Line, points: list[FloatArray]) -> bool:
+    """The disc part of :func:`refine`, piece by piece."""
+    centres, radii = _discs(problem)
+    changed = False
+    slots = line.slots
+    for k, pts in enumerate(points):
+        bound = clearance.certified_clearance(pts, centres, radii, 1e-5, enough=0.0)
+        for i in np.flatnonzero(bound < 0.0):
+            deficit = float(-bound[i])
+            where = np.flatnonzero(slots.discs[k] == i)
+            placed = disc_windows(centres[i : i + 1], radii[i : i + 1], pts, PIECE_DISC_SAMPLES)
+            if where.size == 0:
+                slots.discs[k] = np.append(slots.discs[k], i)
+                slots.times[k] = np.vstack([slots.times[k], placed.times])
+                slots.margins[k] = np.append(slots.margins[k], placed.margins)
+            else:
+                j = int(where[0])
+                window = slots.times[k][j]
+                worst = _closest_time(pts, centres[i])
+                if window[0] <= worst <= window[-1]:
+                    slots.margins[k][j] += 1.5 * deficit + 1e-6
+                else:
+                    slots.times[k][j] = placed.times[0]
+                    slots.margins[k][j] = max(slots.margins[k][j], placed.margins[0])
+            changed = True
+    return changed
+
+
+def _closest_time(points: FloatArray, centre: FloatArray) -> float:
+    grid = np.linspace(0.0, 1.0, 2001)
+    z = bezier.evaluate(points, grid)[0]
+    return float(grid[int(np.argmin(np.hypot(z[:, 0] - centre[0], z[:, 1] - centre[1])))])

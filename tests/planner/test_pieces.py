@@ -1,0 +1,145 @@
+"""Plans of several Bezier pieces joined C2 (planner.pieces, PieceLayout, the pieces' NLP)."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks.scenes import long_field
+from planner import Problem, bezier, guess, pieces, plan
+from planner.nlp import PieceLayout, piece_points
+from planner.optimal import SolverCache, build
+from planner.phases import Drive
+from planner.planning import Budget
+
+MOVING = {
+    "start": {"x": 0.0, "y": 0.0, "theta": 0.4, "v": 0.6},
+    "goal": {"x": 9.0, "y": 1.0, "theta": -0.3, "v": 0.5},
+    "obstacles": [{"x": 3.0, "y": 0.6, "radius": 0.5}, {"x": 6.0, "y": 0.2, "radius": 0.6}],
+}
+
+
+@pytest.mark.parametrize("rest", [(True, True), (False, True), (True, False), (False, False)])
+@pytest.mark.parametrize("count", [2, 3, 6])
+def test_layout_covers_every_index_once(rest: tuple[bool, bool], count: int) -> None:
+    layout = PieceLayout(7, count, *rest)
+    used: list[int] = [*layout.durations, *layout.mu]
+    for j in range(count - 1):
+        for part in layout.join(j):
+            used += list(range(part.start, part.stop))
+    for k in range(count):
+        for i in layout.free_points(k):
+            where = layout.point(k, i)
+            used += list(range(where.start, where.stop))
+    assert sorted(used) == list(range(layout.size))
+
+
+def _random_decision(shape, rng: np.random.Generator) -> np.ndarray:  # type: ignore[no-untyped-def]
+    x = rng.normal(size=shape.piecewise.size)
+    x[: shape.pieces] = rng.uniform(0.5, 3.0, shape.pieces)
+    return x
+
+
+@pytest.mark.parametrize("scene", [long_field(20.0, 20, 1), MOVING])
+def test_joins_are_c2_in_time(scene: dict) -> None:
+    """Position, velocity dz/dt and acceleration d2z/dt2 agree on both sides of each join,
+    computed from each piece's own Bezier derivatives over its own duration."""
+    problem = Problem.from_dict(scene)
+    shape = pieces.piece_shape(problem, 4, 2)
+    rng = np.random.default_rng(3)
+    x = _random_decision(shape, rng)
+    p = pieces.problem_vector(problem)
+    pts = pieces.points_of(shape, x, p)
+    for k in range(shape.pieces - 1):
+        end = bezier.evaluate(pts[k], [1.0], 2)[:, 0]
+        begin = bezier.evaluate(pts[k + 1], [0.0], 2)[:, 0]
+        for order in range(3):
+            np.testing.assert_allclose(
+                end[order] / x[k] ** order, begin[order] / x[k + 1] ** order, atol=1e-10
+            )
+    # The plan's own ends: position, and the start speed along the start heading.
+    s = problem.start
+    start = bezier.evaluate(pts[0], [0.0], 1)[:, 0]
+    np.testing.assert_allclose(start[0], [s.x, s.y], atol=1e-12)
+    np.testing.assert_allclose(
+        start[1] / x[0], [s.v * math.cos(s.theta), s.v * math.sin(s.theta)], atol=1e-12
+    )
+
+
+def test_casadi_points_are_the_numpy_points() -> None:
+    problem = Problem.from_dict(MOVING)
+    shape = pieces.piece_shape(problem, 3, 2)
+    compiled = build(shape)
+    x = _random_decision(shape, np.random.default_rng(5))
+    p = pieces.problem_vector(problem)
+    full_p = np.concatenate([p, np.zeros(shape.parameters.size - p.size)])
+    symbolic = np.asarray(compiled.points(x, full_p), dtype=float)
+    numeric = np.vstack(pieces.points_of(shape, x, full_p))
+    np.testing.assert_allclose(symbolic, numeric, atol=1e-12)
+    assert len(piece_points(shape, x, full_p)) == 3
+
+
+@functools.cache
+def _pieces_plan(scene_key: str):  # type: ignore[no-untyped-def]
+    scene = {"long": long_field(20.0, 20, 1), "moving": MOVING}[scene_key]
+    problem = Problem.from_dict(scene)
+    route = next(guess.iter_routes(problem))
+    return problem, pieces.plan_pieces(problem, route, SolverCache(), Budget(8, 600.0))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene_key", ["long", "moving"])
+def test_plan_of_pieces_is_safe_and_its_cost_is_its_own(scene_key: str) -> None:
+    """An optimal plan of pieces: every disc cleared on a dense grid of every piece, the ends
+    met, the solver's objective the accurate cost, and T_f the sum of the durations."""
+    problem, made = _pieces_plan(scene_key)
+    assert made is not None and made.status == "optimal"
+    drives = made.phases.drives
+    assert len(drives) >= 2 and made.curve is None
+    assert made.phases.final_time == pytest.approx(sum(d.duration for d in drives), rel=1e-12)
+    centres = np.array([(d.x, d.y) for d in problem.obstacles])
+    radii = np.asarray(problem.inflated_radii)
+    for drive in drives:
+        z = bezier.evaluate(drive.curve.bezier_points(), np.linspace(0, 1, 4001))[0]
+        gap = np.hypot(z[:, None, 0] - centres[:, 0], z[:, None, 1] - centres[:, 1]) - radii
+        assert gap.min() >= -1e-9
+    assert made.assessment.certified_lower_bound >= 0.0
+    assert made.solver.objective == pytest.approx(made.cost, rel=1e-4)
+    traj = made.phases.sample(np.array([0.0, made.phases.final_time]))
+    assert traj.x[-1] == pytest.approx(problem.goal.x, abs=1e-9)
+    assert traj.theta[-1] == pytest.approx(problem.goal.theta, abs=1e-6)
+    assert traj.v[0] == pytest.approx(problem.start.v, abs=1e-9)
+
+
+@pytest.mark.slow
+def test_pieces_rescue_a_field_one_curve_cannot_follow() -> None:
+    """A 30 m field of 64 discs where one curve finds no safe plan (the planner used to
+    return the polyline fallback, stopping at each corner): the plan is now of pieces,
+    optimal, certified, and cheaper than the route fallback."""
+    problem = Problem.from_dict(long_field(30.0, 64, 0))
+    made = plan(problem)
+    assert made.status == "optimal", made.options
+    assert made.options["pieces"] >= 2 and "fallback" not in made.options
+    assert all(isinstance(p, Drive) for p in made.phases.items)
+    assert made.assessment.certified_lower_bound >= 0.0
+    from planner.fallback import along_route
+
+    route_plan = along_route(problem, made)
+    assert route_plan is not None and made.cost < route_plan.cost
+
+
+@pytest.mark.slow
+def test_the_issues_corridor_is_optimal_with_the_default_options() -> None:
+    """Issue 13's corridor: infeasible with the defaults for one curve (optimal at 40.857
+    only with 20 attempts); in pieces it is optimal with the defaults, within 3% of that
+    cost, and certified."""
+    from tests.planner.test_fallback import CLUTTERED
+
+    data = {key: value for key, value in CLUTTERED.items() if key != "options"}
+    made = plan(Problem.from_dict(data))
+    assert made.status == "optimal" and made.options["pieces"] >= 2
+    assert made.assessment.certified_lower_bound >= 0.0
+    assert made.cost <= 1.03 * 40.857
