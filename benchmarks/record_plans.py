@@ -70,7 +70,10 @@ def compare(before: dict[str, Any], after: dict[str, Any]) -> tuple[float, list[
             moved.append(f"{name}: {old['status']} -> {new['status']}")
         worst = max(worst, abs(old["cost"] - new["cost"]))
         worst = max(worst, abs(old["final_time"] - new["final_time"]))
-        if old["points"] is not None:
+        if old["points"] is None or new["points"] is None:
+            if old["points"] != new["points"]:
+                moved.append(f"{name}: one curve <-> phases, cost {old['cost']} -> {new['cost']}")
+        else:
             for p, q in zip(old["points"], new["points"], strict=True):
                 worst = max(worst, abs(p[0] - q[0]), abs(p[1] - q[1]))
     return worst, moved

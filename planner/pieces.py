@@ -59,6 +59,8 @@ DISCS_PER_PIECE = 3
 PIECES_FIRST = 10
 #: Samples per disc and piece, limit samples and Gauss intervals per piece.
 PIECE_DISC_SAMPLES, PIECE_LIMIT_SAMPLES, PIECE_QUADRATURE = 8, 12, 8
+#: A piece is given the discs within twice their radius or this share of its length.
+REACH = 0.35
 #: The speed floor of the pieces, as a share of the guess's mean speed.
 SPEED_FLOOR = 0.2
 #: Refinements of one route's solve, at most.
@@ -209,7 +211,7 @@ def points_of(shape: SolverShape, x: FloatArray, p: FloatArray) -> list[FloatArr
 def place_slots(problem: Problem, pieces: list[FloatArray]) -> PieceSlots:
     """Give each piece the discs its curve passes within reach of, with sample windows.
 
-    The reach is generous, a disc's radius or a fifth of the piece's length, because the
+    The reach is generous (:data:`REACH`), because the
     solve moves the curve; a disc a piece crosses later is added by :func:`refine_slots`.
     """
     centres, radii = _discs(problem)
@@ -224,7 +226,7 @@ def place_slots(problem: Problem, pieces: list[FloatArray]) -> PieceSlots:
             if radii.size
             else np.zeros(0)
         )
-        chosen = np.flatnonzero(gap < np.maximum(radii, 0.2 * length))
+        chosen = np.flatnonzero(gap < np.maximum(2.0 * radii, REACH * length))
         windows = disc_windows(centres[chosen], radii[chosen], points, PIECE_DISC_SAMPLES)
         discs.append(chosen)
         times.append(windows.times)
