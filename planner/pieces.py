@@ -32,6 +32,7 @@ from planner import bezier, clearance, guess
 from planner.curve import BezierCurve
 from planner.nlp import (
     PROBLEM_PARAMETER_SIZE,
+    Multipliers,
     Nlp,
     SolveResult,
     SolverShape,
@@ -63,6 +64,8 @@ PIECE_DISC_SAMPLES, PIECE_LIMIT_SAMPLES, PIECE_QUADRATURE = 8, 12, 8
 REACH = 0.35
 #: The speed floor of the pieces, as a share of the guess's mean speed.
 SPEED_FLOOR = 0.2
+#: A disc's margin grows by this many times its deficit where a piece crosses it.
+MARGIN_STEP = 3.0
 #: Refinements of one route's solve, at most.
 MAX_REFINEMENTS = 6
 
@@ -226,8 +229,12 @@ def place_slots(problem: Problem, pieces: list[FloatArray]) -> PieceSlots:
             if radii.size
             else np.zeros(0)
         )
-        chosen = np.flatnonzero(gap < np.maximum(2.0 * radii, REACH * length))
-        windows = disc_windows(centres[chosen], radii[chosen], points, PIECE_DISC_SAMPLES)
+        reach = np.maximum(2.0 * radii, REACH * length)
+        chosen = np.flatnonzero(gap < reach)
+        # Each window spans all of the piece within reach: the solve moves the curve.
+        windows = disc_windows(
+            centres[chosen], radii[chosen], points, PIECE_DISC_SAMPLES, reach[chosen]
+        )
         discs.append(chosen)
         times.append(windows.times)
         margins.append(windows.margins)
@@ -294,6 +301,8 @@ class _Line:
     mean_speed: float
     limit_scale: dict[str, float] = field(default_factory=dict)
     refinements: int = 0
+    #: The last converged solve's multipliers, while the constraint rows stay the same.
+    warm: Multipliers | None = None
 
 
 def plan_pieces(
@@ -308,10 +317,12 @@ def plan_pieces(
         plan, points = judge(problem, line.shape, solved, params, budget, line)
         if best is None or _rank(plan) < _rank(best):
             best = plan
+        shape_slots = line.shape.slots
         if plan.status == "optimal" or not refine(problem, line, plan, points):
             break
         if solved.converged:  # a solve that broke down restarts from the last good point
             line.x = solved.x
+            line.warm = solved.multipliers if line.shape.slots == shape_slots else None
         line.refinements += 1
     return best
 
@@ -337,13 +348,14 @@ def _solve(
 ) -> tuple[SolveResult, FloatArray]:
     params = parameters(problem, line.shape, line)
     lbx, ubx = bounds(problem, line.shape, line.route)
-    with cache.lease(line.shape) as compiled:
+    shape = replace(line.shape, warm=line.warm is not None)
+    with cache.lease(shape) as compiled:
         if compiled.leases == 1:  # built for this call
             budget.build_ms += 1e3 * compiled.build_time
         lbg, ubg = np.zeros(compiled.constraint_count), np.full(compiled.constraint_count, np.inf)
         lbg[-1], ubg[-1] = _time_bounds(problem)  # the last row is T_f = sum T_k
         nlp = Nlp(compiled, params, lbx, ubx, lbg, ubg)
-        solved = solve(nlp, np.clip(line.x, lbx, ubx), None)
+        solved = solve(nlp, np.clip(line.x, lbx, ubx), line.warm)
     budget.charge(solved)
     return solved, params
 
@@ -402,8 +414,9 @@ def refine(problem: Problem, line: _Line, plan: Plan, points: list[FloatArray]) 
     """Change the line for its next solve; False if nothing can be changed.
 
     A piece that crosses a disc it was not given gets it; one that crosses a disc it has
-    gets that disc's window moved to the crossing, or its margin grown by 1.5 times the
-    deficit where the crossing lies inside the window. A limit exceeded is tightened by 1.5
+    gets that disc's window moved to the crossing, or its margin grown by
+    :data:`MARGIN_STEP` times the deficit where the crossing lies inside the window. A
+    limit exceeded is tightened by 1.5
     times its excess. The quadrature nodes double where the solver's objective was not the
     accurate cost.
     """
@@ -442,9 +455,10 @@ def _refine_discs(problem: Problem, line: _Line, points: list[FloatArray]) -> bo
             else:
                 j = int(where[0])
                 window = slots.times[k][j]
-                worst = _closest_time(pts, centres[i])
-                if window[0] <= worst <= window[-1]:
-                    slots.margins[k][j] += 1.5 * deficit + 1e-6
+                if window[0] <= _closest_time(pts, centres[i]) <= window[-1]:
+                    # Inside the window the dip lies between samples, and the next solve
+                    # moves the curve too: 1.5 times the deficit closed only half of it.
+                    slots.margins[k][j] += MARGIN_STEP * deficit + 1e-6
                 else:
                     slots.times[k][j] = placed.times[0]
                     slots.margins[k][j] = max(slots.margins[k][j], placed.margins[0])
@@ -453,6 +467,7 @@ def _refine_discs(problem: Problem, line: _Line, points: list[FloatArray]) -> bo
 
 
 def _closest_time(points: FloatArray, centre: FloatArray) -> float:
+    """Normalised time where a piece passes closest to ``centre``."""
     grid = np.linspace(0.0, 1.0, 2001)
     z = bezier.evaluate(points, grid)[0]
     return float(grid[int(np.argmin(np.hypot(z[:, 0] - centre[0], z[:, 1] - centre[1])))])

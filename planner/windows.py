@@ -78,17 +78,23 @@ def place_windows(
 
 
 def disc_windows(
-    centres: FloatArray, radii: FloatArray, points: FloatArray, count: int
+    centres: FloatArray,
+    radii: FloatArray,
+    points: FloatArray,
+    count: int,
+    near: FloatArray | None = None,
 ) -> DiscWindows:
     """The windows and initial margins of :func:`place_windows` for discs given as arrays:
-    ``centres`` (M, 2) and inflated ``radii`` (M,), in m."""
+    ``centres`` (M, 2) and inflated ``radii`` (M,), in m. A window spans where the curve
+    comes within ``near`` (M,) m of its disc; ``max(R / 2, 0.1 m)`` by default."""
     if radii.size == 0:  # nothing to place: skip the curve's evaluation
         return DiscWindows(np.zeros((0, count)), np.zeros(0))
     values = bezier.evaluate(points, _WINDOW_GRID, 1)
     z, speed = values[0], np.hypot(values[1][:, 0], values[1][:, 1])
     # Clearance of every grid point from every disc, (M, G).
     gap = np.hypot(z[:, 0] - centres[:, 0:1], z[:, 1] - centres[:, 1:2]) - radii[:, None]
-    near = gap < np.maximum(0.5 * radii, 0.1)[:, None]
+    reach = np.maximum(0.5 * radii, 0.1) if near is None else np.asarray(near, dtype=float)
+    near = gap < reach[:, None]
     closest = _WINDOW_GRID[np.argmin(gap, axis=1)]
     any_near = near.any(axis=1)
     lo = np.where(any_near, np.where(near, _WINDOW_GRID, np.inf).min(axis=1), closest)
