@@ -112,7 +112,7 @@ class PlannerOptions(_Wire):
     disc_samples: Int = _field(PLANNER_OPTIONS["disc_samples"])
     quadrature_intervals: Int = _field(PLANNER_OPTIONS["quadrature_intervals"])
     max_attempts: Int = _field(PLANNER_OPTIONS["max_attempts"])
-    max_wall_time: Float = _field(PLANNER_OPTIONS["max_wall_time"])
+    max_wall_time: Float | None = _field(PLANNER_OPTIONS["max_wall_time"])
 
 
 _TimeBound = Annotated[Float, _field(PROBLEM["final_time_bounds"].item)]

@@ -230,7 +230,7 @@ class SolverPool:
         future: asyncio.Future[tuple[str, Any]] = asyncio.get_running_loop().create_future()
         w.pending[job_id] = future
         try:
-            w.conn.send((job_id, kind, job))
+            w.conn.send((job_id, kind, job, deadline - time.monotonic()))
             outcome, body = await asyncio.wait_for(future, max(0.0, deadline - time.monotonic()))
         except TimeoutError as exc:
             log.warning(

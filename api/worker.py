@@ -1,8 +1,9 @@
 """A solver process: holds its own warm solvers and answers one job at a time.
 
 Run by :class:`api.pool.SolverPool` with the ``spawn`` start method. Messages on its pipe:
-``(job_id, kind, job)`` in, where ``job`` is a validated :class:`planner.Problem` (kind
-``"plan"``) or :class:`planner.RolloutRequest` (kind ``"rollout"``), planned as it is;
+``(job_id, kind, job, seconds)`` in, where ``job`` is a validated :class:`planner.Problem`
+(kind ``"plan"``) or :class:`planner.RolloutRequest` (kind ``"rollout"``), planned as it is,
+and ``seconds`` is what is left of the request's deadline;
 ``(job_id, outcome, body)`` out, where ``outcome`` is ``"ok"`` (body: the response's JSON
 bytes) or ``"error"`` (body: a short message, never a traceback).
 """
@@ -34,6 +35,13 @@ def encode(body: Any) -> bytes:
     return encoded
 
 
+#: The share of a request's remaining deadline after which a plan starts no new solve: it
+#: then answers with status ``timeout`` and its best attempt, leaving the rest of the deadline
+#: for the solve under way, the fallbacks and the answer. Past the whole deadline the pool
+#: ends the process (504).
+SOFT_DEADLINE_SHARE = 0.8
+
+
 def serve(conn: Connection, warm_slots: tuple[int, ...]) -> None:
     """Warm up, report ready, then answer jobs until the pipe closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when workers stop
@@ -44,13 +52,13 @@ def serve(conn: Connection, warm_slots: tuple[int, ...]) -> None:
     conn.send(("ready", os.getpid(), seconds))
     while True:
         try:
-            job_id, kind, job = conn.recv()
+            job_id, kind, job, seconds = conn.recv()
         except (EOFError, OSError):
             return
         try:
             body: Any
             if kind == "plan":
-                body = plan(job).to_dict()
+                body = plan(job, deadline_s=SOFT_DEADLINE_SHARE * seconds).to_dict()
             elif kind == "rollout":
                 body = rollout(job).to_dict()
             elif kind == "ping":

@@ -58,16 +58,15 @@ from planner.nlp import (
 
 FloatArray = NDArray[np.float64]
 
-#: Ipopt's wall-time limit per solve, s: a safety net fixed at build time. The planner's own
-#: budget (``options.max_wall_time``) is checked between solves, and the service enforces a
-#: hard deadline by ending the solver process.
-IPOPT_WALL_TIME = 10.0
-#: Ipopt's options for every shape; a warm shape adds :data:`WARM_OPTIONS`.
+#: Ipopt's options for every shape; a warm shape adds :data:`WARM_OPTIONS`. A solve is
+#: bounded by its iterations (``max_iter``), never by a clock: a wall or CPU time limit here
+#: would make a plan depend on the machine's load. The caller's deadline
+#: (``options.max_wall_time``) is checked between solves, and the service enforces its own by
+#: ending the solver process.
 IPOPT_OPTIONS: dict[str, Any] = {
     "print_time": False,
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
-    "ipopt.max_wall_time": IPOPT_WALL_TIME,
     "ipopt.max_iter": 150,
     "ipopt.tol": 1e-8,
     "ipopt.acceptable_tol": 1e-5,

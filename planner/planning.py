@@ -1,7 +1,7 @@
 """``plan(problem)``: the one entry point, and the optimal planner's solve loop.
 
 The optimal planner's NLP is :mod:`planner.nlp`. :func:`plan_optimal` reads as its loop,
-within a :class:`Budget` of solves and wall time:
+within a :class:`Budget` of solves and iterations (and the caller's deadline, if any):
 
 1. **Guesses** (:func:`_starting_points`): a compatible warm start, then the tangent-graph
    shortest path and alternatives in other homotopy classes (:mod:`planner.guess`), each
@@ -80,7 +80,11 @@ class WarmStart:
 
 
 def plan(
-    problem: Problem, *, warm_start: Plan | None = None, cache: SolverCache | None = None
+    problem: Problem,
+    *,
+    warm_start: Plan | None = None,
+    cache: SolverCache | None = None,
+    deadline_s: float | None = None,
 ) -> Plan:
     """Plan a trajectory for a problem by its ``method``.
 
@@ -93,6 +97,10 @@ def plan(
         Ipopt then starts from its solution and multipliers. Ignored if shapes differ.
     cache : SolverCache, optional
         Where compiled solvers live; the process-wide cache by default.
+    deadline_s : float, optional
+        A caller's wall-clock deadline, s from now, solver builds included (a service's
+        request deadline): it cuts the optimal planner's search like
+        ``options.max_wall_time`` (see :class:`Budget`). The closed forms ignore it.
 
     Returns
     -------
@@ -103,7 +111,7 @@ def plan(
         return plan_cubic(problem)
     if problem.method == "seed":
         return plan_seed(problem)
-    return plan_optimal(problem, warm_start=warm_start, cache=cache)
+    return plan_optimal(problem, warm_start=warm_start, cache=cache, deadline_s=deadline_s)
 
 
 def shape_of(problem: Problem) -> SolverShape:
@@ -285,27 +293,44 @@ class _Attempt:
 
 @dataclass
 class Budget:
-    """What one plan may spend, and has spent: solves, iterations and wall time.
+    """What one plan may spend, and has spent: solves and iterations, within the caller's
+    deadline if it set one.
 
-    Solver builds (the first plan of a shape in a process) do not count against the wall
-    time, so that a plan does not depend on whether its solver was already in the cache.
+    The budget proper is counted in solves (``max_solves``) and iterations (each solver's
+    own cap), never in seconds, so that the same problem gives the same plan on any machine
+    and under any load. The caller's deadlines are ``max_wall_time`` (s, or None for
+    none; solver builds do not count against it, so that a plan does not depend on whether
+    its solver was already cached) and ``ends_at`` (a service's request deadline, builds
+    included): after the first solve no new solve starts past either, and :attr:`cut`
+    records that one stopped the search.
     """
 
     max_solves: int
-    max_wall_time: float
+    max_wall_time: float | None = None
+    #: A caller's absolute deadline (a ``time.perf_counter()`` reading), builds included.
+    ends_at: float | None = None
     began: float = field(default_factory=time.perf_counter)
     solves: int = 0
     iterations: int = 0
     build_ms: float = 0.0
+    cut: bool = False  # the deadline refused a solve that the search wanted
 
     def spent(self) -> float:
-        """Seconds of the budget used."""
+        """Seconds of the call so far, solver builds excluded."""
         return time.perf_counter() - self.began - 1e-3 * self.build_ms
 
     def allows_solve(self) -> bool:
-        """Within the solve count and, after the first solve, the wall time."""
-        in_time = self.solves == 0 or self.spent() < self.max_wall_time
-        return self.solves < self.max_solves and in_time
+        """Within the solve count and, after the first solve, the deadline; a refusal by
+        the deadline sets :attr:`cut`."""
+        if self.solves >= self.max_solves:
+            return False
+        late = (self.max_wall_time is not None and self.spent() >= self.max_wall_time) or (
+            self.ends_at is not None and time.perf_counter() >= self.ends_at
+        )
+        if self.solves > 0 and late:
+            self.cut = True
+            return False
+        return True
 
     def charge(self, solved: SolveResult) -> None:
         self.solves += 1
@@ -393,15 +418,19 @@ def plan_optimal(
     warm_start: Plan | None = None,
     cache: SolverCache | None = None,
     fast_paths: bool = True,
+    deadline_s: float | None = None,
 ) -> Plan:
     """The optimal planner's solve loop (see the module docstring).
 
-    ``fast_paths=False`` leaves every NLP to Ipopt (for comparisons and tests).
+    ``fast_paths=False`` leaves every NLP to Ipopt (for comparisons and tests);
+    ``deadline_s`` is as in :func:`plan`.
     """
     cache = DEFAULT_CACHE if cache is None else cache
     base = shape_of(problem)
     bounds = _bounds(problem, base)
     budget = Budget(problem.options.max_attempts, problem.options.max_wall_time)
+    if deadline_s is not None:
+        budget.ends_at = budget.began + deadline_s
     chain = SolverChain(fast_paths, newton_first=not guess.turns_at_rest(problem))
     best: Plan | None = None
     for guess_index, start in enumerate(_starting_points(problem, base, warm_start, fast_paths)):
@@ -414,8 +443,8 @@ def plan_optimal(
     assert best is not None and best.solver is not None
     if best.status not in ("optimal", "feasible"):
         best = fallback.rescue(problem, best) or best
-    if best.status in ("infeasible", "failed") and budget.spent() >= budget.max_wall_time:
-        best.status = "timeout"  # the budget ran out before anything was proven
+    if budget.cut:
+        best.status = "timeout"  # the caller's deadline stopped the search before a proof
     # Report the work of the whole call, whichever attempt won.
     best.solver = replace(
         best.solver,

@@ -119,11 +119,14 @@ class PlannerOptions:
         Gauss intervals of the cost integral inside the NLP.
     max_attempts : int
         Solves allowed, counting margin refinements and alternative initial guesses.
-    max_wall_time : float
-        Time budget of one plan, s: no new solve starts after it (each solve is also capped
-        by Ipopt at ``planner.optimal.IPOPT_WALL_TIME``). A plan cut short this way that
-        proved nothing has status ``timeout``. Building a solver (the first plan of a shape
-        in a process) does not count against it, so a plan does not depend on the cache.
+    max_wall_time : float or None
+        The caller's deadline of one plan, s, or None (the default) for none. The budget
+        is counted in solves (``max_attempts``) and iterations (each solver's cap), so the
+        same problem and options give the same plan on any machine and under any load; a
+        deadline only cuts that search short: no new solve starts after it, and a plan cut
+        this way has status ``timeout`` (a solve already under way runs to its iteration
+        cap). Building a solver (the first plan of a shape in a process) does not count
+        against it, so a plan does not depend on the cache.
     """
 
     degree: int = PLANNER_OPTIONS["degree"].default
@@ -131,7 +134,7 @@ class PlannerOptions:
     disc_samples: int = PLANNER_OPTIONS["disc_samples"].default
     quadrature_intervals: int = PLANNER_OPTIONS["quadrature_intervals"].default
     max_attempts: int = PLANNER_OPTIONS["max_attempts"].default
-    max_wall_time: float = PLANNER_OPTIONS["max_wall_time"].default
+    max_wall_time: float | None = PLANNER_OPTIONS["max_wall_time"].default
 
 
 @dataclass(frozen=True)

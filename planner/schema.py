@@ -195,7 +195,14 @@ PLANNER_OPTIONS: dict[str, Spec] = {
     "disc_samples": _option(12, 4, 40, "instants per disc where clearance is enforced"),
     "quadrature_intervals": _option(16, 2, 100, "Gauss intervals of the cost"),
     "max_attempts": _option(6, 1, 20, "solves allowed"),
-    "max_wall_time": Number(5.0, gt=0.0, le=600.0, unit="s", description="time budget of a plan"),
+    "max_wall_time": Number(
+        None,
+        gt=0.0,
+        le=600.0,
+        unit="s",
+        description="the caller's deadline of a plan (status timeout if it cuts the search); "
+        "null means none: the budget is max_attempts solves of capped iterations",
+    ),
 }
 TIMEOUT = Number(
     None,

@@ -36,7 +36,7 @@ import numpy as np
 from planner import quadrature
 from planner.curve import MonomialCurve
 from planner.nlp import slots_for
-from planner.optimal import BUILD_LOCK, IPOPT_WALL_TIME, SolverCache
+from planner.optimal import BUILD_LOCK, SolverCache
 from planner.problem import Problem
 from planner.result import Plan, SolverStats, assess, make_plan, solver_status
 
@@ -44,6 +44,9 @@ _SAMPLES = 100
 #: Relative margin on each disc radius in the seed NLP.
 SEED_MARGIN = 2e-3
 _SLOT_PARAMS = 4
+#: Ipopt's iteration cap for the seed's two-variable NLP (Ipopt's own default, stated): its
+#: budget is iterations, not seconds, so that a plan does not depend on the machine's load.
+SEED_MAX_ITER = 3000
 
 
 def linear_system(
@@ -143,7 +146,7 @@ def _build_seed(shape: SeedShape) -> SeedSolver:
         "print_time": False,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
-        "ipopt.max_wall_time": IPOPT_WALL_TIME,
+        "ipopt.max_iter": SEED_MAX_ITER,
         "ipopt.tol": 1e-10,
     }
     solver = ca.nlpsol("seed", "ipopt", nlp, options)
