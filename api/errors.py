@@ -22,11 +22,12 @@ PROBLEM_JSON = "application/problem+json"
 #: Errors listed in a 422; the rest are counted in ``errors_omitted``, so that a body of many
 #: bad fields cannot make an answer many times its own size.
 MAX_ERRORS = 50
-_TITLES = {
+TITLES = {
     400: "Bad request",
     401: "Unauthorized",
     404: "Not found",
     405: "Method not allowed",
+    408: "Request timeout",
     413: "Request body too large",
     415: "Unsupported media type",
     422: "Invalid input",
@@ -48,7 +49,7 @@ def problem(
     """A problem+json response; ``extra`` adds fields to the body."""
     body: dict[str, Any] = {
         "type": "about:blank",
-        "title": title or _TITLES.get(status, "Error"),
+        "title": title or TITLES.get(status, "Error"),
         "status": status,
         "detail": detail,
         "errors": errors or [],

@@ -1,26 +1,31 @@
-"""ASGI middleware: request ids, the body-size limit and the API key."""
+"""ASGI middleware: request ids, the body's size and read-time limits, and the API key."""
 
 from __future__ import annotations
 
+import asyncio
 import json
 import secrets
 import uuid
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from api.errors import PROBLEM_JSON, problem
+from api.errors import PROBLEM_JSON, TITLES, problem
 
 #: The 401's detail, here and in :func:`api.deps.require_api_key`.
 BAD_KEY = "missing or wrong X-API-Key"
 
 
 class RequestIdAndBodyLimit:
-    """Give every request an id (``X-Request-ID``, kept if the client sent a sane one) and
-    answer 413 to bodies over ``max_body_bytes``, whether or not they declare a length."""
+    """Give every request an id (``X-Request-ID``, kept if the client sent a sane one), and
+    read its body before the app sees it: 413 to a body over ``max_body_bytes``, whether or
+    not it declares a length, and 408 to one that has not arrived ``body_timeout_s`` seconds
+    after the request's headers (a client trickling a body in holds no connection for
+    longer; the headers' own read time is the reverse proxy's to bound, docs/service.md)."""
 
-    def __init__(self, app: ASGIApp, max_body_bytes: int) -> None:
+    def __init__(self, app: ASGIApp, max_body_bytes: int, body_timeout_s: float) -> None:
         self.app = app
         self.max_body_bytes = max_body_bytes
+        self.body_timeout_s = body_timeout_s
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -38,24 +43,26 @@ class RequestIdAndBodyLimit:
             await send(message)
 
         declared = headers.get(b"content-length")
-        if declared is not None:
-            # The server reads no more than a declared length, so it alone is checked.
-            if declared.isdigit() and int(declared) > self.max_body_bytes:
-                await self._too_large(send_with_id, rid)
-                return
-            await self.app(scope, receive, send_with_id)
+        # The server reads no more than a declared length: one over the limit is refused
+        # before a byte of it is read.
+        if declared is not None and declared.isdigit() and int(declared) > self.max_body_bytes:
+            await self._too_large(send_with_id, rid)
             return
-        body = await self._read_chunked(receive)
+        try:
+            body = await asyncio.wait_for(self._read_body(receive), self.body_timeout_s)
+        except TimeoutError:
+            await self._too_slow(send_with_id, rid)
+            return
         if body is None:
             await self._too_large(send_with_id, rid)
             return
         await self.app(scope, _replay(body, receive), send_with_id)
 
-    async def _read_chunked(self, receive: Receive) -> bytes | None:
-        """A body of unknown length (chunked), read here up to the limit; None past it.
+    async def _read_body(self, receive: Receive) -> bytes | None:
+        """The body, read here up to the limit; None past it.
 
         Read before the app sees it: once the app reads, an error in its receive becomes
-        the framework's 400 ("error parsing the body"), not a 413.
+        the framework's 400 ("error parsing the body"), not a 413 or a 408.
         """
         parts: list[bytes] = []
         received = 0
@@ -72,27 +79,35 @@ class RequestIdAndBodyLimit:
                 return b"".join(parts)
 
     async def _too_large(self, send: Send, rid: str) -> None:
-        body = json.dumps(
-            {
-                "type": "about:blank",
-                "title": "Request body too large",
-                "status": 413,
-                "detail": f"the body exceeds {self.max_body_bytes} bytes",
-                "errors": [],
-                "request_id": rid,
-            }
-        ).encode()
-        await send(
-            {
-                "type": "http.response.start",
-                "status": 413,
-                "headers": [
-                    (b"content-type", PROBLEM_JSON.encode()),
-                    (b"content-length", str(len(body)).encode()),
-                ],
-            }
-        )
-        await send({"type": "http.response.body", "body": body})
+        await _refuse(send, 413, f"the body exceeds {self.max_body_bytes} bytes", rid)
+
+    async def _too_slow(self, send: Send, rid: str) -> None:
+        detail = f"the body did not arrive within {self.body_timeout_s:g} s"
+        # The rest of the body may still be on its way: the connection cannot carry another
+        # request, so it is closed after the answer.
+        await _refuse(send, 408, detail, rid, close=True)
+
+
+async def _refuse(send: Send, status: int, detail: str, rid: str, close: bool = False) -> None:
+    """A problem+json answer sent from the middleware, before the app (and its handlers)."""
+    body = json.dumps(
+        {
+            "type": "about:blank",
+            "title": TITLES[status],
+            "status": status,
+            "detail": detail,
+            "errors": [],
+            "request_id": rid,
+        }
+    ).encode()
+    headers = [
+        (b"content-type", PROBLEM_JSON.encode()),
+        (b"content-length", str(len(body)).encode()),
+    ]
+    if close:
+        headers.append((b"connection", b"close"))
+    await send({"type": "http.response.start", "status": status, "headers": headers})
+    await send({"type": "http.response.body", "body": body})
 
 
 def _replay(body: bytes, receive: Receive) -> Receive:

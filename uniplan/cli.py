@@ -297,7 +297,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         threading.Thread(
             target=_open_when_ready, args=(f"http://{settings.host}:{settings.port}/",), daemon=True
         ).start()
-    uvicorn.run("api.main:app", host=settings.host, port=settings.port, log_level="info")
+    uvicorn.run("api.main:app", log_level="info", **settings.uvicorn_options())
     return 0
 
 

@@ -23,6 +23,7 @@ ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
     }
     for status, text in (
         (401, "Missing or wrong X-API-Key (when a key is configured)."),
+        (408, "The body did not arrive within UNIPLAN_BODY_TIMEOUT_S of the headers."),
         (413, "Body too large."),
         (422, "Invalid input; `errors` has one entry per bad field."),
         (500, "Unexpected server error; the body carries the request id, never a traceback."),

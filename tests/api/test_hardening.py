@@ -179,6 +179,7 @@ def test_the_openapi_lists_every_status_the_solving_endpoints_give(open_app):
         assert set(paths[path]["post"]["responses"]) == {
             "200",
             "401",
+            "408",
             "413",
             "422",
             "500",
