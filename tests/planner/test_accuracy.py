@@ -85,7 +85,8 @@ def test_issue_14_cost_is_the_curves_own_with_two_quadrature_intervals() -> None
         assert result.cost_effort == pytest.approx(truth, rel=1e-3)
     else:
         names = {v.constraint for v in result.violations}
-        assert names & {"cost_accuracy", "forward_motion"} or result.status == "timeout"
+        # No default deadline: the plan is not cut by the machine's load, never a timeout.
+        assert names & {"cost_accuracy", "forward_motion"}
 
 
 def test_issue_14_a_max_with_a_moving_start_is_met() -> None:

@@ -19,6 +19,7 @@ from benchmarks.scenes import long_field, route_exists
 from planner import Problem, plan
 from planner.optimal import IPOPT_OPTIONS
 from planner.problem import PlannerOptions
+from tests.conftest import independent_effort
 
 #: A goal walled off by a ring of overlapping discs: every solve is infeasible, so the
 #: planner tries every route and refinement it has (many solves) unless something cuts it.
@@ -138,3 +139,21 @@ def test_a_slow_plan_is_the_same_alone_and_beside_two_busy_processes():
     assert loaded.cost == alone.cost
     assert json.dumps(loaded.to_dict()["phases"]) == json.dumps(alone.to_dict()["phases"])
     assert _comparable(loaded) == _comparable(alone)
+
+
+def test_a_timed_out_plan_reports_its_own_curves_cost():
+    # Issue 14: a plan that timed out reported 109.7, its solver objective 78.3 and its
+    # samples 99.8. Issue 14's a_max problem needs three solves (the limit is tightened
+    # twice); cut after the first, its best attempt breaks a_max, and its reported cost is
+    # still its own curve's integral.
+    data = json.loads((Path(__file__).parent / "data" / "issue14_a_max.json").read_text())
+    assert plan(Problem.from_dict(data)).solver.solves == 3
+    cut = plan(Problem.from_dict({**data, "options": {"max_wall_time": 1e-6}}))
+    assert cut.status == "timeout"
+    assert cut.solver.solves == 1
+    assert [v.constraint for v in cut.violations] == ["limits.a_max"]
+    default_omega_weight = 0.1
+    truth = independent_effort(cut.curve, default_omega_weight)
+    assert cut.cost_effort == pytest.approx(truth, rel=1e-9)
+    assert cut.cost_time == pytest.approx(cut.final_time, rel=1e-12)  # weights.time = 1
+    assert cut.cost == pytest.approx(truth + cut.final_time, rel=1e-9)
