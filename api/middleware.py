@@ -49,7 +49,8 @@ class RequestIdAndBodyLimit:
             await self._too_large(send_with_id, rid)
             return
         try:
-            body = await asyncio.wait_for(self._read_body(receive), self.body_timeout_s)
+            async with asyncio.timeout(self.body_timeout_s):  # no task per request
+                body = await self._read_body(receive)
         except TimeoutError:
             await self._too_slow(send_with_id, rid)
             return
