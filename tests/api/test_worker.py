@@ -94,9 +94,14 @@ def test_the_request_deadline_cuts_the_search_with_timeout_before_the_pool_would
         for a in [2 * math.pi * k / 10 for k in range(10)]
     ]
     walled = Problem.from_dict(
-        {"start": {"x": 0, "y": 0}, "goal": {"x": 5, "y": 5}, "obstacles": ring}
+        {
+            "start": {"x": 0, "y": 0},
+            "goal": {"x": 5, "y": 5},
+            "obstacles": ring,
+            "options": {"max_attempts": 3},
+        }
     )
-    assert plan(walled).solver.solves > 1
+    assert plan(walled).solver.solves == 3
     # What is left of the request's deadline comes with the job; the worker plans within
     # SOFT_DEADLINE_SHARE of it, and answers the best attempt as a timeout.
     job_id, outcome, body = _answer((9, "plan", walled, 1e-6), monkeypatch)

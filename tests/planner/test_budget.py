@@ -30,7 +30,7 @@ WALLED = {
         {"x": 5 + 1.6 * math.cos(a), "y": 5 + 1.6 * math.sin(a), "radius": 0.75}
         for a in [2 * math.pi * k / 10 for k in range(10)]
     ],
-    "options": {"max_attempts": 20},
+    "options": {"max_attempts": 4},
 }
 
 
@@ -85,9 +85,7 @@ def test_a_tiny_max_wall_time_cuts_the_search_with_timeout_and_its_work_reported
     assert uncut.status == "infeasible"  # walled off: the search ran its course
     assert uncut.solver.solves > 1
 
-    cut = plan(
-        Problem.from_dict({**WALLED, "options": {"max_attempts": 20, "max_wall_time": 1e-6}})
-    )
+    cut = plan(Problem.from_dict({**WALLED, "options": {"max_attempts": 4, "max_wall_time": 1e-6}}))
     assert cut.status == "timeout"
     # The first solve always runs; its work is what the plan reports.
     assert cut.solver.solves == 1
