@@ -2,7 +2,7 @@
 
 The cubic of Exercise 3.2, the seed's optimum of Exercise 3.3, the optimal plan without and
 with the exam's disc, and the robot tracking the plan with the controller of Exercise 4
-from an offset start; then one picture of it all.
+from an offset start; then one picture of it all (:func:`demo_figure` says what it draws).
 """
 
 from __future__ import annotations
@@ -11,6 +11,8 @@ import math
 import time
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from planner.planning import plan
 from planner.problem import Problem
@@ -39,8 +41,17 @@ def run_demo(picture: str | Path | None = "uniplan-demo.png") -> dict[str, Any]:
     run = _tracking(plans["optimal_disc"])
     plans["rollout"] = run
     if picture is not None:
-        _write_picture(picture, plans["optimal_disc"], with_disc, run)
+        _write_picture(picture, plans, with_disc)
     return plans
+
+
+def disc_side(result: Plan) -> str:
+    """Which side of the exam's disc a plan passes: ``left`` (above the diagonal y = x,
+    through the upper left) or ``right``, read at the plan's closest approach."""
+    t = np.linspace(0.0, result.final_time, 2001)
+    x, y = result.phases.sample(t).x, result.phases.sample(t).y
+    nearest = int(np.argmin(np.hypot(x - SEED_DISC["x"], y - SEED_DISC["y"])))
+    return "left" if y[nearest] - x[nearest] > 0 else "right"
 
 
 def _exercise_cubic() -> Plan:
@@ -84,6 +95,11 @@ def _optimal_plans(with_disc: dict[str, Any]) -> dict[str, Plan]:
         plans[key] = result
         _print_optimal(label, result, ms)
     print("  (a dense multiple-shooting solve of the same problems gives 14.555 and 15.205)")
+    print(
+        f"  the plan passes the disc on the {disc_side(plans['optimal_disc'])}; the other side "
+        "costs the same: a half-turn about the disc's centre, run backwards, maps the problem "
+        "onto itself (which side the solver settles on is a tie)"
+    )
     return plans
 
 
@@ -126,7 +142,7 @@ def _tracking(optimal_disc: Plan) -> Any:
     return run
 
 
-def _write_picture(picture: str | Path, optimal: Plan, problem: dict[str, Any], run: Any) -> None:
+def _write_picture(picture: str | Path, plans: dict[str, Any], problem: dict[str, Any]) -> None:
     """Write :func:`demo_figure`, or say why not where matplotlib is missing."""
     try:
         from uniplan import plot
@@ -135,25 +151,57 @@ def _write_picture(picture: str | Path, optimal: Plan, problem: dict[str, Any], 
     else:
         from matplotlib import pyplot
 
-        figure = demo_figure(optimal, problem, run)
+        figure = demo_figure(plans, problem)
         plot.save(figure, picture)
         pyplot.close(figure)
         print(f"\npicture: {picture}")
 
 
-def demo_figure(optimal: Plan, problem: dict[str, Any], run: Any) -> Any:
-    """The plan around the disc, its profiles, and the robot tracking it, side by side."""
+def _same_path(a: Plan, b: Plan) -> bool:
+    """Whether two plans trace one path in the plane (to 1 mm), whatever their timing."""
+    tau = np.linspace(0.0, 1.0, 401)
+    pa, pb = a.phases.sample(tau * a.final_time), b.phases.sample(tau * b.final_time)
+    ha = np.column_stack([pa.x, pa.y])
+    hb = np.column_stack([pb.x, pb.y])
+    gaps = np.min(np.linalg.norm(ha[:, None, :] - hb[None, :, :], axis=2), axis=1)
+    return bool(gaps.max() < 1e-3)
+
+
+def demo_figure(plans: dict[str, Any], problem: dict[str, Any]) -> Any:
+    """Every plan of the demo in the plane, their profiles, and the robot tracking the plan.
+
+    ``plans`` as :func:`run_demo` returns them. The plane shows the optimal plan round the
+    disc over the optimal plan without it and the path of the cubic and the exam's optimum
+    (one straight diagonal: the exam's optimum has ``a4 = 0``, so it is the cubic slowed to
+    ``T_f = sqrt(60)``). The profiles show the two optimal plans and the exam's optimum; the
+    cubic's (``T_f = 1 s``, v up to 10.6 m/s) would flatten them and is left out.
+    """
     from matplotlib import pyplot
 
     from uniplan import plot
 
-    figure = pyplot.figure(figsize=(15.0, 5.6), layout="constrained")
+    cubic, seed = plans["cubic"], plans["seed"]
+    exam = f"exam's optimum, $T_f$ = {seed.final_time:.2f} s"
+    diagonal = (
+        [(seed, "cubic and exam's optimum (one path)")]
+        if _same_path(cubic, seed)
+        else [(cubic, "cubic, $T_f$ = 1 s"), (seed, exam)]
+    )
+    around, without = "optimal, round the disc", (plans["optimal"], "optimal, no disc")
+    figure = pyplot.figure(figsize=(15.0, 5.8), layout="constrained")
     left, middle, right = figure.subfigures(1, 3, width_ratios=[1.0, 1.0, 0.9])
-    plot.plot_plan(optimal, problem, left.add_subplot(), title="Optimal plan around the disc")
     axes = middle.subplots(3, 1, sharex=True)
-    plot.plot_profiles(optimal, axes, problem=problem)
-    axes[0].set_title("Profiles", fontsize=10)
+    plot.plot_profiles(
+        plans["optimal_disc"], axes, label=around,
+        others=[without, (seed, exam)],
+    )  # fmt: skip
+    axes[0].set_title("Profiles (the cubic's, at 1 s, left out)", fontsize=10)
     rows = right.subplots(2, 1, height_ratios=[2.0, 1.0])
-    plane, _ = plot.plot_rollout(run, rows, problem=problem)
+    plane, _ = plot.plot_rollout(plans["rollout"], rows, problem=problem)
     plane.set_title("Tracking from an offset start", fontsize=10)
+    plot.plot_plan(
+        plans["optimal_disc"], problem, left.add_subplot(),
+        title="Plans (the other side of the disc costs the same)",
+        label=around, others=[without, *diagonal], legend_columns=2,
+    )  # fmt: skip
     return figure

@@ -71,7 +71,9 @@ PATH = "#0072B2"
 START = "#009E73"
 GOAL = "#D55E00"
 TRACKED = "#0072B2"
-REFERENCE = "0.35"
+#: The tracked path, drawn wide under its reference: the tracked colour, lightened.
+TRACKED_WIDE = "#7FB8D8"
+REFERENCE = "0.2"
 DISC_FACE = "0.82"
 DISC_EDGE = "0.45"
 LIMIT = "#CC79A7"
@@ -268,17 +270,24 @@ def _draw_discs(ax: Axes, scene: _Scene, *, labels: bool = True) -> None:
 
 
 def _pose_arrow(
-    ax: Axes, pose: tuple[float, float, float], length: float, colour: str, marker: str, label: str
+    ax: Axes,
+    pose: tuple[float, float, float],
+    length: float,
+    colour: str,
+    marker: str,
+    label: str,
+    markersize: float = 7.0,
 ) -> None:
+    """A pose: its marker under an arrow ``length`` (m) long along its heading."""
     x, y, theta = pose
     ax.plot(
         [x],
         [y],
         marker=marker,
         color=colour,
-        markersize=7,
+        markersize=markersize,
         linestyle="none",
-        zorder=5,
+        zorder=4.5,  # under the arrow, which must stay visible
         label=label,
         gid=label,
     )
@@ -294,7 +303,7 @@ def _pose_arrow(
             "shrinkA": 0,
             "shrinkB": 0,
         },
-        zorder=5,
+        zorder=5.5,
     )
 
 
@@ -341,25 +350,77 @@ def _set_limits(ax: Axes, bounds: tuple[float, ...], pad: float = 0.08) -> None:
     ax.set_aspect("equal", adjustable="box")
 
 
-def _emptiest_corner(ax: Axes, xs: FloatArray, ys: FloatArray, scene: _Scene) -> str:
-    """The axes corner (``upper left``, ...) with the fewest drawn points, for a text box."""
-    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
-    angles = np.linspace(0, 2 * np.pi, 60)
-    px, py = [xs], [ys]
+#: Corners of the axes a summary box may take, as (u, v, ha, va) in axes fractions.
+_CORNERS = {
+    "upper left": (0.03, 0.97, "left", "top"),
+    "upper right": (0.97, 0.97, "right", "top"),
+    "lower right": (0.97, 0.03, "right", "bottom"),
+    "lower left": (0.03, 0.03, "left", "bottom"),
+}
+#: Space kept between a summary box and anything drawn, points (its frame's pad included).
+_BOX_CLEARANCE_PT = 7.0
+
+
+def _drawn_points(
+    xs: FloatArray, ys: FloatArray, scene: _Scene, poses: Sequence[tuple[float, float, float]]
+) -> FloatArray:
+    """Points covering what a plan figure draws, shape (N, 2), m: the path, the inflated
+    discs' whole area (rings), and each pose with its heading arrow (``poses`` as (x, y, tip
+    length))."""
+    parts = [np.column_stack([xs, ys])]
+    angles = np.linspace(0.0, 2.0 * np.pi, 60)
     for x, y, r in scene.discs:
-        reach = r + scene.robot_radius
-        for rr in np.linspace(0, reach, 6):  # the disc's area, not only its rim
-            px.append(x + rr * np.cos(angles))
-            py.append(y + rr * np.sin(angles))
-    u = (np.concatenate(px) - x0) / (x1 - x0)
-    v = (np.concatenate(py) - y0) / (y1 - y0)
-    corners = {
-        "upper left": (u < 0.5) & (v > 0.72),
-        "upper right": (u > 0.5) & (v > 0.72),
-        "lower right": (u > 0.5) & (v < 0.28),
-        "lower left": (u < 0.5) & (v < 0.28),
+        for rr in np.linspace(0.0, r + scene.robot_radius, 6):
+            parts.append(np.column_stack([x + rr * np.cos(angles), y + rr * np.sin(angles)]))
+    for pose in poses:
+        x, y, theta = pose[0], pose[1], pose[2]
+        length = pose[3] if len(pose) > 3 else 0.0
+        along = np.linspace(0.0, length, 12)
+        parts.append(np.column_stack([x + along * math.cos(theta), y + along * math.sin(theta)]))
+    return np.concatenate(parts)
+
+
+def _place_summary(ax: Axes, text: str, points: FloatArray) -> None:
+    """The summary box in a corner of the axes that nothing drawn reaches, else above them.
+
+    The figure is laid out first (``draw_without_rendering``) so that the box's size in
+    data units is the one the saved figure will have; each corner's box, grown by
+    :data:`_BOX_CLEARANCE_PT`, must hold none of ``points`` (m, shape (N, 2)). Corners are
+    tried emptiest first. In a thin scene no corner is empty, and the box goes above the
+    axes (above the title, if any), outside everything drawn.
+    """
+    style = {
+        "fontsize": 8.5,
+        "linespacing": 1.35,
+        "multialignment": "left",
+        "bbox": {"boxstyle": "round,pad=0.35", "facecolor": "white", "edgecolor": "0.8"},
+        "zorder": 6,
+        "gid": "summary",
     }
-    return min(corners, key=lambda name: int(corners[name].sum()))
+    root = ax.get_figure(root=True)
+    root.draw_without_rendering()
+    to_pixels = ax.transData.transform(points)
+    grow = _BOX_CLEARANCE_PT * root.dpi / 72.0
+    counts = {}
+    for name, (u, v, ha, va) in _CORNERS.items():
+        box = ax.text(u, v, text, transform=ax.transAxes, ha=ha, va=va, **style)
+        extent = box.get_window_extent().padded(grow)
+        inside = (
+            (to_pixels[:, 0] >= extent.x0)
+            & (to_pixels[:, 0] <= extent.x1)
+            & (to_pixels[:, 1] >= extent.y0)
+            & (to_pixels[:, 1] <= extent.y1)
+        )
+        counts[name] = int(np.count_nonzero(inside))
+        box.remove()
+    empty = [name for name in sorted(counts, key=counts.get) if counts[name] == 0]
+    if empty:
+        u, v, ha, va = _CORNERS[empty[0]]
+        ax.text(u, v, text, transform=ax.transAxes, ha=ha, va=va, **style)
+        return
+    rise = 6.0 + (1.9 * ax.title.get_fontsize() if ax.get_title() else 0.0)
+    above = offset_copy(ax.transAxes, fig=root, y=rise, units="points")
+    ax.text(0.0, 1.0, text, transform=above, ha="left", va="bottom", **style)
 
 
 def _summary(view: _PlanView) -> str:
@@ -389,7 +450,9 @@ def _legend_below(ax: Axes, ncols: int, order: Sequence[str]) -> None:
     """A frameless legend under the x label, where it covers nothing, read row by row.
 
     ``order`` lists label prefixes in reading order; matplotlib fills columns first, so the
-    entries are permuted to read left to right.
+    entries are permuted to read left to right. ``ncols`` is the most columns: the rows are
+    balanced (5 entries in 3 columns read 3 + 2, 4 read 2 + 2), so that no entry is left
+    alone on a row of its own.
     """
     handles, labels = ax.get_legend_handles_labels()
 
@@ -397,7 +460,8 @@ def _legend_below(ax: Axes, ncols: int, order: Sequence[str]) -> None:
         return next((i for i, p in enumerate(order) if label.startswith(p)), len(order))
 
     entries = sorted(zip(handles, labels, strict=True), key=lambda e: rank(e[1]))
-    rows = math.ceil(len(entries) / ncols)
+    rows = max(1, math.ceil(len(entries) / ncols))
+    ncols = max(1, math.ceil(len(entries) / rows))
     entries = [
         entries[i * ncols + j]
         for j in range(ncols)
@@ -436,31 +500,71 @@ def _draw_turns(ax: Axes, phases: Phases) -> None:
         )
 
 
-def _draw_plan(ax: Axes, view: _PlanView, scene: _Scene, *, full: bool) -> None:
-    """The plan in the plane; ``full`` adds the legend and the annotation box."""
+#: Line styles of the plans drawn over the main one (colour, dashes), in turn.
+OTHER_PLANS = (
+    ("#CC79A7", (0, (6, 2.5))),
+    ("0.15", (0, (1.5, 2))),
+    ("#E69F00", (0, (6, 2, 1.5, 2))),
+    ("#56B4E9", (0, (3, 1.5))),
+)
+
+
+@dataclass(frozen=True)
+class _Drawn:
+    """What a plan panel drew, in m: its bounds and points covering it, shape (N, 2)."""
+
+    bounds: tuple[float, ...]
+    points: FloatArray
+
+
+def _draw_plan(
+    ax: Axes, view: _PlanView, scene: _Scene, *, full: bool, label: str = "path"
+) -> _Drawn:
+    """The plan in the plane, its poses and discs; ``full`` labels them for a legend."""
     traj = _sampled(view.phases, np.linspace(0.0, 1.0, DENSE_POINTS))
     start = scene.start or (float(traj.x[0]), float(traj.y[0]), float(traj.theta[0]))
     goal = scene.goal or (float(traj.x[-1]), float(traj.y[-1]), float(traj.theta[-1]))
     _draw_discs(ax, scene, labels=full)
     bounds = _bounds([*traj.x, start[0], goal[0]], [*traj.y, start[1], goal[1]], scene)
     size = max(bounds[1] - bounds[0], bounds[3] - bounds[2], 1e-6)
-    ax.plot(traj.x, traj.y, color=PATH, linewidth=1.8, zorder=3, label="path", gid="path")
+    ax.plot(traj.x, traj.y, color=PATH, linewidth=1.8, zorder=3, label=label, gid="path")
     _heading_arrows(ax, traj.x, traj.y, traj.theta, 0.045 * size)
     _draw_turns(ax, view.phases)
-    _pose_arrow(ax, start, 0.1 * size, START, "o", "start")
-    _pose_arrow(ax, goal, 0.1 * size, GOAL, "s", "goal")
-    # Room for the pose arrows' tips.
+    marker = 7.0 if full else 4.5  # a small panel's marker would hide its pose arrow
+    _pose_arrow(ax, start, 0.1 * size, START, "o", "start", marker)
+    _pose_arrow(ax, goal, 0.1 * size, GOAL, "s", "goal", marker)
     tips = [
         (p[0] + 0.1 * size * math.cos(p[2]), p[1] + 0.1 * size * math.sin(p[2]))
         for p in (start, goal)
     ]
-    bounds = (
-        min(bounds[0], *(t[0] for t in tips)),
-        max(bounds[1], *(t[0] for t in tips)),
-        min(bounds[2], *(t[1] for t in tips)),
-        max(bounds[3], *(t[1] for t in tips)),
-    )
-    if not full:  # square panels, so that a grid of them lines up
+    points = _drawn_points(traj.x, traj.y, scene, [(*start, 0.1 * size), (*goal, 0.1 * size)])
+    return _Drawn(_bounds([*(t[0] for t in tips)], [*(t[1] for t in tips)], scene), points)
+
+
+def _draw_other_plans(ax: Axes, others: Sequence[tuple[PlanLike, str]], drawn: _Drawn) -> _Drawn:
+    """Other plans' paths under the main one, each styled from :data:`OTHER_PLANS`."""
+    points = [drawn.points]
+    for k, (plan, label) in enumerate(others):
+        traj = _sampled(_plan_view(plan).phases, np.linspace(0.0, 1.0, DENSE_POINTS))
+        colour, dashes = OTHER_PLANS[k % len(OTHER_PLANS)]
+        ax.plot(
+            traj.x, traj.y, color=colour, linestyle=dashes, linewidth=1.5, zorder=2,
+            label=label, gid=f"other-path-{k}",
+        )  # fmt: skip
+        points.append(np.column_stack([traj.x, traj.y]))
+    every = np.concatenate(points)
+    return _Drawn(_union(drawn.bounds, _bounds(every[:, 0], every[:, 1], _Scene())), every)
+
+
+def _union(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, ...]:
+    """The box around two boxes (xmin, xmax, ymin, ymax)."""
+    return min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3])
+
+
+def _frame_plan(ax: Axes, drawn: _Drawn, *, square: bool) -> None:
+    """Equal-aspect limits round what was drawn; ``square`` for the panels of a grid."""
+    bounds = _union(drawn.bounds, _bounds(drawn.points[:, 0], drawn.points[:, 1], _Scene()))
+    if square:  # so that a grid of them lines up
         half = 0.5 * max(bounds[1] - bounds[0], bounds[3] - bounds[2])
         cx, cy = 0.5 * (bounds[0] + bounds[1]), 0.5 * (bounds[2] + bounds[3])
         bounds = (cx - half, cx + half, cy - half, cy + half)
@@ -468,25 +572,6 @@ def _draw_plan(ax: Axes, view: _PlanView, scene: _Scene, *, full: bool) -> None:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     _style(ax)
-    if full:
-        corner = _emptiest_corner(ax, traj.x, traj.y, scene)
-        u = 0.03 if "left" in corner else 0.97
-        v = 0.97 if "upper" in corner else 0.03
-        ax.text(
-            u,
-            v,
-            _summary(view),
-            transform=ax.transAxes,
-            ha="left" if "left" in corner else "right",
-            va="top" if "upper" in corner else "bottom",
-            fontsize=8.5,
-            linespacing=1.35,
-            multialignment="left",
-            bbox={"boxstyle": "round,pad=0.35", "facecolor": "white", "edgecolor": "0.8"},
-            zorder=6,
-            gid="summary",
-        )
-        _legend_below(ax, 3, ("path", "obstacle", "inflated", "start", "goal", "turn"))
 
 
 def plot_plan(
@@ -495,15 +580,19 @@ def plot_plan(
     ax: Axes | None = None,
     *,
     title: str | None = None,
+    label: str = "path",
+    others: Sequence[tuple[PlanLike, str]] = (),
+    legend_columns: int = 3,
 ) -> Axes:
     """Draw a plan in the plane: path, headings, end poses, discs and a summary.
 
     The path is the exact flat output curve on a dense grid, with heading arrows along it;
     start and goal are drawn as pose arrows. True discs are filled and, when the robot has a
     radius, the inflated discs (r + robot radius, what the plan's clearance refers to) are
-    dashed outlines. A box in the emptiest corner states the method, status, final time (s),
-    total cost, clearance (certified for all t, and the minimum on the dense grid, both in m)
-    and the violations of a plan that has any.
+    dashed outlines. A box states the method, status, final time (s), total cost, clearance
+    (certified for all t, and the minimum on the dense grid, both in m) and the violations
+    of a plan that has any; it goes in a corner that nothing drawn reaches or, when every
+    corner is taken (a thin scene), above the axes.
 
     Parameters
     ----------
@@ -518,15 +607,29 @@ def plot_plan(
         outside the axes: a figure with ``layout="constrained"`` keeps it in view.
     title : str, optional
         Axes title.
+    label : str
+        The plan's legend entry.
+    others : sequence of (plan, label)
+        Other plans (Plan or its JSON) whose paths are drawn under this one, dashed, each
+        with its legend entry (the demo's plan without the disc, say). The summary is this
+        plan's.
+    legend_columns : int
+        The most columns of the legend (fewer for long labels); its rows are balanced.
 
     Returns
     -------
     matplotlib.axes.Axes
     """
     ax = _new_axes((5.0, 5.0)) if ax is None else ax
-    _draw_plan(ax, _plan_view(plan), _scene(problem), full=True)
+    view = _plan_view(plan)
+    drawn = _draw_plan(ax, view, _scene(problem), full=True, label=label)
+    drawn = _draw_other_plans(ax, others, drawn)
+    _frame_plan(ax, drawn, square=False)
+    order = (label, *(lab for _, lab in others), "obstacle", "inflated", "start", "goal", "turn")
+    _legend_below(ax, legend_columns, order)
     if title:
         ax.set_title(title, fontsize=10)
+    _place_summary(ax, _summary(view), drawn.points)
     return ax
 
 
@@ -540,8 +643,8 @@ def plan_figure(plan: PlanLike, problem: ProblemLike | None = None) -> Figure:
     # Subfigures: constrained layout would clip the legend of an equal-aspect plan axes
     # sharing a grid with three stacked profile axes.
     left, right = fig.subfigures(1, 2, width_ratios=[1.0, 1.1])
-    plot_plan(plan, problem, left.add_subplot())
     plot_profiles(plan, right.subplots(3, 1, sharex=True), problem=problem)
+    plot_plan(plan, problem, left.add_subplot())  # last: its summary box is placed on the layout
     return fig
 
 
@@ -553,6 +656,8 @@ def plot_profiles(
     axes: Sequence[Axes] | None = None,
     *,
     problem: ProblemLike | None = None,
+    label: str = "plan",
+    others: Sequence[tuple[PlanLike, str]] = (),
 ) -> list[Axes]:
     """Draw v(t), omega(t) and dv/dt(t) of a plan, from its exact flat outputs.
 
@@ -566,6 +671,11 @@ def plot_profiles(
     problem : Problem or dict, optional
         When it sets ``limits`` (``v_max``, ``omega_max``, ``a_max``), they are drawn as
         dashed lines (+-limit for omega and dv/dt).
+    label : str
+        The plan's legend entry, shown when there are ``others``.
+    others : sequence of (plan, label)
+        Other plans drawn under this one, styled as in :func:`plot_plan`; t runs to the
+        longest final time.
 
     Returns
     -------
@@ -574,18 +684,40 @@ def plot_profiles(
     """
     view = _plan_view(plan)
     axes = _profile_axes(axes)
-    final_time = view.phases.final_time
+    limits = _scene(problem).limits or {}
+    _draw_profile_rows(axes, view, limits)
+    if others:
+        next(line for line in axes[0].lines if line.get_gid() == "v").set_label(label)
+    longest = view.phases.final_time
+    for k, (other, other_label) in enumerate(others):
+        colour, dashes = OTHER_PLANS[k % len(OTHER_PLANS)]
+        other_view = _plan_view(other)
+        for ax, (t, values, name) in zip(axes, _profile_values(other_view), strict=True):
+            ax.plot(
+                t, values, color=colour, linestyle=dashes, linewidth=1.4, zorder=2,
+                label=other_label if ax is axes[0] else None, gid=f"other-{name}-{k}",
+            )  # fmt: skip
+        longest = max(longest, other_view.phases.final_time)
+    for ax in axes:
+        ax.set_xlim(0.0, longest)
+    _share_time_axis(axes)
+    handles, labels = axes[0].get_legend_handles_labels()
+    if any(limits.get(k) is not None for k in ("v_max", "omega_max", "a_max")):
+        handles.append(Line2D([], [], color=LIMIT, linestyle="--"))
+        labels.append("limit")
+    if others or len(handles) > 1:
+        axes[0].legend(handles, labels, fontsize=8, loc="best", frameon=False)
+    elif handles:
+        axes[0].legend(handles, labels, fontsize=8.5, loc="best")
+    return axes
+
+
+def _profile_values(view: _PlanView) -> list[tuple[FloatArray, FloatArray, str]]:
+    """(t in s, values, name) of v [m/s], omega [rad/s] and dv/dt [m/s^2] on a dense grid."""
     tau = np.linspace(0.0, 1.0, DENSE_POINTS)
     traj = _sampled(view.phases, tau)
-    t = tau * final_time
-    limits = _scene(problem).limits or {}
-    _draw_profile_rows(axes, t, final_time, traj, limits)
-    _share_time_axis(axes)
-    if any(limits.get(k) is not None for k in ("v_max", "omega_max", "a_max")):
-        axes[0].legend(
-            [Line2D([], [], color=LIMIT, linestyle="--")], ["limit"], fontsize=8.5, loc="best"
-        )
-    return axes
+    t = tau * view.phases.final_time
+    return [(t, traj.v, "v"), (t, traj.omega, "omega"), (t, traj.accel, "accel")]
 
 
 def _profile_axes(axes: Sequence[Axes] | None) -> list[Axes]:
@@ -600,29 +732,24 @@ def _profile_axes(axes: Sequence[Axes] | None) -> list[Axes]:
 
 
 def _draw_profile_rows(
-    axes: list[Axes],
-    t: FloatArray,
-    final_time: float,
-    traj: UnicycleTrajectory,
-    limits: Mapping[str, float | None],
+    axes: list[Axes], view: _PlanView, limits: Mapping[str, float | None]
 ) -> None:
     """v, omega and dv/dt, one an axes, each with its limit (+-limit for omega and dv/dt)."""
     rows = (
-        (traj.v, "$v$ [m/s]", limits.get("v_max"), False),
-        (traj.omega, "$\\omega$ [rad/s]", limits.get("omega_max"), True),
-        (traj.accel, "$\\dot v$ [m/s$^2$]", limits.get("a_max"), True),
+        ("$v$ [m/s]", limits.get("v_max"), False),
+        ("$\\omega$ [rad/s]", limits.get("omega_max"), True),
+        ("$\\dot v$ [m/s$^2$]", limits.get("a_max"), True),
     )
-    names = ("v", "omega", "accel")
-    for ax, (values, label, bound, symmetric), name in zip(axes, rows, names, strict=True):
+    values = _profile_values(view)
+    for ax, (label, bound, symmetric), (t, curve, name) in zip(axes, rows, values, strict=True):
         ax.axhline(0.0, color="0.6", linewidth=0.6, zorder=1)
-        ax.plot(t, values, color=PATH, linewidth=1.6, zorder=3, gid=name)
+        ax.plot(t, curve, color=PATH, linewidth=1.6, zorder=3, gid=name)
         if bound is not None:
             for level in (bound, -bound) if symmetric else (bound,):
                 ax.axhline(
                     level, color=LIMIT, linestyle="--", linewidth=1.0, zorder=2, gid=f"{name}-limit"
                 )
         ax.set_ylabel(label)
-        ax.set_xlim(0.0, final_time)
         ax.spines[["top", "right"]].set_visible(False)
         _style(ax)
 
@@ -726,18 +853,27 @@ def _draw_rollout_plane(plane: Axes, view: _RolloutView, scene: _Scene) -> None:
     """The discs, the reference and the tracked wheel point, with their starts and legend."""
     _draw_discs(plane, scene)
     (x, y, _), (rx, ry, _) = view.state, view.reference
+    # The tracked line is wide and pale, the reference thin, dashed and on top: once the
+    # robot has converged, the reference is still seen running along the tracked line.
+    plane.plot(
+        x,
+        y,
+        color=TRACKED_WIDE,
+        linewidth=3.2,
+        solid_capstyle="round",
+        zorder=3,
+        label="tracked (wheel point)",
+        gid="tracked",
+    )
     plane.plot(
         rx,
         ry,
         color=REFERENCE,
-        linestyle="--",
-        linewidth=1.4,
-        zorder=3,
+        linestyle=(0, (4, 2.5)),
+        linewidth=1.1,
+        zorder=4,
         label="reference (plan)",
         gid="reference",
-    )
-    plane.plot(
-        x, y, color=TRACKED, linewidth=1.6, zorder=4, label="tracked (wheel point)", gid="tracked"
     )
     plane.plot([x[0]], [y[0]], "o", color=TRACKED, markersize=6, zorder=5, label="robot start")
     plane.plot(
@@ -857,21 +993,40 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
     ax_time, ax_cost = fig.subplots(2, 1)
     panels = (
         (ax_time, times, "wall time [ms]"),
-        (ax_cost, ratios, "cost / cubic cost (every plan)"),
+        (ax_cost, ratios, "cost / cubic's cost at the same $T_f$"),
     )
     _draw_strips(panels, keys)
     values = [v for g in times for v, _ in g]
     if values and max(values) > 30 * min(values):
         ax_time.set_yscale("log")
-    if any(ratios):
-        ax_cost.axhline(1.0, color="0.5", linestyle=":", linewidth=1.0, zorder=1)
     drawn = {_status_colour(r.get("status")) for r in records}
-    handles = [
+    handles: list[Any] = [
         Line2D([], [], marker="o", linestyle="none", color=c, markersize=5, label=s)
         for s, c in [*STATUS_COLOURS.items(), ("other", OTHER_STATUS)]
         if c in drawn
     ]
-    _figure_legend(fig, handles, "outside upper center", 8.5)
+    if any(ratios):
+        parity = "cost = the cubic's (ratio 1)"
+        ax_cost.axhline(1.0, color="0.4", linestyle=":", linewidth=1.1, zorder=1, label=parity)
+        ax_cost.annotate(
+            "1 = the cubic's cost",
+            xy=(1.0, 1.0),
+            xycoords=("axes fraction", "data"),
+            xytext=(-4, 3),
+            textcoords="offset points",
+            ha="right",
+            va="bottom",
+            fontsize=8,
+            color="0.3",
+        )
+        handles.append(Line2D([], [], color="0.4", linestyle=":", linewidth=1.1, label=parity))
+    fig.suptitle(
+        "Batch run: wall time and cost against the cubic, per suite and method "
+        f"({len(records)} records)",
+        fontsize=11,
+    )
+    ax_cost.set_xlabel("suite, method, number of records", fontsize=9)
+    _figure_legend(fig, handles, "outside lower center", 8.5)
     return fig
 
 
@@ -903,9 +1058,11 @@ def _draw_strips(panels: Sequence[tuple[Axes, _Groups, str]], keys: list[tuple[s
     rng = np.random.default_rng(0)
     for ax, groups, label in panels:
         _strip(ax, groups, rng)
+        # "method" said each time: the seed suite run by the seed method would otherwise
+        # read "seed / seed".
         ax.set_xticks(
             range(len(keys)),
-            [f"{s}\n{m}\nn = {len(g)}" for (s, m), g in zip(keys, groups, strict=True)],
+            [f"{s}\nmethod {m}\nn = {len(g)}" for (s, m), g in zip(keys, groups, strict=True)],
             fontsize=8.5,
         )
         ax.set_xlim(-0.6, max(len(keys), 1) - 0.4)
@@ -942,7 +1099,7 @@ def plot_plan_grid(
     pairs = list(pairs)
     columns = max(1, min(int(columns), max(len(pairs), 1)))
     rows = max(1, math.ceil(len(pairs) / columns))
-    fig = plt.figure(figsize=(2.7 * columns, 2.7 * rows + 0.35), layout="constrained")
+    fig = plt.figure(figsize=(2.7 * columns, 2.7 * rows + 0.6), layout="constrained")
     axes = np.atleast_1d(fig.subplots(rows, columns, squeeze=False)).ravel()
     for i, ax in enumerate(axes):
         if i >= len(pairs):
@@ -962,13 +1119,19 @@ def plot_plan_grid(
             Patch(fill=False, edgecolor=DISC_EDGE, linestyle="--", label="inflated"),
         ]
         _figure_legend(fig, handles, "outside lower center", 8.0)
+        fig.suptitle(
+            "J: the plan's cost;  clr: its clearance from the inflated discs, m, certified "
+            "for all t (none without discs)",
+            fontsize=8.5,
+            color="0.25",
+        )
     return fig
 
 
 def _grid_panel(ax: Axes, problem: ProblemLike | None, plan: PlanLike, head: str | None) -> None:
     """One small plan, titled with ``head`` over its status, cost and certified clearance."""
     view = _plan_view(plan)
-    _draw_plan(ax, view, _scene(problem), full=False)
+    _frame_plan(ax, _draw_plan(ax, view, _scene(problem), full=False), square=True)
     ax.xaxis.label.set_fontsize(8)
     ax.yaxis.label.set_fontsize(8)
     ax.tick_params(labelsize=7.5)

@@ -317,7 +317,7 @@ def test_demo_prints_the_exercise_and_draws_it(tmp_path: Path) -> None:
     assert "T_f = 7.7460 s (sqrt(60) = 7.7460), cost 15.4919 (2 sqrt(60) = 15.4919)" in out
     assert out.count("status optimal") == 2
     assert "proven lower bound" in out and "P error max" in out
-    check_png(picture, (15.0, 5.6), 150)
+    check_png(picture, (15.0, 5.8), 150)
 
 
 @pytest.mark.slow

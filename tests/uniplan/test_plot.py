@@ -3,6 +3,7 @@ draws what it says (the exact path, discs true and inflated, the errors it names
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -228,7 +229,7 @@ def test_plot_plan_grid(planned, tmp_path):
     path, figsize = write(fig, tmp_path, "grid")
     check_png(path, figsize, DPI)
     assert len(fig.axes) == 4 and not fig.axes[3].axison  # 3 plans on a 2 x 2 grid
-    assert figsize == pytest.approx((2 * 2.7, 2 * 2.7 + 0.35))
+    assert figsize == pytest.approx((2 * 2.7, 2 * 2.7 + 0.6))
     write(P.plot_plan_grid([]), tmp_path, "grid-empty")
 
 
@@ -246,3 +247,135 @@ def test_missing_matplotlib_names_the_extra():
         [sys.executable, "-c", code], check=True, cwd=ROOT, capture_output=True, text=True
     )
     assert "pip install 'uniplan[plot]'" in out.stdout
+
+
+# --- what the pictures must not hide (issue 15) --------------------------------------------
+
+THIN = {
+    "start": {"x": 0, "y": 0, "theta": 0},
+    "goal": {"x": 12, "y": 0.3, "theta": 0},
+    "obstacles": [
+        {"x": 0.5, "y": -0.7, "radius": 0.3},
+        {"x": 3, "y": 0.9, "radius": 0.4},
+        {"x": 6, "y": -0.7, "radius": 0.4},
+        {"x": 9, "y": 0.8, "radius": 0.3},
+        {"x": 11.5, "y": -0.6, "radius": 0.3},
+    ],
+    "robot_radius": 0.1,
+}
+
+
+def summary_box_in_data(ax):
+    """The summary's frame in data coordinates (x0, x1, y0, y1), on the saved layout."""
+    (summary,) = [t for t in ax.texts if t.get_gid() == "summary"]
+    ax.get_figure(root=True).canvas.draw()
+    frame = summary.get_bbox_patch().get_window_extent()
+    (x0, y0), (x1, y1) = ax.transData.inverted().transform(
+        [[frame.x0, frame.y0], [frame.x1, frame.y1]]
+    )
+    return x0, x1, y0, y1
+
+
+def covered(box, xy) -> int:
+    x0, x1, y0, y1 = box
+    return int(
+        np.count_nonzero((xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1))
+    )
+
+
+def disc_area(problem) -> np.ndarray:
+    """Points filling each inflated disc, shape (N, 2)."""
+    angles, parts = np.linspace(0, 2 * np.pi, 90), []
+    for d in problem["obstacles"]:
+        for r in np.linspace(0, d["radius"] + problem["robot_radius"], 8):
+            parts.append(
+                np.column_stack([d["x"] + r * np.cos(angles), d["y"] + r * np.sin(angles)])
+            )
+    return np.concatenate(parts)
+
+
+@pytest.mark.parametrize("scene", ["seed + disc", "thin"])
+def test_the_summary_box_covers_neither_path_nor_discs(planned, tmp_path, scene):
+    problem, result = (PROBLEM, planned) if scene == "seed + disc" else (THIN, None)
+    result = result or plan(Problem.from_dict(THIN))
+    fig = P.plan_figure(result, problem)
+    ax = fig.axes[-1]  # the plan axes is drawn last
+    write(fig, tmp_path, "summary-" + scene.replace(" ", ""))
+    box = summary_box_in_data(ax)
+    assert covered(box, path_line(ax)) == 0
+    assert covered(box, disc_area(problem)) == 0
+    inside = (
+        ax.get_xlim()[0] <= box[0] and box[1] <= ax.get_xlim()[1] and box[3] <= ax.get_ylim()[1]
+    )
+    # Five discs along a 12 m strip leave no corner free: the box goes above the axes.
+    assert inside == (scene == "seed + disc")
+
+
+def test_the_legend_leaves_no_entry_alone_on_a_row(planned):
+    ax = P.plot_plan(planned, {**PROBLEM, "robot_radius": 0.0})  # path, obstacle, start, goal
+    legend = ax.get_legend()
+    assert len(legend.get_texts()) == 4 and legend._ncols == 2  # 2 + 2, not 3 + 1
+
+
+def test_the_reference_stays_visible_over_the_tracked_line(run):
+    plane, _ = P.plot_rollout(run, problem=PROBLEM)
+    lines = {line.get_gid(): line for line in plane.lines}
+    reference, tracked = lines["reference"], lines["tracked"]
+    assert reference.get_zorder() > tracked.get_zorder()
+    assert reference.get_linestyle() != "-" and reference.get_linewidth() < tracked.get_linewidth()
+
+
+def test_the_batch_plots_say_what_they_show(planned):
+    fig = P.plot_distributions(records())
+    assert "wall time and cost against the cubic" in fig.get_suptitle()
+    ax_time, ax_cost = fig.axes
+    (parity,) = [line for line in ax_cost.lines if line.get_label().startswith("cost = the cubic")]
+    assert set(parity.get_ydata()) == {1.0}
+    legend_texts = {t.get_text() for t in fig.legends[0].get_texts()}
+    assert parity.get_label() in legend_texts
+    ticks = [t.get_text() for t in ax_time.get_xticklabels()]
+    assert ticks[0] == "named\nmethod optimal\nn = 12"
+    grid = P.plot_plan_grid([(PROBLEM, planned)])
+    assert "clr: its clearance from the inflated discs" in grid.get_suptitle()
+    assert "clr 0.0" in grid.axes[0].get_title()
+
+
+def test_grid_markers_leave_the_pose_arrows_visible(planned):
+    ax = P.plot_plan_grid([(PROBLEM, planned)]).axes[0]
+    start = next(line for line in ax.lines if line.get_gid() == "start")
+    arrows = [t for t in ax.texts if getattr(t, "arrow_patch", None) is not None]
+    assert start.get_markersize() < 7.0
+    assert arrows and all(a.get_zorder() > start.get_zorder() for a in arrows)
+
+
+def test_the_demo_draws_every_plan_it_prints(tmp_path, capsys):
+    from uniplan.demo import demo_figure, run_demo
+
+    plans = run_demo(picture=None)
+    out = capsys.readouterr().out
+    assert re.search(r"passes the disc on the (left|right); the other side costs the same", out)
+    fig = demo_figure(plans, {**PROBLEM, "robot_radius": 0.0})
+    check_png(*write(fig, tmp_path, "demo"), DPI)
+    plane = next(ax for ax in fig.axes if ax.get_title().startswith("Plans"))
+    lines = {line.get_gid(): line for line in plane.lines}
+    tau = np.linspace(0, 1, P.DENSE_POINTS)
+    for gid, key in (
+        ("path", "optimal_disc"),
+        ("other-path-0", "optimal"),
+        ("other-path-1", "seed"),
+    ):
+        exact = plans[key].phases.sample(tau * plans[key].final_time)
+        np.testing.assert_allclose(
+            lines[gid].get_xydata(), np.column_stack([exact.x, exact.y]), atol=1e-9
+        )
+    # The cubic's path is the exam optimum's (the diagonal), drawn once and labelled for both.
+    assert "cubic and exam's optimum" in lines["other-path-1"].get_label()
+    cubic = plans["cubic"].phases.sample(np.linspace(0, 1, 11))
+    np.testing.assert_allclose(cubic.x, cubic.y, atol=1e-12)
+    assert "other-path-2" not in lines
+    labels = {t.get_text() for t in plane.get_legend().get_texts()}
+    assert {"optimal, round the disc", "optimal, no disc", "start", "goal"} <= labels
+    v_axes = next(ax for ax in fig.axes if any(line.get_gid() == "other-v-1" for line in ax.lines))
+    seed_v = next(line for line in v_axes.lines if line.get_gid() == "other-v-1")
+    exact = plans["seed"].phases.sample(tau * plans["seed"].final_time)
+    np.testing.assert_allclose(seed_v.get_ydata(), exact.v, atol=1e-9)
