@@ -7,6 +7,8 @@
   const DEG = Math.PI / 180;
   const PLAN_DEBOUNCE_MS = 200;
   const NEW_DISC_RADIUS = 0.6;
+  const HEADING_ARROW_SPACING_PX = 80;
+  const POSE_MIN_RADIUS_PX = 8; // a start or goal smaller than this is drawn this size
   const KEY_STORAGE = "uniplan.apiKey";
 
   // ---- State --------------------------------------------------------------------------
@@ -32,7 +34,7 @@
     return {
       start: { x: 0, y: 0, theta: 0, v: 0 },
       goal: { x: 5, y: 5, theta: 0, v: 0 },
-      obstacles: [],
+      obstacles: [{ x: 2.5, y: 2.5, radius: 1 }], // the exam's disc, as the README's screenshot
       robot_radius: 0.2,
       method: "optimal",
       weights: { omega: 0.1, time: 1.0 },
@@ -92,6 +94,9 @@
   const world = el("g", { id: "world", transform: "scale(1,-1)" }, svg);
   const discLayer = el("g", { id: "discs" }, world);
   const cubicLayer = el("g", { id: "cubic" }, world);
+  // The tracked path lies under the plan: wide and pale, so that the plan stays in view where
+  // the robot has caught up with it.
+  const trackLayer = el("g", { id: "track" }, world);
   const planLayer = el("g", { id: "plan" }, world);
   const rolloutLayer = el("g", { id: "rollout" }, world);
   const poseLayer = el("g", { id: "poses" }, world);
@@ -229,7 +234,9 @@
       const length = mpp * 42;
       const tipX = pose.x + length * Math.cos(pose.theta), tipY = pose.y + length * Math.sin(pose.theta);
       el("line", { x1: pose.x, y1: pose.y, x2: tipX, y2: tipY, class: "arrow" }, group);
-      el("circle", { cx: pose.x, cy: pose.y, r: Math.max(mpp * 8, Number(scene.robot_radius) || 0), class: "body", "data-drag": which }, group);
+      // The robot's own size, so that the clearance of an end pose can be judged by eye.
+      const radius = Math.max(mpp * POSE_MIN_RADIUS_PX, Number(scene.robot_radius) || 0);
+      el("circle", { cx: pose.x, cy: pose.y, r: radius, class: "body", "data-drag": which }, group);
       el("circle", { cx: tipX, cy: tipY, r: mpp * 6, class: "knob", "data-drag": `${which}-heading` }, group);
     }
   }
@@ -251,18 +258,49 @@
     if (!plan) return;
     const tr = plan.trajectory;
     el("polyline", { id: "plan-path", class: `plan-path${stale}`, points: polylinePoints(tr.x, tr.y) }, planLayer);
-    const ticks = el("g", { class: `ticks${stale}`, id: "heading-ticks" }, planLayer);
-    const length = metresPerPixel() * 9;
-    const every = Math.max(1, Math.round(tr.x.length / 25));
-    for (let i = 0; i < tr.x.length; i += every) {
-      const nx = -Math.sin(tr.theta[i]) * length, ny = Math.cos(tr.theta[i]) * length;
-      // A tick across the path, with a short stem pointing along the heading.
-      el("line", { x1: tr.x[i] - nx, y1: tr.y[i] - ny, x2: tr.x[i] + nx, y2: tr.y[i] + ny }, ticks);
-      el("line", {
-        x1: tr.x[i], y1: tr.y[i],
-        x2: tr.x[i] + Math.cos(tr.theta[i]) * length * 1.4, y2: tr.y[i] + Math.sin(tr.theta[i]) * length * 1.4,
-      }, ticks);
+    drawHeadingArrows(tr, stale);
+  }
+
+  /** Small arrowheads along the path, one every HEADING_ARROW_SPACING_PX of its length,
+   * pointing along the heading (sparse, so that they read as arrows, not as hatching). */
+  function drawHeadingArrows(tr, stale) {
+    const group = el("g", { class: `heading-arrows${stale}`, id: "heading-arrows" }, planLayer);
+    const mpp = metresPerPixel();
+    const spacing = mpp * HEADING_ARROW_SPACING_PX;
+    const [ahead, behind, half] = [mpp * 9, mpp * 6, mpp * 6.5];
+    let travelled = 0;
+    let next = spacing / 2;
+    for (let i = 1; i < tr.x.length - 1; i++) {
+      travelled += Math.hypot(tr.x[i] - tr.x[i - 1], tr.y[i] - tr.y[i - 1]);
+      if (travelled < next) continue;
+      next += spacing;
+      const c = Math.cos(tr.theta[i]), s = Math.sin(tr.theta[i]);
+      const tip = [tr.x[i] + ahead * c, tr.y[i] + ahead * s];
+      const left = [tr.x[i] - behind * c - half * s, tr.y[i] - behind * s + half * c];
+      const right = [tr.x[i] - behind * c + half * s, tr.y[i] - behind * s - half * c];
+      el("path", { d: `M${tip} L${left} L${tr.x[i]},${tr.y[i]} L${right} Z` }, group);
     }
+  }
+
+  /** The legend's entries: only what the scene draws now. */
+  function legendItems() {
+    const items = [];
+    if (plan) items.push({ kind: "line", cls: "plan-path", text: "plan (arrows: heading)" });
+    if (plan && cubicPlan && overlayCubic()) items.push({ kind: "line", cls: "cubic-path", text: "cubic baseline" });
+    if (rollout) items.push({ kind: "line", cls: "tracked-path", text: "tracked robot" });
+    const radius = Number(scene.robot_radius) || 0;
+    if (scene.obstacles.length) {
+      items.push({ kind: "disc", cls: "disc", text: "disc" });
+      if (radius > 0) items.push({ kind: "line", cls: "inflated", text: "disc + robot radius" });
+    }
+    const drawnToScale = radius >= metresPerPixel() * POSE_MIN_RADIUS_PX;
+    const poses = radius <= 0
+      ? "start, goal (a point robot)"
+      : drawnToScale
+        ? `start, goal: the robot's size (r ${round(radius)} m)`
+        : `start, goal (robot r ${round(radius)} m, drawn larger)`;
+    items.push({ kind: "pose", cls: "pose-swatch", text: poses });
+    return items;
   }
 
   function drawLegend() {
@@ -274,15 +312,32 @@
     const w = aspect >= 1 ? size * aspect : size;
     const mpp = metresPerPixel();
     const font = mpp * 12;
-    const left = xmin + size / 2 + w / 2 - mpp * 170;
-    let top = -(ymin + size / 2 + h / 2) + mpp * 14;
-    const items = [["plan-path", "plan"], ["cubic-path", "cubic baseline"], ["tracked-path", "tracked robot"], ["inflated", "disc + robot radius"]];
-    for (const [cls, text] of items) {
-      el("line", { x1: left, x2: left + mpp * 24, y1: top - font * 0.35, y2: top - font * 0.35, class: cls }, legendLayer);
-      const label = el("text", { x: left + mpp * 30, y: top, "font-size": font }, legendLayer);
-      label.textContent = text;
+    const items = legendItems();
+    const rows = [];
+    let top = -(ymin + size / 2 + h / 2) + mpp * 6 + font * 1.3;
+    for (const item of items) {
+      const mid = top - font * 0.35;
+      const swatch = item.kind === "line"
+        ? el("line", { x1: 0, x2: mpp * 24, y1: mid, y2: mid, class: item.cls }, legendLayer)
+        : el("circle", { cx: mpp * 12, cy: mid, r: mpp * 6, class: item.cls }, legendLayer);
+      const label = el("text", { x: mpp * 30, y: top, "font-size": font, "data-legend": item.cls }, legendLayer);
+      label.textContent = item.text;
+      rows.push([swatch, label]);
       top += font * 1.5;
     }
+    // Right-aligned in the visible box, as wide as its longest text.
+    const longest = Math.max(...rows.map(([, label]) => label.getComputedTextLength()));
+    const width = mpp * 30 + longest;
+    const left = xmin + size / 2 + w / 2 - width - mpp * 12;
+    for (const [swatch, label] of rows) {
+      swatch.setAttribute("transform", `translate(${left},0)`);
+      label.setAttribute("x", left + mpp * 30);
+    }
+    const box = el("rect", {
+      x: left - mpp * 6, y: -(ymin + size / 2 + h / 2) + mpp * 6,
+      width: width + mpp * 12, height: font * (1.5 * items.length + 0.4), rx: mpp * 4, class: "legend-box",
+    });
+    legendLayer.insertBefore(box, legendLayer.firstChild);
   }
 
   function drawScene() {
@@ -675,6 +730,7 @@
     svg.dataset.animProgress = "0";
     rollout = null;
     clear(rolloutLayer);
+    clear(trackLayer);
     clear($("#metrics"));
   }
 
@@ -713,7 +769,8 @@
     const duration = tr.t[tr.t.length - 1];
     const playback = Math.min(Math.max(duration / 2, 2), 6) * 1000; // ms, twice real time at most 6 s
     clear(rolloutLayer);
-    const tracked = el("polyline", { id: "tracked-path", class: "tracked-path", points: "" }, rolloutLayer);
+    clear(trackLayer);
+    const tracked = el("polyline", { id: "tracked-path", class: "tracked-path", points: "" }, trackLayer);
     const reference = el("circle", { r: metresPerPixel() * 5, class: "reference-point" }, rolloutLayer);
     const robot = el("g", { id: "robot", class: "robot" }, rolloutLayer);
     const size = Math.max(Number(planScene.robot_radius) || 0, metresPerPixel() * 9);
@@ -773,6 +830,7 @@
       drag = { kind: "background", x0: event.clientX, y0: event.clientY, point: p };
       return;
     }
+    holdSummaryHeight(true);
     const kind = target.dataset.drag;
     const index = target.dataset.index === undefined ? null : Number(target.dataset.index);
     if (kind === "disc") {
@@ -810,8 +868,16 @@
     sceneChanged();
   });
 
+  /** While a drag lasts, the summary may grow but not shrink: the scene under the pointer
+   * keeps its size when a line of text goes (a rollout's metrics, a violation). */
+  function holdSummaryHeight(hold) {
+    const summary = $("#summary");
+    summary.style.minHeight = hold ? `${summary.getBoundingClientRect().height}px` : "";
+  }
+
   svg.addEventListener("pointerup", (event) => {
     if (!drag) return;
+    holdSummaryHeight(false);
     const finished = drag;
     drag = null;
     if (finished.kind === "background") {
@@ -820,7 +886,7 @@
     }
   });
 
-  svg.addEventListener("pointercancel", () => { drag = null; });
+  svg.addEventListener("pointercancel", () => { drag = null; holdSummaryHeight(false); });
 
   document.addEventListener("keydown", (event) => {
     const typing = event.target.closest && event.target.closest("input, select, textarea");

@@ -33,7 +33,7 @@ CHROMIUM_FLAGS = (
     "--disable-background-networking",
     "--disable-component-update",
     "--disable-sync",
-    "--window-size=1440,900",
+    "--window-size=1400,900",  # the window of issue 15's "first ten minutes"
 )
 API_KEY = "browser-test-key"
 #: Where the screenshot is kept after the run (gitignored, like every PNG outside docs/).

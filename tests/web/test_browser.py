@@ -95,6 +95,16 @@ def type_into(browser: webdriver.Chrome, field: str, text: str) -> None:
     box.send_keys(text, Keys.TAB)
 
 
+def remove_the_default_disc(browser: webdriver.Chrome) -> dict:
+    """Delete the exam's disc the page opens with (its table row's button); the new plan."""
+    wait_for_plan(browser)
+    count = browser.execute_script("return uniplan.planCount;")
+    browser.find_element(By.CSS_SELECTOR, '[aria-label="delete disc 0"]').click()
+    plan = wait_for_plan(browser, count)
+    assert browser.execute_script("return uniplan.scene.obstacles;") == []
+    return plan
+
+
 def test_page_loads_and_plans_with_no_console_errors(page: Page):
     browser = page()
     plan = wait_for_plan(browser)
@@ -109,7 +119,7 @@ def test_page_loads_and_plans_with_no_console_errors(page: Page):
 
 def test_a_disc_clicked_between_start_and_goal_is_planned_around(page: Page):
     browser = page()
-    wait_for_plan(browser)
+    remove_the_default_disc(browser)
     before = drawn_path(browser)
     count = browser.execute_script("return uniplan.planCount;")
 
@@ -136,7 +146,7 @@ def test_a_disc_clicked_between_start_and_goal_is_planned_around(page: Page):
 
 def test_discs_and_poses_are_edited_by_dragging_and_deleted_by_key(page: Page):
     browser = page()
-    wait_for_plan(browser)
+    remove_the_default_disc(browser)
     click_scene(browser, 3.5, 1.0)
     wait_for(browser, "uniplan.scene.obstacles.length === 1")
     disc = browser.execute_script("return uniplan.scene.obstacles[0];")
@@ -176,7 +186,7 @@ def test_discs_and_poses_are_edited_by_dragging_and_deleted_by_key(page: Page):
 
 def test_an_invalid_scene_shows_the_error_at_its_field_and_keeps_the_last_plan(page: Page):
     browser = page()
-    wait_for_plan(browser)
+    remove_the_default_disc(browser)
     count = browser.execute_script("return uniplan.planCount;")
     browser.find_element(By.ID, "add-disc").click()  # a disc at the midpoint (2.5, 2.5)
     wait_for_plan(browser, count)
