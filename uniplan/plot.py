@@ -999,27 +999,9 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
     values = [v for g in times for v, _ in g]
     if values and max(values) > 30 * min(values):
         ax_time.set_yscale("log")
-    drawn = {_status_colour(r.get("status")) for r in records}
-    handles: list[Any] = [
-        Line2D([], [], marker="o", linestyle="none", color=c, markersize=5, label=s)
-        for s, c in [*STATUS_COLOURS.items(), ("other", OTHER_STATUS)]
-        if c in drawn
-    ]
+    handles = _status_handles(records)
     if any(ratios):
-        parity = "cost = the cubic's (ratio 1)"
-        ax_cost.axhline(1.0, color="0.4", linestyle=":", linewidth=1.1, zorder=1, label=parity)
-        ax_cost.annotate(
-            "1 = the cubic's cost",
-            xy=(1.0, 1.0),
-            xycoords=("axes fraction", "data"),
-            xytext=(-4, 3),
-            textcoords="offset points",
-            ha="right",
-            va="bottom",
-            fontsize=8,
-            color="0.3",
-        )
-        handles.append(Line2D([], [], color="0.4", linestyle=":", linewidth=1.1, label=parity))
+        handles.append(_parity_line(ax_cost))
     fig.suptitle(
         "Batch run: wall time and cost against the cubic, per suite and method "
         f"({len(records)} records)",
@@ -1028,6 +1010,34 @@ def plot_distributions(records: Iterable[Mapping[str, Any]]) -> Figure:
     ax_cost.set_xlabel("suite, method, number of records", fontsize=9)
     _figure_legend(fig, handles, "outside lower center", 8.5)
     return fig
+
+
+def _status_handles(records: list[Mapping[str, Any]]) -> list[Any]:
+    """A legend marker for each status colour that the records draw."""
+    drawn = {_status_colour(r.get("status")) for r in records}
+    return [
+        Line2D([], [], marker="o", linestyle="none", color=c, markersize=5, label=s)
+        for s, c in [*STATUS_COLOURS.items(), ("other", OTHER_STATUS)]
+        if c in drawn
+    ]
+
+
+def _parity_line(ax: Axes) -> Line2D:
+    """The dotted line at ratio 1 (the cubic's cost), labelled on the axes; its legend entry."""
+    parity = "cost = the cubic's (ratio 1)"
+    ax.axhline(1.0, color="0.4", linestyle=":", linewidth=1.1, zorder=1, label=parity)
+    ax.annotate(
+        "1 = the cubic's cost",
+        xy=(1.0, 1.0),
+        xycoords=("axes fraction", "data"),
+        xytext=(-4, 3),
+        textcoords="offset points",
+        ha="right",
+        va="bottom",
+        fontsize=8,
+        color="0.3",
+    )
+    return Line2D([], [], color="0.4", linestyle=":", linewidth=1.1, label=parity)
 
 
 def _group_records(
