@@ -210,7 +210,7 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
     assert "| random-dense | optimal | 16 |" in second.stdout
     # Time and cost distributions, and 12 of the plans drawn over their discs (4 x 3).
     check_png(plots / "distributions.png", (7.0, 7.0), 150, min_coloured=0.0005)  # 16 dots
-    check_png(plots / "plans.png", (4 * 2.7, 3 * 2.7 + 0.35), 150)
+    check_png(plots / "plans.png", (4 * 2.7, 3 * 2.7 + 0.6), 150)  # + its title line
     # The summary of a records file alone is the table the run printed.
     summary = subprocess.run(
         [str(UNIPLAN), "bench", "summary", str(out)], capture_output=True, text=True, timeout=60
