@@ -706,7 +706,7 @@ def plot_profiles(
         handles.append(Line2D([], [], color=LIMIT, linestyle="--"))
         labels.append("limit")
     if others or len(handles) > 1:
-        axes[0].legend(handles, labels, fontsize=8, loc="best", frameon=False)
+        axes[0].legend(handles, labels, fontsize=8, loc="best", framealpha=0.85, edgecolor="none")
     elif handles:
         axes[0].legend(handles, labels, fontsize=8.5, loc="best")
     return axes
