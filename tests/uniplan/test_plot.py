@@ -348,6 +348,7 @@ def test_grid_markers_leave_the_pose_arrows_visible(planned):
     assert arrows and all(a.get_zorder() > start.get_zorder() for a in arrows)
 
 
+@pytest.mark.slow
 def test_the_demo_draws_every_plan_it_prints(tmp_path, capsys):
     from uniplan.demo import demo_figure, run_demo
 
