@@ -362,19 +362,20 @@ _BOX_CLEARANCE_PT = 7.0
 
 
 def _drawn_points(
-    xs: FloatArray, ys: FloatArray, scene: _Scene, poses: Sequence[tuple[float, float, float]]
+    xs: FloatArray,
+    ys: FloatArray,
+    scene: _Scene,
+    poses: Sequence[tuple[float, float, float, float]],
 ) -> FloatArray:
     """Points covering what a plan figure draws, shape (N, 2), m: the path, the inflated
-    discs' whole area (rings), and each pose with its heading arrow (``poses`` as (x, y, tip
-    length))."""
+    discs' whole area (rings), and each pose with its heading arrow (``poses`` as (x, y,
+    theta, arrow length) in m, m, rad, m)."""
     parts = [np.column_stack([xs, ys])]
     angles = np.linspace(0.0, 2.0 * np.pi, 60)
     for x, y, r in scene.discs:
         for rr in np.linspace(0.0, r + scene.robot_radius, 6):
             parts.append(np.column_stack([x + rr * np.cos(angles), y + rr * np.sin(angles)]))
-    for pose in poses:
-        x, y, theta = pose[0], pose[1], pose[2]
-        length = pose[3] if len(pose) > 3 else 0.0
+    for x, y, theta, length in poses:
         along = np.linspace(0.0, length, 12)
         parts.append(np.column_stack([x + along * math.cos(theta), y + along * math.sin(theta)]))
     return np.concatenate(parts)
@@ -385,9 +386,9 @@ def _place_summary(ax: Axes, text: str, points: FloatArray) -> None:
 
     The figure is laid out first (``draw_without_rendering``) so that the box's size in
     data units is the one the saved figure will have; each corner's box, grown by
-    :data:`_BOX_CLEARANCE_PT`, must hold none of ``points`` (m, shape (N, 2)). Corners are
-    tried emptiest first. In a thin scene no corner is empty, and the box goes above the
-    axes (above the title, if any), outside everything drawn.
+    :data:`_BOX_CLEARANCE_PT`, must hold none of ``points`` (m, shape (N, 2)); the first
+    such corner of :data:`_CORNERS` is taken. In a thin scene none is free, and the box goes
+    above the axes (above the title, if any), outside everything drawn.
     """
     style = {
         "fontsize": 8.5,
@@ -401,23 +402,18 @@ def _place_summary(ax: Axes, text: str, points: FloatArray) -> None:
     root.draw_without_rendering()
     to_pixels = ax.transData.transform(points)
     grow = _BOX_CLEARANCE_PT * root.dpi / 72.0
-    counts = {}
-    for name, (u, v, ha, va) in _CORNERS.items():
+    for u, v, ha, va in _CORNERS.values():
         box = ax.text(u, v, text, transform=ax.transAxes, ha=ha, va=va, **style)
         extent = box.get_window_extent().padded(grow)
-        inside = (
+        covers = (
             (to_pixels[:, 0] >= extent.x0)
             & (to_pixels[:, 0] <= extent.x1)
             & (to_pixels[:, 1] >= extent.y0)
             & (to_pixels[:, 1] <= extent.y1)
         )
-        counts[name] = int(np.count_nonzero(inside))
+        if not covers.any():
+            return  # the box stays where it covers nothing
         box.remove()
-    empty = [name for name in sorted(counts, key=counts.get) if counts[name] == 0]
-    if empty:
-        u, v, ha, va = _CORNERS[empty[0]]
-        ax.text(u, v, text, transform=ax.transAxes, ha=ha, va=va, **style)
-        return
     rise = 6.0 + (1.9 * ax.title.get_fontsize() if ax.get_title() else 0.0)
     above = offset_copy(ax.transAxes, fig=root, y=rise, units="points")
     ax.text(0.0, 1.0, text, transform=above, ha="left", va="bottom", **style)
