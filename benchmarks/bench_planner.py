@@ -9,7 +9,8 @@ dense multiple-shooting solve of the same continuous problem (started from our p
 its homotopy class); the cubic baseline at our final time; and python-control's flatsys on
 the same problem with T_f fixed to ours. Then the random fields, and long cluttered fields
 (20 and 30 m; 20, 40 and 64 discs): how many get a safe plan, how many an optimal one, how
-many came from a fallback (:mod:`planner.fallback`), and the warm times.
+many came from a fallback (:mod:`planner.fallback`), and the warm times; and OMPL's
+RRTConnect and BIT* on the same fields, priced under our cost (:mod:`benchmarks.ompl_peer`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.ompl_peer import Group, OurRun, comparison_lines
 from benchmarks.reference import multiple_shooting, python_control
 from benchmarks.scenes import long_field, named_scenes, random_fields, route_exists
 from planner import Plan, Problem, plan
@@ -114,8 +116,29 @@ def _random_fields_line(count: int) -> str:
     )
 
 
-def _long_fields_lines(per_group: int) -> list[str]:
-    """Success, statuses and warm times on long cluttered fields that have a route."""
+#: The long fields' sizes: (length in m, disc count).
+LONG_FIELD_SIZES = tuple((length, count) for length in (20.0, 30.0) for count in (20, 40, 64))
+
+
+def _long_fields(per_group: int) -> list[tuple[float, int, list[Problem]]]:
+    """``per_group`` long fields of each size with a route a grid search confirms."""
+    groups = []
+    for length, count in LONG_FIELD_SIZES:
+        fields, seed = [], 0
+        while len(fields) < per_group:
+            data = long_field(length, count, seed)
+            seed += 1
+            if route_exists(data):
+                fields.append(Problem.from_dict(data))
+        groups.append((length, count, fields))
+    return groups
+
+
+def _long_fields_lines(
+    groups: list[tuple[float, int, list[Problem]]],
+) -> tuple[list[str], list[Group]]:
+    """Success, statuses and warm times on long cluttered fields that have a route, and our
+    runs on them for the OMPL table."""
     lines = [
         "\nLong fields (robot radius 0.1 m, discs 0.3-0.9 m at 0.2 discs/m^2, a route "
         "confirmed by a grid search):\n",
@@ -123,28 +146,24 @@ def _long_fields_lines(per_group: int) -> list[str]:
         "| p90 ms |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for length in (20.0, 30.0):
-        for count in (20, 40, 64):
-            fields, seed = [], 0
-            while len(fields) < per_group:
-                data = long_field(length, count, seed)
-                seed += 1
-                if route_exists(data):
-                    fields.append(Problem.from_dict(data))
-            results, times = [], []
-            for problem in fields:
-                plan(problem)  # builds its solvers
-                began = time.perf_counter()
-                results.append(plan(problem))
-                times.append(1e3 * (time.perf_counter() - began))
-            safe = sum(r.status in ("optimal", "feasible") and not r.violations for r in results)
-            optimal = sum(r.status == "optimal" for r in results)
-            fallbacks = sum("fallback" in r.options for r in results)
-            lines.append(
-                f"| {length:.0f} m | {count} | {len(fields)} | {safe} | {optimal} | {fallbacks} "
-                f"| {statistics.median(times):.0f} | {float(np.percentile(times, 90)):.0f} |"
-            )
-    return lines
+    ours: list[Group] = []
+    for length, count, fields in groups:
+        results, times = [], []
+        for problem in fields:
+            plan(problem)  # builds its solvers
+            began = time.perf_counter()
+            results.append(plan(problem))
+            times.append(1e3 * (time.perf_counter() - began))
+        safe = [r.status in ("optimal", "feasible") and not r.violations for r in results]
+        optimal = sum(r.status == "optimal" for r in results)
+        fallbacks = sum("fallback" in r.options for r in results)
+        lines.append(
+            f"| {length:.0f} m | {count} | {len(fields)} | {sum(safe)} | {optimal} | {fallbacks} "
+            f"| {statistics.median(times):.0f} | {float(np.percentile(times, 90)):.0f} |"
+        )
+        runs = [OurRun(*run) for run in zip(safe, times, (r.cost for r in results), strict=True)]
+        ours.append((f"{length:.0f} m, {count} discs", fields, runs))
+    return lines, ours
 
 
 def main() -> int:
@@ -155,14 +174,20 @@ def main() -> int:
         "--control-repeats", type=int, default=3, help="python-control solves per scene (slow)"
     )
     parser.add_argument("--long-fields", type=int, default=4, help="long fields per size")
+    parser.add_argument(
+        "--long-fields-only", action="store_true", help="only the long fields and OMPL on them"
+    )
     args = parser.parse_args()
-    print(f"# planner benchmark, {args.repeats} warm solves per scene, medians in ms\n")
-    print(HEADER)
-    print("|" + "---|" * (HEADER.count("|") - 1))
-    for name, data in named_scenes().items():
-        print(_scene_row(name, data, args.repeats, args.control_repeats))
-    print(_random_fields_line(args.fields))
-    print("\n".join(_long_fields_lines(args.long_fields)))
+    if not args.long_fields_only:
+        print(f"# planner benchmark, {args.repeats} warm solves per scene, medians in ms\n")
+        print(HEADER)
+        print("|" + "---|" * (HEADER.count("|") - 1))
+        for name, data in named_scenes().items():
+            print(_scene_row(name, data, args.repeats, args.control_repeats))
+        print(_random_fields_line(args.fields))
+    long_lines, ours = _long_fields_lines(_long_fields(args.long_fields))
+    print("\n".join(long_lines))
+    print("\n".join(comparison_lines(ours)))
     return 0
 
 
