@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import re
 import subprocess
 import sys
@@ -10,11 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.slow
+from planner import Problem, Weights
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_compare_fast_paths_reports_the_same_plans():
     out = subprocess.run(
         [sys.executable, "benchmarks/compare_fast_paths.py", "--fields", "2", "--count", "1"],
@@ -34,6 +36,7 @@ def test_compare_fast_paths_reports_the_same_plans():
     assert re.search(r"time: fast paths [\d.]+ s, Ipopt only [\d.]+ s \([\d.]+x\)", out)
 
 
+@pytest.mark.slow
 def test_long_fields_have_the_asked_density_and_the_grid_search_finds_routes():
     from benchmarks.scenes import long_field, route_exists
 
@@ -54,3 +57,149 @@ def test_long_fields_have_the_asked_density_and_the_grid_search_finds_routes():
         for a in np.linspace(0.0, 2 * np.pi, 12, endpoint=False)
     ]
     assert not route_exists({**data, "obstacles": ring})  # the goal walled in
+
+
+# OMPL as the long fields' peer (benchmarks/ompl_peer.py). ompl is in the test extra.
+
+W_OMEGA, W_TIME = 0.3, 2.0  # not the defaults, so that each weight's place is tested
+
+
+def _small_field() -> Problem:
+    from benchmarks.scenes import long_field
+
+    return Problem.from_dict(long_field(10.0, 12, seed=0))
+
+
+def _clearance(points: np.ndarray, problem: Problem) -> float:
+    """Brute force: the least distance from any point to any inflated disc, m."""
+    return min(
+        float((np.hypot(points[:, 0] - d.x, points[:, 1] - d.y) - d.radius).min())
+        - problem.robot_radius
+        for d in problem.obstacles
+    )
+
+
+def test_cost_lower_bound_of_an_arc_is_the_best_constant_speed_cost():
+    from scipy.optimize import minimize_scalar
+
+    from benchmarks.ompl_peer import cost_lower_bound
+
+    radius, angle = 0.7, 2.0
+    length = radius * angle
+    phi = np.linspace(0.0, angle, 401)
+    poses = np.column_stack(
+        [radius * np.sin(phi), radius * (1 - np.cos(phi)), phi]  # left turn from the origin
+    )
+    bound = cost_lower_bound(poses, Weights(omega=W_OMEGA, time=W_TIME))
+    assert bound == pytest.approx(2 * length * np.sqrt(W_TIME * (1 + W_OMEGA / radius**2)), 1e-12)
+
+    # Independently, in time: at speed v the arc takes T = L / v with omega = v / R.
+    def cost(v: float) -> float:
+        final_time = length / v
+        return (v**2 + W_OMEGA * (v / radius) ** 2) * final_time + W_TIME * final_time
+
+    best = minimize_scalar(cost, bounds=(1e-3, 10.0), method="bounded", options={"xatol": 1e-10})
+    assert best.fun == pytest.approx(bound, rel=1e-9)
+
+
+def test_cost_lower_bound_of_a_polyline_counts_its_turns_in_place():
+    from benchmarks.ompl_peer import cost_lower_bound, polyline_poses
+
+    weights = Weights(omega=W_OMEGA, time=W_TIME)
+    corners = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0]])
+    poses = polyline_poses(corners, start_heading=0.5, goal_heading=np.pi)
+    # Turn -0.5 at the start, +pi/2 at the corner, +pi/2 at the goal; 3 m driven.
+    turned = 0.5 + np.pi / 2 + np.pi / 2
+    expected = 2 * np.sqrt(W_TIME) * 3.0 + 2 * np.sqrt(W_OMEGA * W_TIME) * turned
+    assert cost_lower_bound(poses, weights) == pytest.approx(expected, 1e-12)
+    # A turn in place is the limit of ever tighter arcs.
+    phi = np.linspace(0.0, 1.5, 101)
+    tiny = 1e-6
+    arc = np.column_stack([tiny * np.sin(phi), tiny * (1 - np.cos(phi)), phi])
+    turn = 2 * np.sqrt(W_OMEGA * W_TIME) * 1.5
+    assert cost_lower_bound(arc, weights) == pytest.approx(turn, rel=1e-5)
+
+
+def test_point_test_agrees_with_brute_force():
+    from benchmarks.ompl_peer import _is_clear
+
+    problem = _small_field()
+    clear = _is_clear(problem, 0.01)
+    rng = np.random.default_rng(5)
+    points = rng.uniform([-2.0, -2.0], [12.0, 8.0], size=(20000, 2))
+    # Points within 1 mm of a boundary are left out: there rounding may decide.
+    gaps = np.array([_clearance(p[None, :], problem) for p in points]) - 0.01
+    kept = np.abs(gaps) > 1e-3
+    assert kept.sum() > 19000 and (gaps[kept] < 0).sum() > 1000
+    assert [clear(x, y) for x, y in points[kept]] == list(gaps[kept] > 0)
+
+
+def test_ompl_paths_are_collision_free_on_a_dense_grid_and_priced_by_the_bound():
+    from benchmarks.ompl_peer import TURNING_RADIUS, dense_clearance, densify_polyline, run_peers
+
+    problem = _small_field()
+    rrt, bit = run_peers(problem, budgets=(0.2,))
+    assert (rrt.planner, bit.planner) == ("RRTConnect", "BIT* 0.2 s")
+    assert rrt.solved and rrt.safe and bit.solved and bit.safe
+    start, goal = problem.start, problem.goal
+
+    corners = rrt.poses[::2, :2]
+    assert corners[0] == pytest.approx([start.x, start.y])
+    assert corners[-1] == pytest.approx([goal.x, goal.y])
+    fine = np.concatenate(
+        [a + np.linspace(0, 1, 20001)[:, None] * (b - a) for a, b in itertools.pairwise(corners)]
+    )
+    assert _clearance(fine, problem) >= 0 and rrt.clearance >= 0
+    lengths = np.hypot(*np.diff(corners, axis=0).T)
+    headings = np.concatenate([[start.theta], np.arctan2(*np.diff(corners, axis=0).T[::-1])])
+    turns = np.angle(np.exp(1j * np.diff(np.concatenate([headings, [goal.theta]]))))
+    w = problem.weights
+    expected = (
+        2 * np.sqrt(w.time) * lengths.sum() + 2 * np.sqrt(w.omega * w.time) * np.abs(turns).sum()
+    )
+    assert rrt.cost == pytest.approx(expected, 1e-9)
+
+    # BIT*'s Dubins curve: sampled at most 1 mm apart, both ends' poses, clear at every sample,
+    # driven forward (the heading is the direction of travel) and no tighter than its radius.
+    steps = np.diff(bit.poses[:, :2], axis=0)
+    assert np.hypot(*steps.T).max() <= 1e-3
+    assert bit.poses[0] == pytest.approx([start.x, start.y, start.theta], abs=1e-9)
+    assert bit.poses[-1] == pytest.approx([goal.x, goal.y, goal.theta], abs=1e-9)
+    assert _clearance(bit.poses[:, :2], problem) >= 0
+    travel = np.arctan2(steps[:, 1], steps[:, 0])
+    mid = (bit.poses[:-1, 2] + bit.poses[1:, 2]) / 2  # unwrap-safe: steps turn by < 0.01 rad
+    assert np.abs(np.angle(np.exp(1j * (travel - mid)))).max() < 1e-2
+    arcs = np.hypot(*steps.T)
+    turning = np.abs(np.angle(np.exp(1j * np.diff(bit.poses[:, 2]))))
+    assert (turning <= arcs / TURNING_RADIUS * 1.01 + 1e-9).all()
+    # Its bound lies between the straight-path and all-arc prices of its length.
+    length = arcs.sum()
+    assert 2 * np.sqrt(w.time) * length < bit.cost
+    assert bit.cost < 2 * length * np.sqrt(w.time * (1 + w.omega / TURNING_RADIUS**2))
+
+    # The dense check tells a path through a disc from a clear one.
+    longest = int(np.argmax(lengths))
+    middle = (corners[longest] + corners[longest + 1]) / 2
+    blocked = Problem.from_dict(
+        {**problem.to_dict(), "obstacles": [{"x": middle[0], "y": middle[1], "radius": 0.2}]}
+    )
+    assert dense_clearance(densify_polyline(corners), blocked) < 0
+
+
+def test_comparison_table_puts_their_cost_over_ours(monkeypatch):
+    from benchmarks import ompl_peer
+
+    problem = _small_field()
+    ours = [ompl_peer.OurRun(safe=True, time_ms=5.0, cost=20.0)]
+    lines = ompl_peer.comparison_lines([("small", [problem], ours)], budgets=(0.2,))
+    rows = [line.split(" | ") for line in lines if line.startswith("| small") or "| all 1" in line]
+    assert [row[1] for row in rows] == ["uniplan", "RRTConnect", "BIT* 0.2 s"] * 2
+    for row in rows:
+        assert row[2] == "1/1"  # every planner solved the one field, and safely
+        cost, ratio = float(row[6]), float(row[7].split()[0])
+        assert ratio == pytest.approx(cost / 20.0, abs=0.006)  # both printed to 2 decimals
+    assert rows[0][4] == "5.0" and rows[0][7].startswith("1.00")
+
+    monkeypatch.setattr(ompl_peer, "ob", None)
+    (line,) = ompl_peer.comparison_lines([("small", [problem], ours)])
+    assert "OMPL: not installed" in line and "skipped" in line
