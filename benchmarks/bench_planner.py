@@ -25,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.ompl_peer import Group, OurRun, comparison_lines
+from benchmarks.ompl_peer import Group, OurRun, comparison_lines, cost_lower_bound, plan_poses
 from benchmarks.reference import multiple_shooting, python_control
 from benchmarks.scenes import long_field, named_scenes, random_fields, route_exists
 from planner import Plan, Problem, plan
@@ -161,7 +161,10 @@ def _long_fields_lines(
             f"| {length:.0f} m | {count} | {len(fields)} | {sum(safe)} | {optimal} | {fallbacks} "
             f"| {statistics.median(times):.0f} | {float(np.percentile(times, 90)):.0f} |"
         )
-        runs = [OurRun(*run) for run in zip(safe, times, (r.cost for r in results), strict=True)]
+        runs = [
+            OurRun(ok, ms, r.cost, cost_lower_bound(plan_poses(r), problem.weights))
+            for ok, ms, r, problem in zip(safe, times, results, fields, strict=True)
+        ]
         ours.append((f"{length:.0f} m, {count} discs", fields, runs))
     return lines, ours
 

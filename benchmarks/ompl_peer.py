@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner import Problem, Weights
+from planner import Plan, Problem, Weights
 
 try:
     from ompl import base as ob
@@ -338,11 +338,20 @@ def _bit_star(problem: Problem, budget: float) -> PeerRun:
 
 @dataclass(frozen=True)
 class OurRun:
-    """Our planner on one problem: a safe plan or not, its warm time (ms) and cost."""
+    """Our planner on one problem: a safe plan or not, its warm time (ms), its cost ``J``,
+    and :func:`cost_lower_bound` of its own path (what the best speed profile would give)."""
 
     safe: bool
     time_ms: float
     cost: float
+    path_bound: float = math.nan
+
+
+def plan_poses(result: Plan, samples: int = 20001) -> np.ndarray:
+    """Our plan's poses at ``samples`` equally spaced times, shape (samples, 3), m and rad:
+    at most 1.5 mm apart on the long fields, where its bound has converged to 1e-6."""
+    trajectory = result.phases.sample(np.linspace(0.0, result.final_time, samples))
+    return np.column_stack([trajectory.x, trajectory.y, trajectory.theta])
 
 
 #: One group of fields for :func:`comparison_lines`: its label, problems and our runs.
@@ -350,17 +359,21 @@ Group = tuple[str, list[Problem], list[OurRun]]
 
 COMPARISON_HEADER = (
     "| fields | planner | success | solved but crossing a disc | median ms | p90 ms "
-    "| median cost | cost / ours: median (range) |"
+    "| median cost | cost / ours: median (range) | our path's least J / our J |"
 )
 
 
-def comparison_lines(groups: list[Group]) -> list[str]:
+def comparison_lines(
+    groups: list[Group], budgets: tuple[float, ...] = BIT_STAR_BUDGETS
+) -> list[str]:
     """The OMPL table: each group's rows (ours, then each OMPL planner), then all fields.
 
     Parameters
     ----------
     groups : list of Group
         The fields, grouped as the long-fields table groups them, with our runs on them.
+    budgets : tuple of float
+        BIT*'s times, s.
 
     Returns
     -------
@@ -381,7 +394,7 @@ def comparison_lines(groups: list[Group]) -> list[str]:
     every_ours: list[OurRun] = []
     every_theirs: list[list[PeerRun]] = []
     for label, problems, ours in groups:
-        theirs = [run_peers(problem) for problem in problems]
+        theirs = [run_peers(problem, budgets) for problem in problems]
         lines += _group_rows(label, ours, theirs)
         every_ours += ours
         every_theirs += theirs
@@ -403,8 +416,10 @@ def _row(label: str, name: str, runs: list[OurRun] | list[PeerRun], ours: list[O
     crossing = "-" if name == "uniplan" else str(sum(r.solved and not r.safe for r in runs))
     ratios = [t.cost / o.cost for t, o in zip(runs, ours, strict=True) if t.safe and o.safe]
     ratio = f"{np.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})" if ratios else "-"
+    idealised = [o.path_bound / o.cost for o in ours if o.safe]
+    own = f"{np.median(idealised):.3f}" if name == "uniplan" and idealised else "-"
     return (
         f"| {label} | {name} | {sum(r.safe for r in runs)}/{len(runs)} | {crossing} "
         f"| {np.median(times):.1f} | {np.percentile(times, 90):.1f} "
-        f"| {np.median(costs) if costs else math.nan:.2f} | {ratio} |"
+        f"| {np.median(costs) if costs else math.nan:.2f} | {ratio} | {own} |"
     )

@@ -120,6 +120,21 @@ def test_cost_lower_bound_of_a_polyline_counts_its_turns_in_place():
     assert cost_lower_bound(arc, weights) == pytest.approx(turn, rel=1e-5)
 
 
+def test_our_plan_is_priced_by_the_same_bound():
+    from benchmarks.ompl_peer import cost_lower_bound, plan_poses
+    from planner import plan
+
+    data = {"start": {"x": 0, "y": 5, "theta": 0}, "goal": {"x": 20, "y": 5, "theta": 0}}
+    problem = Problem.from_dict(data)
+    result = plan(problem)
+    poses = plan_poses(result)
+    assert poses[0] == pytest.approx([0, 5, 0]) and poses[-1] == pytest.approx([20, 5, 0])
+    # A straight 20 m path: 2 sqrt(w_T) per metre; the plan's smooth speed pays a little more.
+    bound = cost_lower_bound(poses, problem.weights)
+    assert bound == pytest.approx(2 * np.sqrt(problem.weights.time) * 20.0, 1e-9)
+    assert bound < result.cost < 1.02 * bound
+
+
 def test_point_test_agrees_with_brute_force():
     from benchmarks.ompl_peer import _is_clear
 
@@ -190,15 +205,16 @@ def test_comparison_table_puts_their_cost_over_ours(monkeypatch):
     from benchmarks import ompl_peer
 
     problem = _small_field()
-    ours = [ompl_peer.OurRun(safe=True, time_ms=5.0, cost=20.0)]
+    ours = [ompl_peer.OurRun(safe=True, time_ms=5.0, cost=20.0, path_bound=19.5)]
     lines = ompl_peer.comparison_lines([("small", [problem], ours)], budgets=(0.2,))
-    rows = [line.split(" | ") for line in lines if line.startswith("| small") or "| all 1" in line]
+    rows = [line[2:-2].split(" | ") for line in lines if line.startswith(("| small", "| all 1"))]
     assert [row[1] for row in rows] == ["uniplan", "RRTConnect", "BIT* 0.2 s"] * 2
     for row in rows:
         assert row[2] == "1/1"  # every planner solved the one field, and safely
         cost, ratio = float(row[6]), float(row[7].split()[0])
         assert ratio == pytest.approx(cost / 20.0, abs=0.006)  # both printed to 2 decimals
-    assert rows[0][4] == "5.0" and rows[0][7].startswith("1.00")
+    assert rows[0][4] == "5.0" and rows[0][7].startswith("1.00") and rows[0][8] == "0.975"
+    assert {row[8] for row in rows if row[1] != "uniplan"} == {"-"}
 
     monkeypatch.setattr(ompl_peer, "ob", None)
     (line,) = ompl_peer.comparison_lines([("small", [problem], ours)])
