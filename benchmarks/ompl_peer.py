@@ -359,7 +359,7 @@ Group = tuple[str, list[Problem], list[OurRun]]
 
 COMPARISON_HEADER = (
     "| fields | planner | success | solved but crossing a disc | median ms | p90 ms "
-    "| median cost | cost / ours: median (range) | our path's least J / our J |"
+    "| median cost | cost / our J: median (range) | cost / our path's least J |"
 )
 
 
@@ -411,15 +411,22 @@ def _group_rows(label: str, ours: list[OurRun], theirs: list[list[PeerRun]]) -> 
 
 
 def _row(label: str, name: str, runs: list[OurRun] | list[PeerRun], ours: list[OurRun]) -> str:
+    """One planner's row; the two ratios are taken over the fields where both succeed."""
     times = [run.time_ms for run in runs]
     costs = [run.cost for run in runs if run.safe]
     crossing = "-" if name == "uniplan" else str(sum(r.solved and not r.safe for r in runs))
-    ratios = [t.cost / o.cost for t, o in zip(runs, ours, strict=True) if t.safe and o.safe]
-    ratio = f"{np.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})" if ratios else "-"
-    idealised = [o.path_bound / o.cost for o in ours if o.safe]
-    own = f"{np.median(idealised):.3f}" if name == "uniplan" and idealised else "-"
+    both = [(t, o) for t, o in zip(runs, ours, strict=True) if t.safe and o.safe]
     return (
         f"| {label} | {name} | {sum(r.safe for r in runs)}/{len(runs)} | {crossing} "
         f"| {np.median(times):.1f} | {np.percentile(times, 90):.1f} "
-        f"| {np.median(costs) if costs else math.nan:.2f} | {ratio} | {own} |"
+        f"| {np.median(costs) if costs else math.nan:.2f} "
+        f"| {_spread([t.cost / o.cost for t, o in both])} "
+        f"| {_spread([t.cost / o.path_bound for t, o in both])} |"
     )
+
+
+def _spread(ratios: list[float]) -> str:
+    """``median (min-max)`` to 2 decimals, or ``-`` for none."""
+    if not ratios:
+        return "-"
+    return f"{np.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})"

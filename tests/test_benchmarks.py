@@ -211,10 +211,12 @@ def test_comparison_table_puts_their_cost_over_ours(monkeypatch):
     assert [row[1] for row in rows] == ["uniplan", "RRTConnect", "BIT* 0.2 s"] * 2
     for row in rows:
         assert row[2] == "1/1"  # every planner solved the one field, and safely
-        cost, ratio = float(row[6]), float(row[7].split()[0])
-        assert ratio == pytest.approx(cost / 20.0, abs=0.006)  # both printed to 2 decimals
-    assert rows[0][4] == "5.0" and rows[0][7].startswith("1.00") and rows[0][8] == "0.975"
-    assert {row[8] for row in rows if row[1] != "uniplan"} == {"-"}
+        cost, ratio, path_ratio = float(row[6]), float(row[7].split()[0]), row[8].split()
+        assert ratio == pytest.approx(cost / 20.0, abs=0.006)  # all printed to 2 decimals
+        assert float(path_ratio[0]) == pytest.approx(cost / 19.5, abs=0.006)
+        assert path_ratio[1] == f"({path_ratio[0]}-{path_ratio[0]})"  # one field
+    assert rows[0][4] == "5.0" and rows[0][7] == "1.00 (1.00-1.00)"
+    assert rows[0][8] == "1.03 (1.03-1.03)"  # 20 / 19.5
 
     monkeypatch.setattr(ompl_peer, "ob", None)
     (line,) = ompl_peer.comparison_lines([("small", [problem], ours)])
