@@ -25,11 +25,11 @@ import itertools
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from planner import Plan, Problem, Weights
+from planner import Plan, Pose, Problem, Weights
 
 try:
     from ompl import base as ob
@@ -207,9 +207,9 @@ def run_peers(
         calls cannot change it).
     """
     _quiet(seed)
-    runs = [_rrt_connect(problem)]
-    runs += [_bit_star(problem, budget) for budget in budgets]
-    return runs
+    # Built once per scene and not timed, as our solvers' builds are not.
+    clear = _is_clear(problem, CHECK_STEP / 2)
+    return [_rrt_connect(problem, clear)] + [_bit_star(problem, clear, t) for t in budgets]
 
 
 def _quiet(seed: int) -> None:
@@ -270,57 +270,74 @@ def _checked(space: ob.StateSpace, validity: Callable[[ob.State], bool]) -> ob.S
     return info
 
 
-def _rrt_connect(problem: Problem) -> PeerRun:
-    """RRTConnect in the plane, its path simplified as OMPL's ``simplifySolution`` does."""
-    clear = _is_clear(problem, CHECK_STEP / 2)  # per scene, untimed like our solver builds
-    began = time.perf_counter()
-    space = ob.RealVectorStateSpace(2)
+def _search(
+    space: ob.StateSpace,
+    validity: Callable[[ob.State], bool],
+    place: Callable[[ob.State, Pose], None],
+    problem: Problem,
+    planner: Callable[[ob.SpaceInformation], ob.Planner],
+    seconds: float,
+) -> og.SimpleSetup:
+    """One OMPL query from ``problem``'s start to its goal; ``place`` writes a pose into a
+    state of ``space``. For BIT* (an optimising planner) it sets path length as the
+    objective with a cost threshold of 0, never met, so that it refines for all ``seconds``.
+    """
     space.setBounds(_box(problem))
-    info = _checked(space, lambda s: clear(s[0], s[1]))
+    info = _checked(space, validity)
     setup = og.SimpleSetup(info)
     ends = []
     for pose in (problem.start, problem.goal):
         state = space.allocState()
-        state[0], state[1] = pose.x, pose.y
+        place(state, pose)
         ends.append(state)
     setup.setStartAndGoalStates(*ends)
-    setup.setPlanner(og.RRTConnect(info))
-    setup.solve(RRT_CONNECT_LIMIT)
+    chosen = planner(info)
+    if isinstance(chosen, og.BITstar):
+        objective = ob.PathLengthOptimizationObjective(info)
+        objective.setCostThreshold(ob.Cost(0.0))
+        setup.setOptimizationObjective(objective)
+    setup.setPlanner(chosen)
+    setup.solve(seconds)
+    return setup
+
+
+def _place_point(state: ob.State, pose: Pose) -> None:
+    state[0], state[1] = pose.x, pose.y
+
+
+def _place_pose(state: ob.State, pose: Pose) -> None:
+    state.setX(pose.x)
+    state.setY(pose.y)
+    state.setYaw(pose.theta)
+
+
+def _rrt_connect(problem: Problem, clear: Callable[[float, float], bool]) -> PeerRun:
+    """RRTConnect in the plane, its path simplified as OMPL's ``simplifySolution`` does."""
+    began = time.perf_counter()
+    space = ob.RealVectorStateSpace(2)
+    setup = _search(
+        space, lambda s: clear(s[0], s[1]), _place_point, problem, og.RRTConnect, RRT_CONNECT_LIMIT
+    )
     solved = setup.haveExactSolutionPath()
     if solved:
         setup.simplifySolution()
     elapsed = 1e3 * (time.perf_counter() - began)
     if not solved:
         return PeerRun("RRTConnect", False, False, elapsed, math.nan, math.nan)
-    path = setup.getSolutionPath()
-    points = np.array([[s[0], s[1]] for s in path.getStates()])
+    points = np.array([[s[0], s[1]] for s in setup.getSolutionPath().getStates()])
     clearance = dense_clearance(densify_polyline(points), problem)
     poses = polyline_poses(points, problem.start.theta, problem.goal.theta)
     cost = cost_lower_bound(poses, problem.weights) if clearance >= 0 else math.nan
     return PeerRun("RRTConnect", True, clearance >= 0, elapsed, clearance, cost, poses)
 
 
-def _bit_star(problem: Problem, budget: float) -> PeerRun:
+def _bit_star(problem: Problem, clear: Callable[[float, float], bool], budget: float) -> PeerRun:
     """BIT* in the Dubins space for ``budget`` s, minimising path length."""
-    clear = _is_clear(problem, CHECK_STEP / 2)  # per scene, untimed like our solver builds
     began = time.perf_counter()
     space = ob.DubinsStateSpace(TURNING_RADIUS)
-    space.setBounds(_box(problem))
-    info = _checked(space, lambda s: clear(s.getX(), s.getY()))
-    setup = og.SimpleSetup(info)
-    ends = []
-    for pose in (problem.start, problem.goal):
-        state = space.allocState()
-        state.setX(pose.x)
-        state.setY(pose.y)
-        state.setYaw(pose.theta)
-        ends.append(state)
-    setup.setStartAndGoalStates(*ends)
-    objective = ob.PathLengthOptimizationObjective(info)
-    objective.setCostThreshold(ob.Cost(0.0))  # never met: BIT* refines for its whole budget
-    setup.setOptimizationObjective(objective)
-    setup.setPlanner(og.BITstar(info))
-    setup.solve(budget)
+    setup = _search(
+        space, lambda s: clear(s.getX(), s.getY()), _place_pose, problem, og.BITstar, budget
+    )
     solved = setup.haveExactSolutionPath()
     elapsed = 1e3 * (time.perf_counter() - began)
     name = f"BIT* {budget:g} s"
@@ -348,8 +365,8 @@ class OurRun:
 
 
 def plan_poses(result: Plan, samples: int = 20001) -> np.ndarray:
-    """Our plan's poses at ``samples`` equally spaced times, shape (samples, 3), m and rad:
-    at most 1.5 mm apart on the long fields, where its bound has converged to 1e-6."""
+    """Our plan's poses at ``samples`` equally spaced times, shape (samples, 3), m and rad;
+    on a 20 m field ten times as many change its :func:`cost_lower_bound` by about 1e-8 of it."""
     trajectory = result.phases.sample(np.linspace(0.0, result.final_time, samples))
     return np.column_stack([trajectory.x, trajectory.y, trajectory.theta])
 
@@ -394,7 +411,11 @@ def comparison_lines(
     every_ours: list[OurRun] = []
     every_theirs: list[list[PeerRun]] = []
     for label, problems, ours in groups:
-        theirs = [run_peers(problem, budgets) for problem in problems]
+        # Their paths are dropped once priced: BIT*'s dense samples add up to 100 MB.
+        theirs = [
+            [replace(run, poses=None) for run in run_peers(problem, budgets)]
+            for problem in problems
+        ]
         lines += _group_rows(label, ours, theirs)
         every_ours += ours
         every_theirs += theirs
