@@ -143,7 +143,9 @@ def test_point_test_agrees_with_brute_force():
     rng = np.random.default_rng(5)
     points = rng.uniform([-2.0, -2.0], [12.0, 8.0], size=(20000, 2))
     # Points within 1 mm of a boundary are left out: there rounding may decide.
-    gaps = np.array([_clearance(p[None, :], problem) for p in points]) - 0.01
+    centres = np.array([[d.x, d.y] for d in problem.obstacles])
+    radii = np.array([d.radius for d in problem.obstacles]) + problem.robot_radius
+    gaps = (np.linalg.norm(points[:, None, :] - centres, axis=2) - radii).min(axis=1) - 0.01
     kept = np.abs(gaps) > 1e-3
     assert kept.sum() > 19000 and (gaps[kept] < 0).sum() > 1000
     assert [clear(x, y) for x, y in points[kept]] == list(gaps[kept] > 0)
