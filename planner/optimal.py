@@ -165,8 +165,8 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
         constraints += _disc_rows(shape, p, points, range(k * shape.slots, (k + 1) * shape.slots))
         constraints += _limit_rows(shape, durations[k], p, curve)
         if shape.speed_floor:  # |W(tau_j)| >= w_min T_k: the piece's speed ramps, never stops
-            _, _, norm2, _, _ = curve.along(sample_times(shape))
-            constraints.append(norm2 - (params.get(p, "w_min") * durations[k]) ** 2)
+            joins = (k > 0, k < shape.pieces - 1)
+            constraints.append(_piece_floor(shape, p, curve, durations[k], joins))
     constraints.append(sum(durations))
     g = ca.vertcat(*constraints)
     options = {**IPOPT_OPTIONS, **(WARM_OPTIONS if shape.warm else {})}
@@ -222,6 +222,18 @@ def _cost(shape: SolverShape, x: Any, p: Any, points: Any, curve: _Hodograph) ->
     return (speed_integral + params.get(p, "w_omega") * turn_integral) / final_time + params.get(
         p, "w_time"
     ) * final_time
+
+
+def _piece_floor(
+    shape: SolverShape, p: Any, curve: _Hodograph, duration: Any, joins: tuple[bool, bool]
+) -> Any:
+    """|W|^2 - (w_min T)^2 >= 0 at a piece's samples and at each end that is a join
+    (``joins``: its start, its end), where a stop would be a cusp; the plan's own ends keep
+    their given speeds."""
+    ends = [t for t, join in ((0.0, joins[0]), (1.0, joins[1])) if join]
+    tau = np.concatenate([sample_times(shape), ends])
+    _, _, norm2, _, _ = curve.along(tau)
+    return norm2 - (shape.parameters.get(p, "w_min") * duration) ** 2
 
 
 def _effort(shape: SolverShape, points: Any, curve: _Hodograph) -> tuple[Any, Any]:

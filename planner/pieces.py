@@ -21,6 +21,7 @@ widen its margin, and solve again from the last solution.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
@@ -42,8 +43,16 @@ from planner.nlp import (
 from planner.optimal import SolverCache, solve
 from planner.phases import Drive, Phases
 from planner.problem import Problem
-from planner.result import Plan, SolverStats, plan_of_phases, solver_status
-from planner.windows import disc_windows
+from planner.result import (
+    CONVERGED,
+    STATUS_RANK,
+    Plan,
+    SolverStats,
+    objective_fooled,
+    plan_of_phases,
+    solver_status,
+)
+from planner.windows import DiscWindows, disc_windows
 
 if TYPE_CHECKING:
     from planner.planning import Budget
@@ -64,6 +73,10 @@ PIECE_DISC_SAMPLES, PIECE_LIMIT_SAMPLES, PIECE_QUADRATURE = 8, 12, 8
 REACH = 0.35
 #: The speed floor of the pieces, as a share of the guess's mean speed.
 SPEED_FLOOR = 0.2
+#: Ipopt's words for a solve whose end point refinement can build on, and for one that ran
+#: out of iterations (whose end point the next solve goes on from).
+SETTLED = frozenset({*CONVERGED, "Solved_To_Acceptable_Level"})
+CAPPED = frozenset({"Maximum_Iterations_Exceeded"})
 #: A disc's margin grows by this many times its deficit where a piece crosses it.
 MARGIN_STEP = 3.0
 #: Refinements of one route's solve, at most.
@@ -84,7 +97,7 @@ class PieceSlots:
         Extra radius per disc and piece, m.
     """
 
-    discs: list[FloatArray]
+    discs: list[NDArray[np.intp]]
     times: list[FloatArray]
     margins: list[FloatArray]
 
@@ -95,12 +108,41 @@ class PieceSlots:
 
 def near_discs(problem: Problem, route: FloatArray) -> int:
     """How many discs the route passes closer than their own (inflated) radius."""
+    return int(_near_fractions(problem, route).size)
+
+
+def _near_fractions(problem: Problem, route: FloatArray) -> FloatArray:
+    """Where along the route (arc-length fractions, sorted) it passes closest to each disc
+    that it passes closer than the disc's own radius."""
     centres, radii = _discs(problem)
     if radii.size == 0:
-        return 0
-    dense = _resample(route, max(64, int(8 * len(route))))
+        return np.zeros(0)
+    count = max(64, int(8 * len(route)))
+    dense = _resample(route, count)
     gap = np.hypot(dense[:, None, 0] - centres[:, 0], dense[:, None, 1] - centres[:, 1])
-    return int(np.sum((gap - radii).min(axis=0) < radii))
+    near = (gap - radii).min(axis=0) < radii
+    return np.sort(np.linspace(0.0, 1.0, count)[np.argmin(gap, axis=0)[near]])
+
+
+def piece_breaks(problem: Problem, route: FloatArray, pieces: int) -> FloatArray:
+    """Arc-length fractions (K + 1,) where the pieces meet: between equal shares of the
+    discs near the route, so that no piece has to bend round many more than another; evenly
+    spaced where fewer discs than pieces are near."""
+    fractions = _near_fractions(problem, route)
+    if fractions.size < pieces:
+        return np.linspace(0.0, 1.0, pieces + 1)
+    groups = np.array_split(fractions, pieces)
+    inner = np.array([0.5 * (a[-1] + b[0]) for a, b in itertools.pairwise(groups)])
+    # No piece shorter than a quarter of an even share: discs bunched together would
+    # otherwise leave pieces of no length between them.
+    gap = 0.25 / pieces
+    before = 0.0
+    for k in range(inner.size):
+        inner[k] = before = max(inner[k], before + gap)
+    after = 1.0
+    for k in reversed(range(inner.size)):
+        inner[k] = after = min(inner[k], after - gap)
+    return np.array([0.0, *inner, 1.0])
 
 
 def piece_count(problem: Problem, route: FloatArray) -> int:
@@ -158,20 +200,32 @@ def _time_law(tau: FloatArray, rest_start: bool, rest_end: bool) -> FloatArray:
     return tau
 
 
-def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: float) -> FloatArray:
-    """Decision vector whose pieces follow ``route``, each 1/K of ``final_time``, by least
-    squares on everything but the durations (the control points are affine in it)."""
+def fit(
+    problem: Problem,
+    shape: SolverShape,
+    route: FloatArray,
+    final_time: float,
+    breaks: FloatArray | None = None,
+) -> FloatArray:
+    """Decision vector whose pieces follow ``route``, meeting at the arc-length fractions
+    ``breaks`` (K + 1,; even by default), by least squares on everything but the durations
+    (the control points are affine in it for fixed durations). The time law of the guess
+    (:func:`_time_law`) sets each piece's share of ``final_time``."""
     layout = shape.piecewise
     e_start = np.array([math.cos(problem.start.theta), math.sin(problem.start.theta)])
     e_goal = np.array([math.cos(problem.goal.theta), math.sin(problem.goal.theta)])
     local = np.linspace(0.0, 1.0, 4 * shape.degree + 1)
     basis = bezier.basis_matrix(shape.degree, local)
-    global_tau = (np.arange(shape.pieces)[:, None] + local) / shape.pieces
+    grid = np.linspace(0.0, 1.0, 2001)
+    arc = np.linspace(0.0, 1.0, shape.pieces + 1) if breaks is None else breaks
+    # tau at each break: the time law is increasing, so invert it by interpolation.
+    at = np.interp(arc, _time_law(grid, shape.rest_start, shape.rest_end), grid)
+    global_tau = at[:-1, None] + local * np.diff(at)[:, None]
     law = _time_law(global_tau, shape.rest_start, shape.rest_end)
     target = guess.smooth_path(route, e_start, e_goal, law.ravel()).reshape(shape.pieces, -1, 2)
     p = problem_vector(problem)
     base = np.zeros(layout.size)
-    base[list(layout.durations)] = final_time / shape.pieces
+    base[list(layout.durations)] = final_time * np.diff(at)
     columns = [_curves(shape, base, p, basis)]
     for k in range(shape.pieces, layout.size):
         unit = base.copy()
@@ -229,16 +283,25 @@ def place_slots(problem: Problem, pieces: list[FloatArray]) -> PieceSlots:
             if radii.size
             else np.zeros(0)
         )
-        reach = np.maximum(2.0 * radii, REACH * length)
-        chosen = np.flatnonzero(gap < reach)
-        # Each window spans all of the piece within reach: the solve moves the curve.
-        windows = disc_windows(
-            centres[chosen], radii[chosen], points, PIECE_DISC_SAMPLES, reach[chosen]
-        )
+        chosen = np.flatnonzero(gap < _reach(radii, length))
+        windows = _windows(centres[chosen], radii[chosen], points)
         discs.append(chosen)
         times.append(windows.times)
         margins.append(windows.margins)
     return PieceSlots(discs, times, margins)
+
+
+def _reach(radii: FloatArray, length: float) -> FloatArray:
+    """How near (m) a piece of ``length`` m comes to a disc for it to be given the disc."""
+    return np.maximum(2.0 * radii, REACH * length)
+
+
+def _windows(centres: FloatArray, radii: FloatArray, points: FloatArray) -> DiscWindows:
+    """Each disc's samples over all of the piece within reach of it: the solve moves the
+    curve, and a window as narrow as one curve's lets it slip through between."""
+    z = bezier.evaluate(points, np.linspace(0.0, 1.0, 201))[0]
+    length = float(np.sum(np.linalg.norm(np.diff(z, axis=0), axis=1)))
+    return disc_windows(centres, radii, points, PIECE_DISC_SAMPLES, _reach(radii, length))
 
 
 def parameters(problem: Problem, shape: SolverShape, line: _Line) -> FloatArray:
@@ -248,7 +311,9 @@ def parameters(problem: Problem, shape: SolverShape, line: _Line) -> FloatArray:
     slots, limit_scale = line.slots, line.limit_scale
     fixed = problem_vector(problem)
     layout = shape.parameters
-    fixed[layout.index("w_min")] = SPEED_FLOOR * line.mean_speed
+    # A floor under the slowest speed the limits allow (v_max as tightened), never above it.
+    speed_cap = fixed[layout.index("v_max")] if problem.limits.v_max is not None else math.inf
+    fixed[layout.index("w_min")] = SPEED_FLOOR * min(line.mean_speed, 0.5 * speed_cap)
     for name, scale in limit_scale.items():
         fixed[layout.index(name)] *= scale
     per_piece, count = shape.slots, shape.slots * shape.pieces
@@ -268,26 +333,22 @@ def parameters(problem: Problem, shape: SolverShape, line: _Line) -> FloatArray:
 
 
 def bounds(
-    problem: Problem, shape: SolverShape, route: FloatArray
+    problem: Problem, shape: SolverShape, route: FloatArray, guess_durations: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """(lbx, ubx): every duration positive, mu above its floor."""
+    """(lbx, ubx): each duration at least :data:`MIN_DURATION` of the guess's, mu above
+    its floor."""
     layout = shape.piecewise
-    lo, hi = _time_bounds(problem)
     lbx, ubx = np.full(layout.size, -np.inf), np.full(layout.size, np.inf)
-    lbx[: shape.pieces], ubx[: shape.pieces] = MIN_DURATION * lo / shape.pieces, hi
+    lbx[: shape.pieces] = MIN_DURATION * guess_durations
+    ubx[: shape.pieces] = problem.time_window[1]
     for k in layout.mu:
         lbx[k] = mu_floor(problem, shape, route)
     return lbx, ubx
 
 
-def _time_bounds(problem: Problem) -> tuple[float, float]:
-    if problem.final_time is not None:
-        return problem.final_time, problem.final_time
-    return problem.final_time_bounds
-
-
-#: Shortest piece, as a share of the shortest final time over K.
-MIN_DURATION = 1e-3
+#: Shortest piece, as a share of its duration in the guess: a piece that shrinks to nothing
+#: (0.1 s, 184 m/s^2 seen) is legal but ill-conditioned, and its neighbours take its part.
+MIN_DURATION = 0.2
 
 
 @dataclass
@@ -296,9 +357,10 @@ class _Line:
 
     route: FloatArray
     shape: SolverShape
-    x: FloatArray
+    x: FloatArray  # where the next solve starts
     slots: PieceSlots
     mean_speed: float
+    guess_durations: FloatArray
     limit_scale: dict[str, float] = field(default_factory=dict)
     refinements: int = 0
     #: The last converged solve's multipliers, while the constraint rows stay the same.
@@ -317,13 +379,17 @@ def plan_pieces(
         plan, points = judge(problem, line.shape, solved, params, budget, line)
         if best is None or _rank(plan) < _rank(best):
             best = plan
-        shape_slots = line.shape.slots
-        if plan.status == "optimal" or not refine(problem, line, plan, points):
+        if plan.status == "optimal":
             break
-        if solved.converged:  # a solve that broke down restarts from the last good point
-            line.x = solved.x
-            line.warm = solved.multipliers if line.shape.slots == shape_slots else None
         line.refinements += 1
+        if solved.status in CAPPED:  # out of iterations: go on from where it stopped
+            line.x, line.warm = solved.x, None
+            continue
+        rows = line.shape.slots
+        if solved.status not in SETTLED or not refine(problem, line, plan, points, solved):
+            break  # it broke down, or nothing can be tightened
+        line.x = solved.x
+        line.warm = solved.multipliers if line.shape.slots == rows else None
     return best
 
 
@@ -332,39 +398,53 @@ def start_line(problem: Problem, route: FloatArray) -> _Line:
     pieces = piece_count(problem, route)
     shape = piece_shape(problem, pieces, 1)
     length = guess.path_length(route)
-    lo, hi = _time_bounds(problem)
+    lo, hi = problem.time_window
     w_time = problem.weights.time
     final_time = hi if w_time <= 0 else math.sqrt(1.2 * length**2 / w_time)
+    if problem.limits.v_max is not None:  # the guess's peak speed, 1.5 L / T, within v_max
+        final_time = max(final_time, 1.5 * length / problem.limits.v_max)
     final_time = min(max(final_time, lo), hi)
-    x = fit(problem, shape, route, final_time)
+    x = fit(problem, shape, route, final_time, piece_breaks(problem, route, pieces))
     slots = place_slots(problem, points_of(shape, x, problem_vector(problem)))
     # A slot to spare, so that a disc added by refinement rarely needs a solver of its own.
     shape = piece_shape(problem, pieces, slots.per_piece + 1)
-    return _Line(route, shape, x, slots, length / final_time)
+    return _Line(route, shape, x, slots, length / final_time, x[:pieces].copy())
 
 
 def _solve(
     problem: Problem, line: _Line, cache: SolverCache, budget: Budget
 ) -> tuple[SolveResult, FloatArray]:
     params = parameters(problem, line.shape, line)
-    lbx, ubx = bounds(problem, line.shape, line.route)
+    lbx, ubx = bounds(problem, line.shape, line.route, line.guess_durations)
     shape = replace(line.shape, warm=line.warm is not None)
+    assert shape.pieces > 1, "one piece is the single-curve NLP, whose last row is no T_f"
     with cache.lease(shape) as compiled:
         if compiled.leases == 1:  # built for this call
             budget.build_ms += 1e3 * compiled.build_time
-        lbg, ubg = np.zeros(compiled.constraint_count), np.full(compiled.constraint_count, np.inf)
-        lbg[-1], ubg[-1] = _time_bounds(problem)  # the last row is T_f = sum T_k
+        lbg, ubg = _row_bounds(problem, shape, line.slots, compiled.constraint_count)
         nlp = Nlp(compiled, params, lbx, ubx, lbg, ubg)
         solved = solve(nlp, np.clip(line.x, lbx, ubx), line.warm)
     budget.charge(solved)
     return solved, params
 
 
-_RANKS = {"optimal": 0, "feasible": 1, "timeout": 2, "infeasible": 3, "failed": 4}
+def _row_bounds(
+    problem: Problem, shape: SolverShape, slots: PieceSlots, rows: int
+) -> tuple[FloatArray, FloatArray]:
+    """(lbg, ubg): every row g >= 0, but an unused slot's rows free (Ipopt then carries no
+    slack for them) and the last row, T_f = sum T_k, within the problem's time window. Each
+    piece's rows begin with its slots' disc rows (:func:`planner.optimal._build_pieces`)."""
+    lbg, ubg = np.zeros(rows), np.full(rows, np.inf)
+    per_piece = (rows - 1) // shape.pieces
+    for k, given in enumerate(slots.discs):
+        unused = k * per_piece + shape.disc_samples * len(given)
+        lbg[unused : k * per_piece + shape.disc_samples * shape.slots] = -np.inf
+    lbg[-1], ubg[-1] = problem.time_window
+    return lbg, ubg
 
 
 def _rank(plan: Plan) -> tuple[int, float]:
-    return _RANKS[plan.status], plan.cost
+    return STATUS_RANK[plan.status], plan.cost
 
 
 def judge(
@@ -398,27 +478,21 @@ def judge(
     }
     plan = plan_of_phases(problem, "optimal", Phases(tuple(items)), None, stats, options)
     plan.status = solver_status(solved.status, solved.converged, plan.assessment)
-    accurate = plan.cost
-    gap = abs(stats.objective - accurate) if stats.objective is not None else math.inf
-    if plan.status == "optimal" and gap > OBJECTIVE_GAP * max(abs(accurate), 1e-9):
+    if plan.status == "optimal" and objective_fooled(stats.objective, plan.cost):
         plan.status = "feasible"  # constraints hold, but the optimum was of a wrong cost
     return plan, points
 
 
-#: As :data:`planner.planning.OBJECTIVE_GAP`: the solver's objective against the accurate
-#: cost, relative.
-OBJECTIVE_GAP = 1e-4
-
-
-def refine(problem: Problem, line: _Line, plan: Plan, points: list[FloatArray]) -> bool:
+def refine(
+    problem: Problem, line: _Line, plan: Plan, points: list[FloatArray], solved: SolveResult
+) -> bool:
     """Change the line for its next solve; False if nothing can be changed.
 
     A piece that crosses a disc it was not given gets it; one that crosses a disc it has
     gets that disc's window moved to the crossing, or its margin grown by
-    :data:`MARGIN_STEP` times the deficit where the crossing lies inside the window. A
-    limit exceeded is tightened by 1.5
-    times its excess. The quadrature nodes double where the solver's objective was not the
-    accurate cost.
+    :data:`MARGIN_STEP` times the deficit where the crossing lies inside the window. A limit
+    exceeded is tightened by 1.5 times its excess. The quadrature nodes double where the
+    solver's objective was not the accurate cost.
     """
     changed = _refine_discs(problem, line, points)
     for v in plan.assessment.violations:
@@ -429,7 +503,8 @@ def refine(problem: Problem, line: _Line, plan: Plan, points: list[FloatArray]) 
                 scale = line.limit_scale.get(name, 1.0)
                 line.limit_scale[name] = max(0.5 * scale, scale * (1 - 1.5 * v.amount / bound))
                 changed = True
-    if plan.status == "feasible" and not plan.assessment.violations:
+    objective = solved.f if np.isfinite(solved.f) else None
+    if objective_fooled(objective, plan.cost):
         line.shape = replace(line.shape, quadrature_intervals=2 * line.shape.quadrature_intervals)
         changed = True
     if line.slots.per_piece > line.shape.slots:
@@ -447,7 +522,7 @@ def _refine_discs(problem: Problem, line: _Line, points: list[FloatArray]) -> bo
         for i in np.flatnonzero(bound < 0.0):
             deficit = float(-bound[i])
             where = np.flatnonzero(slots.discs[k] == i)
-            placed = disc_windows(centres[i : i + 1], radii[i : i + 1], pts, PIECE_DISC_SAMPLES)
+            placed = _windows(centres[i : i + 1], radii[i : i + 1], pts)
             if where.size == 0:
                 slots.discs[k] = np.append(slots.discs[k], i)
                 slots.times[k] = np.vstack([slots.times[k], placed.times])

@@ -51,11 +51,13 @@ from planner.optimal import DEFAULT_CACHE, SolverCache
 from planner.problem import Problem
 from planner.result import (
     CONVERGED,
+    STATUS_RANK,
     Assessment,
     Plan,
     SolverStats,
     assess,
     make_plan,
+    objective_fooled,
     solver_status,
 )
 from planner.seed import plan_seed
@@ -66,7 +68,7 @@ FloatArray = NDArray[np.float64]
 #: Speed floor of the NLP: |Z'(tau)| >= SPEED_FLOOR * D * tau (1 - tau), D = |goal - start|.
 #: The straight rest-to-rest optimum has |Z'| = 6 D tau (1 - tau), twelve times the floor.
 SPEED_FLOOR = 0.5
-_RANK = {"optimal": 0, "feasible": 1, "timeout": 2, "infeasible": 3, "failed": 4}
+_RANK = STATUS_RANK
 
 
 @dataclass(frozen=True)
@@ -188,9 +190,7 @@ def _parameters(
 
 
 def _time_bounds(problem: Problem) -> tuple[float, float]:
-    if problem.final_time is not None:
-        return problem.final_time, problem.final_time
-    return problem.final_time_bounds
+    return problem.time_window
 
 
 def _guess_time(problem: Problem, length: float) -> float:
@@ -269,11 +269,6 @@ def _bounds(problem: Problem, shape: SolverShape) -> tuple[FloatArray, FloatArra
     for k in layout.mu:
         lbx[k] = _mu_min(problem, shape)
     return lbx, ubx
-
-
-#: The solver's objective must match the accurate cost of its curve to this relative gap;
-#: beyond it the quadrature was fooled (a near-stop), and the speed floor is switched on.
-OBJECTIVE_GAP = 1e-4
 
 
 @dataclass
@@ -556,9 +551,7 @@ def _judge(problem: Problem, shape: SolverShape, solved: SolveResult) -> _Judgem
     status = solver_status(solved.status, solved.converged, assessment)
     objective = solved.f if np.isfinite(solved.f) else None
     accurate = assessment.effort + problem.weights.time * curve.final_time
-    fooled = objective is not None and abs(objective - accurate) > OBJECTIVE_GAP * max(
-        abs(accurate), 1e-9
-    )
+    fooled = objective_fooled(objective, accurate)
     if fooled and status == "optimal":
         status = "feasible"  # constraints hold, but the optimum was of a wrong cost
     return _Judgement(points, curve, assessment, status, objective, fooled)

@@ -177,6 +177,14 @@ class Problem:
         raise_if_any(_with_checks_across_fields(self, errors))
 
     @property
+    def time_window(self) -> tuple[float, float]:
+        """(shortest, longest) final time a plan may take, s: ``final_time`` twice where it
+        is fixed, else ``final_time_bounds``."""
+        if self.final_time is not None:
+            return self.final_time, self.final_time
+        return self.final_time_bounds
+
+    @property
     def inflated_radii(self) -> list[float]:
         """Disc radii plus the robot radius, m."""
         return [d.radius + self.robot_radius for d in self.obstacles]

@@ -632,6 +632,27 @@ def make_plan(
     )
 
 
+#: Statuses from best to worst, for choosing between plans (then by cost).
+STATUS_RANK: dict[str, int] = {
+    "optimal": 0,
+    "feasible": 1,
+    "timeout": 2,
+    "infeasible": 3,
+    "failed": 4,
+}
+#: The solver's objective must match the accurate cost of its curve to this relative gap;
+#: beyond it the quadrature was fooled (a near-stop), and the plan is not ``optimal``.
+OBJECTIVE_GAP = 1e-4
+
+
+def objective_fooled(objective: float | None, accurate: float) -> bool:
+    """Whether a solver's ``objective`` is not the ``accurate`` cost of its curve
+    (:data:`OBJECTIVE_GAP`); False where the solver gave none."""
+    if objective is None:
+        return False
+    return abs(objective - accurate) > OBJECTIVE_GAP * max(abs(accurate), 1e-9)
+
+
 #: Ipopt statuses that mean the solver broke down rather than stopped.
 BREAKDOWNS = frozenset(
     {
