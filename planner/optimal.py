@@ -27,6 +27,7 @@ CasADi solver crash the process).
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 import time
@@ -141,10 +142,17 @@ def _build(shape: SolverShape) -> CompiledSolver:
     )
 
 
+#: Neighbouring pieces' durations differ by at most this factor. Free durations collapsed:
+#: the end pieces shrank to their bound and one long middle piece, unable to bend round
+#: its discs, crossed them (docs/tuning.md).
+PIECE_RATIO = 1.5
+
+
 def _build_pieces(shape: SolverShape) -> CompiledSolver:
     """The NLP of K pieces (:class:`planner.nlp.PieceLayout`): each piece's terms are those
     of one curve in its own duration T_k; the last constraint row is T_f = sum T_k, bounded
-    by the solve's ``lbg``/``ubg`` (:class:`planner.nlp.Nlp`). The speed floor is a speed
+    by the solve's ``lbg``/``ubg`` (:class:`planner.nlp.Nlp`), after two rows per join that
+    keep neighbouring durations within :data:`PIECE_RATIO` of each other. The speed floor is a speed
     here: ``w_min`` in m/s, with Z' = s W as for one curve, so that the floor ramps from
     zero at a rest end."""
     began = time.perf_counter()
@@ -167,6 +175,8 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
         if shape.speed_floor:  # |W(tau_j)| >= w_min T_k: the piece's speed ramps, never stops
             joins = (k > 0, k < shape.pieces - 1)
             constraints.append(_piece_floor(shape, p, curve, durations[k], joins))
+    for before, after in itertools.pairwise(durations):  # T_{k+1} / T_k within [1/r, r]
+        constraints += [after - before / PIECE_RATIO, PIECE_RATIO * before - after]
     constraints.append(sum(durations))
     g = ca.vertcat(*constraints)
     options = {**IPOPT_OPTIONS, **(WARM_OPTIONS if shape.warm else {})}

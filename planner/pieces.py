@@ -21,7 +21,6 @@ widen its margin, and solve again from the last solution.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
@@ -124,27 +123,6 @@ def _near_fractions(problem: Problem, route: FloatArray) -> FloatArray:
     return np.sort(np.linspace(0.0, 1.0, count)[np.argmin(gap, axis=0)[near]])
 
 
-def piece_breaks(problem: Problem, route: FloatArray, pieces: int) -> FloatArray:
-    """Arc-length fractions (K + 1,) where the pieces meet: between equal shares of the
-    discs near the route, so that no piece has to bend round many more than another; evenly
-    spaced where fewer discs than pieces are near."""
-    fractions = _near_fractions(problem, route)
-    if fractions.size < pieces:
-        return np.linspace(0.0, 1.0, pieces + 1)
-    groups = np.array_split(fractions, pieces)
-    inner = np.array([0.5 * (a[-1] + b[0]) for a, b in itertools.pairwise(groups)])
-    # No piece shorter than a quarter of an even share: discs bunched together would
-    # otherwise leave pieces of no length between them.
-    gap = 0.25 / pieces
-    before = 0.0
-    for k in range(inner.size):
-        inner[k] = before = max(inner[k], before + gap)
-    after = 1.0
-    for k in reversed(range(inner.size)):
-        inner[k] = after = min(inner[k], after - gap)
-    return np.array([0.0, *inner, 1.0])
-
-
 def piece_count(problem: Problem, route: FloatArray) -> int:
     """K from the scene: one piece per :data:`DISCS_PER_PIECE` discs near the route
     (:func:`near_discs`), at least two."""
@@ -200,32 +178,24 @@ def _time_law(tau: FloatArray, rest_start: bool, rest_end: bool) -> FloatArray:
     return tau
 
 
-def fit(
-    problem: Problem,
-    shape: SolverShape,
-    route: FloatArray,
-    final_time: float,
-    breaks: FloatArray | None = None,
-) -> FloatArray:
-    """Decision vector whose pieces follow ``route``, meeting at the arc-length fractions
-    ``breaks`` (K + 1,; even by default), by least squares on everything but the durations
-    (the control points are affine in it for fixed durations). The time law of the guess
-    (:func:`_time_law`) sets each piece's share of ``final_time``."""
+def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: float) -> FloatArray:
+    """Decision vector whose pieces follow ``route``, each 1/K of ``final_time`` along the
+    guess's time law (:func:`_time_law`), by least squares on everything but the durations
+    (the control points are affine in it for fixed durations).
+
+    Equal times, not equal shares of the discs near the route: on the 12 long fields of
+    20 m, equal times made 10 plans optimal in pieces, equal shares 6 (docs/tuning.md)."""
     layout = shape.piecewise
     e_start = np.array([math.cos(problem.start.theta), math.sin(problem.start.theta)])
     e_goal = np.array([math.cos(problem.goal.theta), math.sin(problem.goal.theta)])
     local = np.linspace(0.0, 1.0, 4 * shape.degree + 1)
     basis = bezier.basis_matrix(shape.degree, local)
-    grid = np.linspace(0.0, 1.0, 2001)
-    arc = np.linspace(0.0, 1.0, shape.pieces + 1) if breaks is None else breaks
-    # tau at each break: the time law is increasing, so invert it by interpolation.
-    at = np.interp(arc, _time_law(grid, shape.rest_start, shape.rest_end), grid)
-    global_tau = at[:-1, None] + local * np.diff(at)[:, None]
+    global_tau = (np.arange(shape.pieces)[:, None] + local) / shape.pieces
     law = _time_law(global_tau, shape.rest_start, shape.rest_end)
     target = guess.smooth_path(route, e_start, e_goal, law.ravel()).reshape(shape.pieces, -1, 2)
     p = problem_vector(problem)
     base = np.zeros(layout.size)
-    base[list(layout.durations)] = final_time * np.diff(at)
+    base[list(layout.durations)] = final_time / shape.pieces
     columns = [_curves(shape, base, p, basis)]
     for k in range(shape.pieces, layout.size):
         unit = base.copy()
@@ -404,7 +374,7 @@ def start_line(problem: Problem, route: FloatArray) -> _Line:
     if problem.limits.v_max is not None:  # the guess's peak speed, 1.5 L / T, within v_max
         final_time = max(final_time, 1.5 * length / problem.limits.v_max)
     final_time = min(max(final_time, lo), hi)
-    x = fit(problem, shape, route, final_time, piece_breaks(problem, route, pieces))
+    x = fit(problem, shape, route, final_time)
     slots = place_slots(problem, points_of(shape, x, problem_vector(problem)))
     # A slot to spare, so that a disc added by refinement rarely needs a solver of its own.
     shape = piece_shape(problem, pieces, slots.per_piece + 1)
@@ -435,7 +405,8 @@ def _row_bounds(
     slack for them) and the last row, T_f = sum T_k, within the problem's time window. Each
     piece's rows begin with its slots' disc rows (:func:`planner.optimal._build_pieces`)."""
     lbg, ubg = np.zeros(rows), np.full(rows, np.inf)
-    per_piece = (rows - 1) // shape.pieces
+    # The pieces' rows, then two duration rows per join, then T_f.
+    per_piece = (rows - 1 - 2 * (shape.pieces - 1)) // shape.pieces
     for k, given in enumerate(slots.discs):
         unused = k * per_piece + shape.disc_samples * len(given)
         lbg[unused : k * per_piece + shape.disc_samples * shape.slots] = -np.inf

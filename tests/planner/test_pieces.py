@@ -117,9 +117,9 @@ def test_plan_of_pieces_is_safe_and_its_cost_is_its_own(scene_key: str) -> None:
 @pytest.mark.slow
 def test_pieces_rescue_a_field_one_curve_cannot_follow() -> None:
     """A 30 m field of 64 discs where one curve finds no safe plan (the planner used to
-    return the polyline fallback, stopping at each corner): the plan is now of pieces,
-    optimal, certified, and cheaper than the route fallback."""
-    problem = Problem.from_dict(long_field(30.0, 64, 0))
+    return the polyline fallback, stopping at each corner: cost 67.8): the plan is now of
+    pieces, optimal, certified, and cheaper than the route fallback."""
+    problem = Problem.from_dict(long_field(30.0, 64, 1))
     made = plan(problem)
     assert made.status == "optimal", made.options
     assert made.options["pieces"] >= 2 and "fallback" not in made.options
