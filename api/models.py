@@ -203,6 +203,15 @@ class Violation(_Loose):
     amount: float
 
 
+class InfeasibleReason(_Loose):
+    """Why no safe plan was returned (``planner.result.InfeasibleReason``)."""
+
+    code: str
+    message: str
+    proven: bool
+    obstacles: list[int] = Field(default_factory=list)
+
+
 class SolverInfo(_Loose):
     iterations: int
     wall_time_ms: float
@@ -230,6 +239,7 @@ class Plan(_Loose):
     clearance: Clearance | None
     boundary_error: BoundaryError
     violations: list[Violation] = Field(default_factory=list)
+    infeasible_reason: InfeasibleReason | None = None
     solver: SolverInfo | None
     planner: PlannerInfo
 

@@ -6,11 +6,21 @@ Two ways, tried in order, each judged like any plan (:mod:`planner.result`):
    :math:`\\alpha > 1` meets them: v and omega scale by :math:`1/\\alpha` and dv/dt by
    :math:`1/\\alpha^2`. With both ends at rest the control points do not depend on T_f, so
    the stretched curve is the same path and keeps its clearance.
-2. **Along a route.** A collision-free polyline on a visibility graph with a small margin,
-   driven straight with turns in place at its corners (:mod:`planner.polyline`). It meets
-   every constraint whenever such a route exists and the limits fit in the final time.
+2. **Along a route.** The shortest route on the exact tangent graph of the discs
+   (:mod:`planner.routes`, which finds one whenever start and goal lie in one connected part
+   of the free plane), as a collision-free polyline driven straight with turns in place at
+   its corners (:mod:`planner.polyline`). It meets every constraint whenever the limits fit
+   in the final time.
 
 A plan made this way is ``feasible``, never ``optimal``: no solver proved it the best.
+
+Where neither way gives a safe plan, the best plan comes back with its
+:class:`~planner.result.InfeasibleReason`: ``no_route`` (the discs wall in the start, the
+goal, or each in its own pocket: the plan is then ``infeasible``, whatever the NLP said),
+``end_speed`` (an end's speed is above a speed limit, or too far from the other's for
+``a_max`` within the final time: also proven), ``moving_ends`` (an end moves and the NLP
+found no safe plan; the route fallback plans only between ends at rest) or ``route_time``
+(the route driven within the limits needs more time than the final time allows).
 """
 
 from __future__ import annotations
@@ -18,28 +28,136 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from planner import guess
+import numpy as np
+
+from planner import routes
 from planner.curve import BezierCurve
-from planner.polyline import polyline_phases
-from planner.problem import Problem
-from planner.result import Plan, SolverStats, make_plan, plan_of_phases
+from planner.polyline import least_duration, polyline_phases
+from planner.problem import Pose, Problem
+from planner.result import InfeasibleReason, Plan, SolverStats, make_plan, plan_of_phases
 
 #: ``return_status`` of a plan slowed down from the NLP's best curve.
 SLOWED = "Slowed_To_Limits"
 #: ``return_status`` of a plan driven along a polyline route.
 ALONG_ROUTE = "Polyline_Route"
-#: Routes tried for a polyline plan; the margin (m) and vertices of the graph's polygons.
-ROUTES, ROUTE_MARGIN, ROUTE_SIDES = 4, 1e-3, 24
 #: How much faster than the limits a slowed plan still moves, at most (relative).
 STRETCH_SLACK = 1e-6
 
 
-def rescue(problem: Problem, best: Plan) -> Plan | None:
-    """A feasible plan for a rest-to-rest problem whose best NLP plan is not safe; None
-    where neither way gives one (moving ends, no route, limits that do not fit in time)."""
-    if problem.start.v != 0.0 or problem.goal.v != 0.0:
-        return None
-    return slowed(problem, best) or along_route(problem, best)
+def rescue(problem: Problem, best: Plan) -> Plan:
+    """A feasible plan for a problem whose best NLP plan is not safe, or ``best`` with the
+    reason none could be made (module docstring)."""
+    at_rest = problem.start.v == 0.0 and problem.goal.v == 0.0
+    if at_rest:
+        plan = slowed(problem, best)
+        if plan is not None:
+            return plan
+    route = find_route(problem)
+    if isinstance(route, routes.Wall):
+        return _refused(best, wall_reason(route))
+    if not at_rest:
+        return _refused(best, end_speed_reason(problem) or moving_reason(problem))
+    plan = along_route(problem, best, route)
+    if plan is not None:
+        return plan
+    if polyline_phases(problem, route.polyline) is None:
+        return _refused(best, route_time_reason(problem, route))
+    return best
+
+
+def proven_infeasible(plan: Plan) -> bool:
+    """Whether the plan's reason proves that no plan exists (no route, or an end speed that
+    cannot be met): then it is ``infeasible``, not a ``timeout``, however long it took."""
+    return plan.infeasible_reason is not None and plan.infeasible_reason.proven
+
+
+def find_route(problem: Problem) -> routes.Route | routes.Wall:
+    """:func:`planner.routes.find_route` for the problem's ends and inflated discs."""
+    centres = np.array([[d.x, d.y] for d in problem.obstacles]).reshape(-1, 2)
+    return routes.find_route(
+        _position(problem.start),
+        _position(problem.goal),
+        centres,
+        np.array(problem.inflated_radii, dtype=float),
+    )
+
+
+def _position(pose: Pose) -> np.ndarray:
+    return np.array([pose.x, pose.y], dtype=float)
+
+
+def _refused(best: Plan, reason: InfeasibleReason) -> Plan:
+    """``best`` with the reason; ``infeasible`` where the reason proves it."""
+    status = "infeasible" if reason.proven else best.status
+    return replace(best, status=status, infeasible_reason=reason)
+
+
+def wall_reason(wall: routes.Wall) -> InfeasibleReason:
+    """``no_route``: which ends the discs wall in, and the discs of the wall."""
+    if wall.start_enclosed and wall.goal_enclosed:
+        which = "the start and the goal, each in its own pocket"
+    else:
+        which = "the start" if wall.start_enclosed else "the goal"
+    discs = ", ".join(str(i) for i in wall.discs)
+    return InfeasibleReason(
+        "no_route",
+        f"no route: the inflated discs wall in {which} (obstacles {discs})",
+        proven=True,
+        obstacles=wall.discs,
+    )
+
+
+def end_speed_reason(problem: Problem) -> InfeasibleReason | None:
+    """``end_speed`` where an end's speed breaks a speed limit, or the change of speed
+    between the ends needs more than ``a_max`` times the longest final time; else None."""
+    lim = problem.limits
+    for name, pose in (("start", problem.start), ("goal", problem.goal)):
+        for limit, bound in (("v_max", lim.v_max), ("wheel_speed_max", lim.wheel_speed_max)):
+            if bound is not None and pose.v > bound:
+                return InfeasibleReason(
+                    "end_speed",
+                    f"{name}.v {pose.v:g} m/s is above limits.{limit} {bound:g} m/s",
+                    proven=True,
+                )
+    longest = problem.final_time if problem.final_time is not None else problem.final_time_bounds[1]
+    change = abs(problem.goal.v - problem.start.v)
+    if lim.a_max is not None and change > lim.a_max * longest:
+        return InfeasibleReason(
+            "end_speed",
+            f"the speed changes by {change:g} m/s between start and goal, more than "
+            f"limits.a_max {lim.a_max:g} m/s^2 allows in {longest:g} s",
+            proven=True,
+        )
+    return None
+
+
+def moving_reason(problem: Problem) -> InfeasibleReason:
+    """``moving_ends``: no safe plan was found, and the route fallback needs ends at rest."""
+    moving = [
+        f"{name} (v = {pose.v:g} m/s)"
+        for name, pose in (("start", problem.start), ("goal", problem.goal))
+        if pose.v != 0.0
+    ]
+    return InfeasibleReason(
+        "moving_ends",
+        f"a route exists, but no safe plan was found that meets the moving "
+        f"{' and '.join(moving)}; the route fallback plans only between ends at rest",
+        proven=False,
+    )
+
+
+def route_time_reason(problem: Problem, route: routes.Route) -> InfeasibleReason:
+    """``route_time``: the route driven within the limits takes longer than allowed."""
+    least = least_duration(problem, route.polyline)
+    allowed = problem.final_time if problem.final_time is not None else problem.final_time_bounds[1]
+    corners = route.polyline.shape[0] - 2
+    return InfeasibleReason(
+        "route_time",
+        f"the route is {route.length:.3f} m; driven within the limits, stopping at its "
+        f"{corners} corners, it takes at least {least:.3f} s, more than the {allowed:g} s "
+        "the final time allows",
+        proven=False,
+    )
 
 
 def slowed(problem: Problem, best: Plan) -> Plan | None:
@@ -75,25 +193,21 @@ def slowed(problem: Problem, best: Plan) -> Plan | None:
     return plan if plan.status == "feasible" else None
 
 
-def along_route(problem: Problem, best: Plan) -> Plan | None:
-    """The first polyline route whose straight drive with turns in place meets every
-    constraint; None if there is none."""
-    routes = guess.graph_routes(problem, ROUTES, margin=ROUTE_MARGIN, sides=ROUTE_SIDES)
-    for route in routes:
-        phases = polyline_phases(problem, route)
-        if phases is None:
-            return None  # the limits cannot be met in time on any route this long
-        plan = plan_of_phases(
-            problem,
-            best.method,
-            phases,
-            None,
-            _stats(best, ALONG_ROUTE),
-            {**best.options, "fallback": "route"},
-        )
-        if plan.status == "feasible":
-            return plan
-    return None
+def along_route(problem: Problem, best: Plan, route: routes.Route) -> Plan | None:
+    """The route's polyline driven straight with turns in place, if that meets every
+    constraint; None otherwise."""
+    phases = polyline_phases(problem, route.polyline)
+    if phases is None:
+        return None  # the limits cannot be met in time on this route
+    plan = plan_of_phases(
+        problem,
+        best.method,
+        phases,
+        None,
+        _stats(best, ALONG_ROUTE),
+        {**best.options, "fallback": "route"},
+    )
+    return plan if plan.status == "feasible" else None
 
 
 def _stats(best: Plan, status: str) -> SolverStats:

@@ -107,6 +107,40 @@ def _fit_durations(shortest: FloatArray, cheapest: FloatArray, problem: Problem)
     return durations * (target / durations.sum())
 
 
+#: A phase of a polyline plan before its duration is fitted: kind ("turn" or "drive"), its
+#: shortest and cheapest durations (s), and the stop or segment it belongs to.
+Leg = tuple[str, float, float, int]
+
+
+def _legs(problem: Problem, route: FloatArray) -> tuple[list[FloatArray], list[float], list[Leg]]:
+    """The corners of ``route`` (K, 2) without repeats, the unwrapped heading (rad) at each
+    stop (start, every corner, goal: the shortest way round), and the phases between."""
+    points = [np.asarray(route[0], dtype=float)]
+    for point in np.asarray(route[1:], dtype=float):
+        if np.linalg.norm(point - points[-1]) > MIN_SEGMENT:
+            points.append(point)
+    steps = list(itertools.pairwise(points))
+    headings = [math.atan2(b[1] - a[1], b[0] - a[0]) for a, b in steps]
+    stops = [problem.start.theta]
+    for heading in [*headings, problem.goal.theta]:
+        stops.append(stops[-1] + math.remainder(heading - stops[-1], 2 * math.pi))
+    legs: list[Leg] = []
+    for k in range(len(stops) - 1):
+        angle = stops[k + 1] - stops[k]
+        if abs(angle) > 1e-12:
+            legs.append(("turn", *_turn_times(angle, problem), k))
+        if k < len(steps):
+            length = float(np.linalg.norm(steps[k][1] - steps[k][0]))
+            legs.append(("drive", *_drive_times(length, problem), k))
+    return points, stops, legs
+
+
+def least_duration(problem: Problem, route: FloatArray) -> float:
+    """The shortest time (s) in which ``route`` (K, 2) is driven with a stop at each corner
+    within the limits (:func:`polyline_phases`)."""
+    return float(sum(leg[1] for leg in _legs(problem, route)[2]))
+
+
 def polyline_phases(problem: Problem, route: FloatArray) -> Phases | None:
     """The straight pieces and turns at rest along ``route`` (K, 2), from start to goal.
 
@@ -114,39 +148,22 @@ def polyline_phases(problem: Problem, route: FloatArray) -> Phases | None:
     """
     if problem.start.v != 0.0 or problem.goal.v != 0.0:
         return None
-    points = [np.asarray(route[0], dtype=float)]
-    for point in np.asarray(route[1:], dtype=float):
-        if np.linalg.norm(point - points[-1]) > MIN_SEGMENT:
-            points.append(point)
-    steps = list(itertools.pairwise(points))
-    headings = [math.atan2(b[1] - a[1], b[0] - a[0]) for a, b in steps]
-    # Unwrapped heading at each stop: start, every corner, goal; the shortest way round.
-    stops = [problem.start.theta]
-    for heading in [*headings, problem.goal.theta]:
-        stops.append(stops[-1] + math.remainder(heading - stops[-1], 2 * math.pi))
-    kinds: list[tuple[str, float, float, int]] = []  # (kind, shortest, cheapest, index)
-    for k in range(len(stops) - 1):
-        angle = stops[k + 1] - stops[k]
-        if abs(angle) > 1e-12:
-            kinds.append(("turn", *_turn_times(angle, problem), k))
-        if k < len(steps):
-            length = float(np.linalg.norm(steps[k][1] - steps[k][0]))
-            kinds.append(("drive", *_drive_times(length, problem), k))
-    if not kinds:
+    points, stops, legs = _legs(problem, route)
+    if not legs:
         return None
     durations = _fit_durations(
-        np.array([k[1] for k in kinds]), np.array([k[2] for k in kinds]), problem
+        np.array([leg[1] for leg in legs]), np.array([leg[2] for leg in legs]), problem
     )
     if not np.all(np.isfinite(durations)):
         return None
     items: list[Phase] = []
     clock = 0.0
-    for (kind, _, _, k), duration in zip(kinds, durations, strict=True):
+    for (kind, _, _, k), duration in zip(legs, durations, strict=True):
         if kind == "turn":
             x, y = points[k]
             theta = np.array([stops[k], stops[k + 1]])
             items.append(Turn(clock, float(duration), float(x), float(y), theta))
         else:
-            items.append(Drive(clock, straight(steps[k][0], steps[k][1], float(duration))))
+            items.append(Drive(clock, straight(points[k], points[k + 1], float(duration))))
         clock += float(duration)
     return Phases(tuple(items))

@@ -456,6 +456,38 @@ def _unexplained_turn(theta: FloatArray, omega: FloatArray, final_time: float) -
 
 
 @dataclass(frozen=True)
+class InfeasibleReason:
+    """Why no safe plan was returned, beyond the violations of the best attempt.
+
+    Attributes
+    ----------
+    code : str
+        ``no_route`` (the discs wall in an end), ``end_speed`` (an end's speed cannot be
+        met under the limits), ``moving_ends`` (no safe plan found for an end that moves),
+        ``route_time`` (the route driven within the limits takes longer than allowed).
+    message : str
+        The same for people, with the numbers (SI units).
+    proven : bool
+        Whether no plan can exist (``no_route``, ``end_speed``), not only none was found.
+    obstacles : tuple of int
+        The discs concerned (for ``no_route``: the wall).
+    """
+
+    code: str
+    message: str
+    proven: bool
+    obstacles: tuple[int, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "code": self.code,
+            "message": self.message,
+            "proven": self.proven,
+            "obstacles": list(self.obstacles),
+        }
+
+
+@dataclass(frozen=True)
 class SolverStats:
     """What the numerical solver did.
 
@@ -509,6 +541,8 @@ class Plan:
     phases : Phases
         The plan as phases (:mod:`planner.phases`): one drive piece, ``curve``, for a plan of
         one piece.
+    infeasible_reason : InfeasibleReason or None
+        Why no safe plan was returned (:mod:`planner.fallback`), where it is known.
     """
 
     method: str
@@ -522,6 +556,7 @@ class Plan:
     options: dict[str, Any] = field(default_factory=dict)
     warm: Any = field(default=None, repr=False, compare=False)
     phases: Phases = field(default=None)  # type: ignore[assignment]  # set from curve
+    infeasible_reason: InfeasibleReason | None = None
 
     def __post_init__(self) -> None:
         if self.phases is None:
@@ -585,6 +620,9 @@ class Plan:
                 for v in a.violations
             ],
             "limit_margins": a.limit_margins,
+            "infeasible_reason": None
+            if self.infeasible_reason is None
+            else self.infeasible_reason.to_dict(),
             "solver": None
             if self.solver is None
             else {

@@ -220,6 +220,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         f"uniplan: the plan is {result.status}" + (f": {violations}" if violations else ""),
         file=sys.stderr,
     )
+    if result.infeasible_reason is not None:
+        print(f"uniplan: {result.infeasible_reason.message}", file=sys.stderr)
     return EXIT_UNSAFE
 
 
