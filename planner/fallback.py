@@ -20,7 +20,9 @@ goal, or each in its own pocket: the plan is then ``infeasible``, whatever the N
 ``end_speed`` (an end's speed is above a speed limit, or too far from the other's for
 ``a_max`` within the final time: also proven), ``moving_ends`` (an end moves and the NLP
 found no safe plan; the route fallback plans only between ends at rest) or ``route_time``
-(the route driven within the limits needs more time than the final time allows).
+(the route driven within the limits needs more time than the final time allows; proven
+where the straight line at the speed limit does too) or ``route_unproven`` (a route exists,
+but through a gap too narrow to prove the clearance of the plan along it).
 """
 
 from __future__ import annotations
@@ -34,7 +36,14 @@ from planner import routes
 from planner.curve import BezierCurve
 from planner.polyline import least_duration, polyline_phases
 from planner.problem import Pose, Problem
-from planner.result import InfeasibleReason, Plan, SolverStats, make_plan, plan_of_phases
+from planner.result import (
+    CLEARANCE_TOLERANCE,
+    InfeasibleReason,
+    Plan,
+    SolverStats,
+    make_plan,
+    plan_of_phases,
+)
 
 #: ``return_status`` of a plan slowed down from the NLP's best curve.
 SLOWED = "Slowed_To_Limits"
@@ -58,11 +67,11 @@ def rescue(problem: Problem, best: Plan) -> Plan:
     if not at_rest:
         return _refused(best, end_speed_reason(problem) or moving_reason(problem))
     plan = along_route(problem, best, route)
-    if plan is not None:
-        return plan
-    if polyline_phases(problem, route.polyline) is None:
+    if plan is None:
         return _refused(best, route_time_reason(problem, route))
-    return best
+    if plan.status != "feasible":
+        return _refused(best, unproven_route_reason(route, plan))
+    return plan
 
 
 def proven_infeasible(plan: Plan) -> bool:
@@ -147,15 +156,37 @@ def moving_reason(problem: Problem) -> InfeasibleReason:
 
 
 def route_time_reason(problem: Problem, route: routes.Route) -> InfeasibleReason:
-    """``route_time``: the route driven within the limits takes longer than allowed."""
+    """``route_time``: the route driven within the limits takes longer than allowed; proven
+    where even the straight line from start to goal at the speed limit takes longer."""
     least = least_duration(problem, route.polyline)
     allowed = problem.final_time if problem.final_time is not None else problem.final_time_bounds[1]
     corners = route.polyline.shape[0] - 2
-    return InfeasibleReason(
-        "route_time",
+    message = (
         f"the route is {route.length:.3f} m; driven within the limits, stopping at its "
         f"{corners} corners, it takes at least {least:.3f} s, more than the {allowed:g} s "
-        "the final time allows",
+        "the final time allows"
+    )
+    distance = math.hypot(problem.goal.x - problem.start.x, problem.goal.y - problem.start.y)
+    speeds = [b for b in (problem.limits.v_max, problem.limits.wheel_speed_max) if b is not None]
+    proven = bool(speeds) and distance / min(speeds) > allowed
+    if proven:
+        message += (
+            f"; no plan can: the goal is {distance:g} m away, {distance / min(speeds):g} s "
+            f"at {min(speeds):g} m/s"
+        )
+    return InfeasibleReason("route_time", message, proven=proven)
+
+
+def unproven_route_reason(route: routes.Route, driven: Plan) -> InfeasibleReason:
+    """``route_unproven``: a route exists, but the plan along it was not proven safe, which
+    happens where it passes a gap too narrow for the clearance proof's tolerance."""
+    broken = ", ".join(v.constraint for v in driven.violations)
+    kept = routes.KEEP_SHARE * float(route.margins.min())
+    return InfeasibleReason(
+        "route_unproven",
+        f"a route exists ({route.length:.3f} m), but the plan along it was not proven safe "
+        f"({broken}): where its gaps are narrowest it may keep only {kept:.2g} m from a disc, "
+        f"too little for the clearance proof's tolerance of {CLEARANCE_TOLERANCE:g} m",
         proven=False,
     )
 
@@ -194,12 +225,13 @@ def slowed(problem: Problem, best: Plan) -> Plan | None:
 
 
 def along_route(problem: Problem, best: Plan, route: routes.Route) -> Plan | None:
-    """The route's polyline driven straight with turns in place, if that meets every
-    constraint; None otherwise."""
+    """The route's polyline driven straight with turns in place, judged like any plan
+    (``feasible`` where it meets every constraint); None where the limits cannot be met
+    within the final time on it."""
     phases = polyline_phases(problem, route.polyline)
     if phases is None:
-        return None  # the limits cannot be met in time on this route
-    plan = plan_of_phases(
+        return None
+    return plan_of_phases(
         problem,
         best.method,
         phases,
@@ -207,7 +239,6 @@ def along_route(problem: Problem, best: Plan, route: routes.Route) -> Plan | Non
         _stats(best, ALONG_ROUTE),
         {**best.options, "fallback": "route"},
     )
-    return plan if plan.status == "feasible" else None
 
 
 def _stats(best: Plan, status: str) -> SolverStats:

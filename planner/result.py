@@ -464,11 +464,13 @@ class InfeasibleReason:
     code : str
         ``no_route`` (the discs wall in an end), ``end_speed`` (an end's speed cannot be
         met under the limits), ``moving_ends`` (no safe plan found for an end that moves),
-        ``route_time`` (the route driven within the limits takes longer than allowed).
+        ``route_time`` (the route driven within the limits takes longer than allowed),
+        ``route_unproven`` (a route exists, but the plan along it was not proven safe).
     message : str
         The same for people, with the numbers (SI units).
     proven : bool
-        Whether no plan can exist (``no_route``, ``end_speed``), not only none was found.
+        Whether no plan can exist (``no_route``, ``end_speed``, a ``route_time`` beyond the
+        straight line at the speed limit), not only that none was found.
     obstacles : tuple of int
         The discs concerned (for ``no_route``: the wall).
     """

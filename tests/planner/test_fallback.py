@@ -125,8 +125,12 @@ def test_a_walled_goal_or_moving_ends_are_not_rescued():
             }
         )
     )
-    assert walled.status in ("infeasible", "timeout")
+    # No route is proven: infeasible (never timeout), with the reason and the wall's discs.
+    assert walled.status == "infeasible"
     assert walled.solver.return_status not in (ALONG_ROUTE, SLOWED)
+    assert walled.infeasible_reason.code == "no_route"
+    assert walled.infeasible_reason.obstacles == tuple(range(10))
     moving = {**CLUTTERED, "start": {**CLUTTERED["start"], "v": 0.5}}
     result = plan(Problem.from_dict(moving))
     assert result.solver.return_status not in (ALONG_ROUTE, SLOWED)
+    assert result.status == "optimal" or result.infeasible_reason.code == "moving_ends"
