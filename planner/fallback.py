@@ -224,10 +224,13 @@ def slowed(problem: Problem, best: Plan) -> Plan | None:
     return plan if plan.status == "feasible" else None
 
 
-def along_route(problem: Problem, best: Plan, route: routes.Route) -> Plan | None:
-    """The route's polyline driven straight with turns in place, judged like any plan
-    (``feasible`` where it meets every constraint); None where the limits cannot be met
-    within the final time on it."""
+def along_route(problem: Problem, best: Plan, route: routes.Route | None = None) -> Plan | None:
+    """The route's polyline (by default the shortest route's) driven straight with turns in
+    place, judged like any plan (``feasible`` where it meets every constraint); None where
+    there is no route, or the limits cannot be met within the final time on it."""
+    route = find_route(problem) if route is None else route
+    if isinstance(route, routes.Wall):
+        return None
     phases = polyline_phases(problem, route.polyline)
     if phases is None:
         return None
