@@ -19,7 +19,7 @@ Where neither way gives a safe plan, the best plan comes back with its
 goal, or each in its own pocket: the plan is then ``infeasible``, whatever the NLP said),
 ``end_speed`` (an end's speed is above a speed limit, or too far from the other's for
 ``a_max`` within the final time: also proven), ``moving_ends`` (an end moves and the NLP
-found no safe plan; the route fallback plans only between ends at rest) or ``route_time``
+found no safe plan; the route fallback plans only between ends at rest), ``route_time``
 (the route driven within the limits needs more time than the final time allows; proven
 where the straight line at the speed limit does too) or ``route_unproven`` (a route exists,
 but through a gap too narrow to prove the clearance of the plan along it).
@@ -128,7 +128,7 @@ def end_speed_reason(problem: Problem) -> InfeasibleReason | None:
                     f"{name}.v {pose.v:g} m/s is above limits.{limit} {bound:g} m/s",
                     proven=True,
                 )
-    longest = problem.final_time if problem.final_time is not None else problem.final_time_bounds[1]
+    longest = _longest_final_time(problem)
     change = abs(problem.goal.v - problem.start.v)
     if lim.a_max is not None and change > lim.a_max * longest:
         return InfeasibleReason(
@@ -138,6 +138,11 @@ def end_speed_reason(problem: Problem) -> InfeasibleReason | None:
             proven=True,
         )
     return None
+
+
+def _longest_final_time(problem: Problem) -> float:
+    """The fixed final time, or the largest one the bounds allow, s."""
+    return problem.final_time if problem.final_time is not None else problem.final_time_bounds[1]
 
 
 def moving_reason(problem: Problem) -> InfeasibleReason:
@@ -159,7 +164,7 @@ def route_time_reason(problem: Problem, route: routes.Route) -> InfeasibleReason
     """``route_time``: the route driven within the limits takes longer than allowed; proven
     where even the straight line from start to goal at the speed limit takes longer."""
     least = least_duration(problem, route.polyline)
-    allowed = problem.final_time if problem.final_time is not None else problem.final_time_bounds[1]
+    allowed = _longest_final_time(problem)
     corners = route.polyline.shape[0] - 2
     message = (
         f"the route is {route.length:.3f} m; driven within the limits, stopping at its "

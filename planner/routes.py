@@ -25,10 +25,11 @@ is replaced by a polyline that circumscribes it (its corners stand off the circl
 :math:`m_j` from disc j, so the halving ends. Corners of the polyline are then merged while
 the merged segment keeps :data:`KEEP_SHARE` of the margins: few stops where there is room.
 
-Gaps narrower than :data:`GAP_FLOOR` count as closed: no plan through them could be
-certified at the clearance proof's tolerance. The margins are first set with every gap below
-:data:`COMFORT_GAP` closed (full margins everywhere), and again with only the floor only if
-that finds no route.
+The margins are first set as if every gap below :data:`COMFORT_GAP` were closed, so that they
+are :data:`MARGIN` everywhere (only gaps below twice that then close), and, only if that
+finds no route, again with every gap from :data:`GAP_FLOOR` up open. Gaps narrower than
+:data:`GAP_FLOOR` always count as closed: no plan through them could be certified at the
+clearance proof's tolerance.
 """
 
 from __future__ import annotations
@@ -49,12 +50,14 @@ MARGIN = 1e-3
 MARGIN_SHARE = 0.45
 #: Share of the margins that the driven polyline keeps from every disc.
 KEEP_SHARE = 0.5
-#: Gaps (m) below this are closed in the first search; its margins are then MARGIN.
+#: Gaps (m) below this do not bound the first search's margins, which are then MARGIN.
 COMFORT_GAP = 2.0 * MARGIN / MARGIN_SHARE
 #: Gaps (m) below this are closed in every search.
 GAP_FLOOR = 1e-6
-#: Widest step (rad) of the polyline around an arc before it is halved where tight.
+#: Widest step (rad) of the polyline around an arc before it is halved where tight, and the
+#: farthest (m) its corners stand off the arc: a disc of 1e4 m gets steps of 6 mrad, 63 m.
 ARC_STEP = math.pi / 6
+ARC_STANDOFF = 0.05
 #: Halvings of an arc's steps at most.
 REFINEMENTS = 40
 #: A segment may graze a grown disc by this share of its radius (rounding, not geometry).
@@ -507,7 +510,8 @@ def arc_corners(
     The polyline runs from the arc's first end along its tangent to the first corner, and so
     on: tangent at each cut angle, its corner at the middle angle and radius / cos(step / 2).
     """
-    steps = max(1, math.ceil(abs(span) / ARC_STEP))
+    widest = min(ARC_STEP, 2.0 * math.acos(radius / (radius + ARC_STANDOFF)))
+    steps = max(1, math.ceil(abs(span) / widest))
     cuts = start + span * np.linspace(0.0, 1.0, steps + 1)
     for _ in range(REFINEMENTS):
         middle, half = 0.5 * (cuts[:-1] + cuts[1:]), 0.5 * np.diff(cuts)
