@@ -16,7 +16,8 @@ A plan made this way is ``feasible``, never ``optimal``: no solver proved it the
 
 Where neither way gives a safe plan, the best plan comes back with its
 :class:`~planner.result.InfeasibleReason`: ``no_route`` (the discs wall in the start, the
-goal, or each in its own pocket: the plan is then ``infeasible``, whatever the NLP said),
+goal, or each in its own pocket: the plan is then ``infeasible``, whatever the NLP said,
+unless a caller's deadline cut the search),
 ``end_speed`` (an end's speed is above a speed limit, or too far from the other's for
 ``a_max`` within the final time: also proven), ``moving_ends`` (an end moves and the NLP
 found no safe plan; the route fallback plans only between ends at rest), ``route_time``
@@ -72,12 +73,6 @@ def rescue(problem: Problem, best: Plan) -> Plan:
     if plan.status != "feasible":
         return _refused(best, unproven_route_reason(route, plan))
     return plan
-
-
-def proven_infeasible(plan: Plan) -> bool:
-    """Whether the plan's reason proves that no plan exists (no route, or an end speed that
-    cannot be met): then it is ``infeasible``, not a ``timeout``, however long it took."""
-    return plan.infeasible_reason is not None and plan.infeasible_reason.proven
 
 
 def find_route(problem: Problem) -> routes.Route | routes.Wall:

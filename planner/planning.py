@@ -466,7 +466,7 @@ def plan_optimal(
     assert best is not None
     if best.status not in ("optimal", "feasible"):
         best = fallback.rescue(problem, best)  # a safe plan, or best with the reason
-    if budget.cut and not fallback.proven_infeasible(best):  # no route is no route
+    if budget.cut:
         best.status = "timeout"  # the caller's deadline stopped the search before a proof
     # Report the work of the whole call, whichever attempt won.
     best.solver = replace(

@@ -10,12 +10,12 @@ import pytest
 
 from api.models import Plan
 from tests.api.conftest import DISC, SEED
-from tests.planner.test_fallback import CLUTTERED
+from tests.planner.test_fallback import RINGED
 
 
 @pytest.fixture(scope="module")
 def route_plan(service) -> dict:
-    response = service.post("/v1/plans", json=CLUTTERED)
+    response = service.post("/v1/plans", json=RINGED)
     assert response.status_code == 200
     return response.json()
 

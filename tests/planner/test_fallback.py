@@ -16,8 +16,7 @@ from planner.fallback import ALONG_ROUTE, SLOWED
 
 ROOT = Path(__file__).resolve().parents[2]
 #: A 20 m corridor whose discs the single-curve NLP does not get past with the defaults
-#: (issue 13). Pieces get past them (tests/planner/test_pieces.py); with one solve each way,
-#: neither one curve nor pieces do, and the route fallback decides.
+#: (issue 13); pieces get past them (tests/planner/test_pieces.py).
 CLUTTERED = {
     "start": {"x": 0, "y": 5, "theta": 0},
     "goal": {"x": 20, "y": 5, "theta": 0},
@@ -28,6 +27,28 @@ CLUTTERED = {
         {"x": 4.612, "y": 4.81, "radius": 0.64},
         {"x": 8.471, "y": 5.54, "radius": 0.836},
     ],
+    "robot_radius": 0.1,
+    "options": {"max_attempts": 1},
+}
+
+
+def ring_of_discs(
+    gap: float, count: int = 14, ring: float = 3.0, radius: float = 0.7, robot: float = 0.1
+) -> list[dict]:
+    """Discs round the origin, neighbours overlapping, but the first and the last, whose
+    inflated discs are ``gap`` m apart (negative: they overlap too)."""
+    inflated = radius + robot
+    opening = 2.0 * math.asin((2.0 * inflated + gap) / (2.0 * ring))
+    angles = 0.5 * opening + np.linspace(0.0, 2.0 * math.pi - opening, count)
+    return [{"x": ring * math.cos(a), "y": ring * math.sin(a), "radius": radius} for a in angles]
+
+
+#: A ring of overlapping discs round the start whose one opening is 1 mm wide: far narrower
+#: than the NLP's disc margins (1-3 cm), so only the route fallback gets out.
+RINGED = {
+    "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+    "goal": {"x": 6.0, "y": 0.5, "theta": 1.0},
+    "obstacles": ring_of_discs(1e-3),
     "robot_radius": 0.1,
     "options": {"max_attempts": 1},
 }
@@ -47,18 +68,18 @@ def _min_clearance(data: dict, x: np.ndarray, y: np.ndarray) -> float:
 
 
 @pytest.mark.slow
-def test_a_cluttered_corridor_gets_a_route_plan_that_is_collision_free():
-    result = plan(Problem.from_dict(CLUTTERED))
+def test_a_ring_with_a_narrow_opening_gets_a_route_plan_that_is_collision_free():
+    result = plan(Problem.from_dict(RINGED))
     assert result.status == "feasible"
     assert result.solver.return_status == ALONG_ROUTE
     assert result.violations == ()
     assert result.curve is None and len(result.phases.items) > 1
     s = _dense(result)
-    assert _min_clearance(CLUTTERED, s.x, s.y) >= 0.0
+    assert _min_clearance(RINGED, s.x, s.y) >= 0.0
     assert result.assessment.certified_lower_bound >= 0.0
-    assert (s.x[0], s.y[0], s.x[-1], s.y[-1]) == (0, 5, 20, 5)
+    assert (s.x[0], s.y[0], s.x[-1], s.y[-1]) == (0, 0, 6, 0.5)
     assert s.theta[0] == pytest.approx(0.0, abs=1e-12)
-    assert s.theta[-1] == pytest.approx(0.0, abs=1e-12)
+    assert s.theta[-1] == pytest.approx(1.0, abs=1e-12)
     assert np.all(s.v >= 0.0)
     # The cost is the curve's: straight pieces 1.2 L^2 / T, turns w_omega a^2 / tau.
     effort = 0.0
@@ -75,9 +96,10 @@ def test_a_cluttered_corridor_gets_a_route_plan_that_is_collision_free():
 def test_a_plan_that_only_breaks_limits_is_slowed_until_they_hold():
     data = json.loads((ROOT / "examples" / "problem.json").read_text())
     data["limits"] = {"v_max": 0.5, "omega_max": 1.0}
-    # Three solves: the limits' secant refinement proves them in five (an optimal plan),
-    # so the budget is cut before it to leave the fallback a plan that breaks them.
-    result = plan(Problem.from_dict({**data, "options": {"max_attempts": 3}}))
+    # Two solves for one curve and two for pieces after it: the limits' secant refinement
+    # proves them in five (an optimal plan), so the budget leaves the fallback a plan that
+    # breaks them.
+    result = plan(Problem.from_dict({**data, "options": {"max_attempts": 2}}))
     assert result.status == "feasible"
     assert result.solver.return_status == SLOWED
     s = _dense(result)
@@ -93,7 +115,7 @@ def test_a_plan_that_only_breaks_limits_is_slowed_until_they_hold():
 def test_a_route_plan_over_http_rolls_out_from_its_phases():
     """The Plan JSON of a route plan has null flat outputs and its phases; a rollout reads
     the phases and the robot, started off the plan, converges onto it."""
-    document = plan(Problem.from_dict(CLUTTERED)).to_dict()
+    document = plan(Problem.from_dict(RINGED)).to_dict()
     assert document["flat_outputs"] is None
     kinds = [p["kind"] for p in document["phases"]]
     assert "turn" in kinds and "drive" in kinds

@@ -20,6 +20,7 @@ from planner import Problem, fallback, plan, routes
 from planner.fallback import ALONG_ROUTE
 from planner.polyline import polyline_phases
 from planner.result import plan_of_phases
+from tests.planner.test_fallback import ring_of_discs
 from uniplan.cli import main as cli_main
 
 #: Cell of the flood fill, m; fields keep every positive gap above 4 cells and each end 3
@@ -42,15 +43,6 @@ def _dense_clearance(result, data: dict, points: int = 200001) -> float:
         float(np.min(np.hypot(s.x - d["x"], s.y - d["y"]) - d["radius"] - robot))
         for d in data["obstacles"]
     )
-
-
-def _ring(gap: float, count: int = 14, ring: float = 3.0, radius: float = 0.7, robot: float = 0.1):
-    """Discs round the origin, neighbours overlapping, but the first and the last, whose
-    inflated discs are ``gap`` m apart (negative: they overlap too)."""
-    inflated = radius + robot
-    opening = 2.0 * math.asin((2.0 * inflated + gap) / (2.0 * ring))
-    angles = 0.5 * opening + np.linspace(0.0, 2.0 * math.pi - opening, count)
-    return [{"x": ring * math.cos(a), "y": ring * math.sin(a), "radius": radius} for a in angles]
 
 
 def _arrays(discs: list[dict], robot: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -92,7 +84,7 @@ def test_past_overlapping_discs_the_route_rides_their_common_tangent():
 TIGHT = {
     "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
     "goal": {"x": 6.0, "y": 0.5, "theta": 1.0},
-    "obstacles": _ring(1e-4),
+    "obstacles": ring_of_discs(1e-4),
     "robot_radius": 0.1,
     "options": {"max_attempts": 3},
 }
@@ -136,7 +128,7 @@ def test_through_a_gap_of_a_tenth_of_a_millimetre_the_planner_returns_a_safe_pla
     ("start", "goal", "walled"), [((0, 0), (6, 0), "start"), ((6, 0), (0, 0), "goal")]
 )
 def test_a_closed_ring_walls_in_the_end_inside_it(start, goal, walled):
-    centres, radii = _arrays(_ring(-0.05), 0.1)
+    centres, radii = _arrays(ring_of_discs(-0.05), 0.1)
     wall = routes.find_route(np.array(start, float), np.array(goal, float), centres, radii)
     assert isinstance(wall, routes.Wall)
     assert (wall.start_enclosed, wall.goal_enclosed) == (walled == "start", walled == "goal")
@@ -144,7 +136,7 @@ def test_a_closed_ring_walls_in_the_end_inside_it(start, goal, walled):
 
 
 def test_ends_in_two_pockets_are_both_walled_in():
-    first, radii = _arrays(_ring(-0.05), 0.1)
+    first, radii = _arrays(ring_of_discs(-0.05), 0.1)
     centres = np.vstack([first, first + np.array([20.0, 0.0]), [[40.0, 0.0]]])
     radii = np.concatenate([radii, radii, [1.0]])
     wall = routes.find_route(np.array([0.0, 0.0]), np.array([20.0, 0.0]), centres, radii)
@@ -223,7 +215,7 @@ def test_a_walled_in_goal_is_infeasible_and_says_so_on_the_wire(capsys, tmp_path
     data = {
         "start": {"x": 6.0, "y": 0.0},
         "goal": {"x": 0.0, "y": 0.0},
-        "obstacles": _ring(-0.05),
+        "obstacles": ring_of_discs(-0.05),
         "robot_radius": 0.1,
         "options": {"max_attempts": 1},
     }
@@ -311,7 +303,7 @@ def test_a_route_too_long_for_the_final_time_says_so():
 def test_a_gap_too_narrow_to_prove_is_not_driven_and_says_so():
     """Through 1e-5 m the route exists and its plan is collision-free, but the clearance
     proof (tolerance 1e-5 m) cannot certify it: not feasible, with the reason."""
-    data = {**TIGHT, "obstacles": _ring(1e-5), "options": {"max_attempts": 1}}
+    data = {**TIGHT, "obstacles": ring_of_discs(1e-5), "options": {"max_attempts": 1}}
     result = plan(Problem.from_dict(data))
     assert result.status in ("infeasible", "timeout")
     reason = result.infeasible_reason
