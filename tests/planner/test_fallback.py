@@ -96,10 +96,10 @@ def test_a_ring_with_a_narrow_opening_gets_a_route_plan_that_is_collision_free()
 def test_a_plan_that_only_breaks_limits_is_slowed_until_they_hold():
     data = json.loads((ROOT / "examples" / "problem.json").read_text())
     data["limits"] = {"v_max": 0.5, "omega_max": 1.0}
-    # Two solves for one curve and two for pieces after it: the limits' secant refinement
-    # proves them in five (an optimal plan), so the budget leaves the fallback a plan that
-    # breaks them.
-    result = plan(Problem.from_dict({**data, "options": {"max_attempts": 2}}))
+    # One solve for one curve and one for pieces after it: the limits' secant refinement
+    # proves them in five (an optimal plan), and pieces in two, so the budget leaves the
+    # fallback a plan that breaks them.
+    result = plan(Problem.from_dict({**data, "options": {"max_attempts": 1}}))
     assert result.status == "feasible"
     assert result.solver.return_status == SLOWED
     s = _dense(result)
