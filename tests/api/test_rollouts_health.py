@@ -86,3 +86,17 @@ def test_examples_in_the_docs_are_valid(service):
         for name, example in content["examples"].items():
             response = service.post(path, json=example["value"])
             assert response.status_code == 200, (path, name, response.text)
+
+
+def test_a_plan_final_time_other_than_its_curves_is_a_422_naming_both(service, plan_json):
+    """Issue 14: 7.8 s against flat outputs of 1000 s is refused over HTTP too, each field
+    named with the other's value."""
+    curve = {**plan_json["flat_outputs"], "final_time": 1000.0}
+    plan = {**plan_json, "final_time": 7.8, "flat_outputs": curve}
+    response = service.post("/v1/rollouts", json={"plan": plan})
+    assert response.status_code == 422
+    assert response.headers["content-type"].startswith("application/problem+json")
+    errors = {e["field"]: e["message"] for e in response.json()["errors"]}
+    assert set(errors) == {"plan.final_time", "plan.flat_outputs.final_time"}
+    assert errors["plan.final_time"].startswith("7.8 s disagrees with plan.flat_outputs")
+    assert errors["plan.flat_outputs.final_time"].startswith("1000 s disagrees with plan.final_time")
