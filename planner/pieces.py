@@ -107,20 +107,12 @@ class PieceSlots:
 
 def near_discs(problem: Problem, route: FloatArray) -> int:
     """How many discs the route passes closer than their own (inflated) radius."""
-    return int(_near_fractions(problem, route).size)
-
-
-def _near_fractions(problem: Problem, route: FloatArray) -> FloatArray:
-    """Where along the route (arc-length fractions, sorted) it passes closest to each disc
-    that it passes closer than the disc's own radius."""
     centres, radii = _discs(problem)
     if radii.size == 0:
-        return np.zeros(0)
-    count = max(64, int(8 * len(route)))
-    dense = _resample(route, count)
+        return 0
+    dense = _resample(route, max(64, int(8 * len(route))))
     gap = np.hypot(dense[:, None, 0] - centres[:, 0], dense[:, None, 1] - centres[:, 1])
-    near = (gap - radii).min(axis=0) < radii
-    return np.sort(np.linspace(0.0, 1.0, count)[np.argmin(gap, axis=0)[near]])
+    return int(np.sum((gap - radii).min(axis=0) < radii))
 
 
 def piece_count(problem: Problem, route: FloatArray) -> int:

@@ -99,4 +99,5 @@ def test_a_plan_final_time_other_than_its_curves_is_a_422_naming_both(service, p
     errors = {e["field"]: e["message"] for e in response.json()["errors"]}
     assert set(errors) == {"plan.final_time", "plan.flat_outputs.final_time"}
     assert errors["plan.final_time"].startswith("7.8 s disagrees with plan.flat_outputs")
-    assert errors["plan.flat_outputs.final_time"].startswith("1000 s disagrees with plan.final_time")
+    message = errors["plan.flat_outputs.final_time"]
+    assert message.startswith("1000 s disagrees with plan.final_time")

@@ -143,3 +143,26 @@ def test_the_issues_corridor_is_optimal_with_the_default_options() -> None:
     assert made.status == "optimal" and made.options["pieces"] >= 2
     assert made.assessment.certified_lower_bound >= 0.0
     assert made.cost <= 1.03 * 40.857
+
+
+def test_near_discs_counts_discs_closer_than_their_radius() -> None:
+    """Discs beside a straight 10 m route at clearances 0.5 R, 0.9 R (near) and 1.2 R, 3 R
+    (not near), R the inflated radius 0.6 m: two near, two pieces (the least), and pieces
+    are not tried first."""
+    clearances = [0.3, 0.54, 0.72, 1.8]
+    obstacles = [
+        {"x": 2.0 + 2.0 * i, "y": 0.6 + c, "radius": 0.5} for i, c in enumerate(clearances)
+    ]
+    problem = Problem.from_dict(
+        {
+            "start": {"x": 0, "y": 0},
+            "goal": {"x": 10, "y": 0},
+            "obstacles": obstacles,
+            "robot_radius": 0.1,
+        }
+    )
+    route = np.array([[0.0, 0.0], [10.0, 0.0]])
+    assert pieces.near_discs(problem, route) == 2
+    assert pieces.piece_count(problem, route) == 2
+    assert not pieces.wanted_first(problem, route)
+    assert not pieces.wanted_first(problem, None)
