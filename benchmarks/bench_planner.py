@@ -171,6 +171,45 @@ def _long_fields_lines(
     return lines, ours
 
 
+#: Limits on the exam's problem with its disc, and on the turn-around: rows of the limits
+#: table (name, scene, limits).
+LIMIT_CASES: tuple[tuple[str, str, dict[str, float]], ...] = (
+    ("v_max 0.8 m/s", "seed + 1 disc", {"v_max": 0.8}),
+    ("v_max 0.8, omega_max 1.0", "seed + 1 disc", {"v_max": 0.8, "omega_max": 1.0}),
+    ("a_max 0.5 m/s^2", "seed + 1 disc", {"a_max": 0.5}),
+    ("wheels 0.7 m/s, track 0.3 m", "seed + 1 disc", {"wheel_speed_max": 0.7, "track_width": 0.3}),
+    ("none (turns at rest)", "turn-around", {}),
+    ("omega_max 1.0", "turn-around", {"omega_max": 1.0}),
+)
+
+
+def _limits_lines(repeats: int) -> list[str]:
+    """Warm time with limits over the same scene without them, and the cost against the
+    multiple-shooting reference, which rides the limits and turns in place exactly."""
+    lines = [
+        "\nLimits and turns at rest (warm medians in ms; the reference is the dense "
+        "multiple-shooting solve with the same limits, started from our plan):\n",
+        "| scene | limits | median without | median with | with / without | status "
+        "| cost | reference cost | gap |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    scenes = named_scenes()
+    for name, scene, limits in LIMIT_CASES:
+        free = Problem.from_dict(scenes[scene])
+        bound = Problem.from_dict({**scenes[scene], "limits": limits})
+        without = statistics.median(_timed(free, SolverCache(), repeats)[0])
+        times, result = _timed(bound, SolverCache(), repeats)
+        reference = multiple_shooting(bound, result)
+        gap = 100 * (result.cost / reference.cost - 1)
+        median = statistics.median(times)
+        lines.append(
+            f"| {scene} | {name} | {without:.1f} | {median:.1f} | {median / without:.1f}x "
+            f"| {result.status} | {result.cost:.4f} | {reference.cost:.4f} ({reference.status}) "
+            f"| {gap:+.2f}% |"
+        )
+    return lines
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30, help="warm solves per scene")
@@ -190,6 +229,7 @@ def main() -> int:
         for name, data in named_scenes().items():
             print(_scene_row(name, data, args.repeats, args.control_repeats))
         print(_random_fields_line(args.fields))
+        print("\n".join(_limits_lines(max(5, args.repeats // 3))))
     long_lines, ours = _long_fields_lines(_long_fields(args.long_fields))
     print("\n".join(long_lines))
     print("\n".join(comparison_lines(ours)))

@@ -13,7 +13,6 @@ import casadi as ca
 import numpy as np
 
 from planner import Plan, Problem
-from planner.curve import sample
 
 
 @dataclass(frozen=True)
@@ -43,9 +42,10 @@ def multiple_shooting(problem: Problem, initial: Plan, intervals: int = 150) -> 
     dt = final_time / n
     for k in range(n):
         opti.subject_to(states[:, k + 1] == step(states[:, k], inputs[:, k], dt))
-    traj = sample(initial.curve, np.linspace(0, initial.final_time, n + 1))
+    traj = initial.phases.sample(np.linspace(0, initial.final_time, n + 1))
     theta_unwrapped = np.unwrap(traj.theta)
     _constrain(opti, problem, states, final_time, theta_unwrapped[-1])
+    _limit(opti, problem, states, inputs)
     opti.minimize(states[4, n] + problem.weights.time * final_time)
     opti.set_initial(final_time, initial.final_time)
     opti.set_initial(states[0, :], traj.x)
@@ -103,6 +103,23 @@ def _constrain(
         opti.subject_to((states[0, :] - d.x) ** 2 + (states[1, :] - d.y) ** 2 >= r**2)
     lo, hi = problem.final_time_bounds if problem.final_time is None else (problem.final_time,) * 2
     opti.subject_to(opti.bounded(lo, final_time, hi))
+
+
+def _limit(opti: ca.Opti, problem: Problem, states: ca.MX, inputs: ca.MX) -> None:
+    """The problem's limits on the states (v at every node) and on the piecewise-constant
+    inputs (omega, dv/dt); the wheel speeds |v +- omega b / 2| at each interval's start."""
+    lim = problem.limits
+    if lim.v_max is not None:
+        opti.subject_to(states[3, :] <= lim.v_max)
+    if lim.omega_max is not None:
+        opti.subject_to(opti.bounded(-lim.omega_max, inputs[1, :], lim.omega_max))
+    if lim.a_max is not None:
+        opti.subject_to(opti.bounded(-lim.a_max, inputs[0, :], lim.a_max))
+    if lim.wheel_speed_max is not None and lim.track_width is not None:
+        rim = 0.5 * lim.track_width * inputs[1, :]
+        for sign in (1.0, -1.0):
+            wheel = states[3, :-1] + sign * rim
+            opti.subject_to(opti.bounded(-lim.wheel_speed_max, wheel, lim.wheel_speed_max))
 
 
 def python_control(
