@@ -27,6 +27,7 @@ def test_seed_exercise(tmp_path: Path) -> None:
     assert re.search(r"optimal, disc at \(2.5, 2.5\)\s+optimal", out)
 
 
+@pytest.mark.slow
 def test_obstacle_field_agrees_with_its_own_grid_check(tmp_path: Path) -> None:
     out = run_example("obstacle_field.py", "2", cwd=tmp_path)
     proven = float(re.search(r"proven clearance for all t: (-?[\d.]+) m", out).group(1))

@@ -87,6 +87,7 @@ def _answer(job: tuple[Any, ...], monkeypatch: pytest.MonkeyPatch) -> tuple[Any,
     return answers[1]
 
 
+@pytest.mark.slow
 def test_the_request_deadline_cuts_the_search_with_timeout_before_the_pool_would(monkeypatch):
     # A walled-off goal: without a deadline, the planner runs solve after solve.
     ring = [

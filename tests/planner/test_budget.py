@@ -80,6 +80,7 @@ def test_a_null_deadline_on_the_wire_is_no_deadline():
         Problem.from_dict({**WALLED, "options": {"max_wall_time": 0}})
 
 
+@pytest.mark.slow
 def test_a_tiny_max_wall_time_cuts_the_search_with_timeout_and_its_work_reported():
     uncut = plan(Problem.from_dict(WALLED))
     assert uncut.status == "infeasible"  # walled off: the search ran its course
@@ -95,6 +96,7 @@ def test_a_tiny_max_wall_time_cuts_the_search_with_timeout_and_its_work_reported
     assert cut.to_dict()["status"] == "timeout"
 
 
+@pytest.mark.slow
 def test_a_deadline_from_the_caller_cuts_like_max_wall_time_and_counts_builds():
     # A service's request deadline (planner.plan's deadline_s): builds included, so a
     # deadline that a cold build alone passes still lets the first solve run, then stops.

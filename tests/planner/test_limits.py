@@ -51,6 +51,7 @@ def test_certified_peaks_bound_the_sampled_ones_tightly(curve):
         assert proven <= sampled * (1 + 1e-4) + 1e-9
 
 
+@pytest.mark.slow
 def test_a_near_cusp_is_bounded_where_the_turn_rate_peaks_sharply():
     """A cubic that nearly stops mid-way turns at over 100 rad/s in a thin layer there."""
     points = np.array([[0.0, 0.0], [2.002, 0.0], [0.0, 0.003], [2.0, 0.003]])

@@ -179,6 +179,7 @@ def _flood_fill_joins(start, goal, centres, radii) -> bool:
     return bool(labels[i, j] > 0 and labels[i, j] == labels[k, m])
 
 
+@pytest.mark.slow
 def test_on_random_fields_a_route_is_found_exactly_where_a_flood_fill_joins_the_ends():
     found = []
     for seed in range(24):

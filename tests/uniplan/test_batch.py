@@ -218,6 +218,7 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
     assert summary.returncode == 0 and summary.stdout == second.stdout
 
 
+@pytest.mark.slow
 def test_bench_run_refuses_bad_flags_naming_them(tmp_path: Path) -> None:
     suite = tmp_path / "suite.jsonl"
     write_suite(suite, generate(["seed"])[:1])

@@ -254,6 +254,7 @@ def test_bench_generate_is_reproducible(tmp_path: Path) -> None:
     assert done.returncode == 2 and "mars" in done.stderr
 
 
+@pytest.mark.slow
 def test_help_everywhere() -> None:
     for args in (
         [], ["plan"], ["rollout"], ["serve"], ["bench"], ["bench", "generate"],
