@@ -77,7 +77,7 @@ def rescue(problem: Problem, best: Plan) -> Plan:
 
 def find_route(problem: Problem) -> routes.Route | routes.Wall:
     """:func:`planner.routes.find_route` for the problem's ends and inflated discs."""
-    centres = np.array([[d.x, d.y] for d in problem.obstacles]).reshape(-1, 2)
+    centres = problem.disc_centres
     return routes.find_route(
         _position(problem.start),
         _position(problem.goal),

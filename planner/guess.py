@@ -120,7 +120,7 @@ def iter_routes(
     e_start = np.array([math.cos(problem.start.theta), math.sin(problem.start.theta)])
     e_goal = np.array([math.cos(problem.goal.theta), math.sin(problem.goal.theta)])
     radius = 0.5 * float(np.linalg.norm(goal - start))
-    centres = np.array([[d.x, d.y] for d in problem.obstacles]).reshape(-1, 2)
+    centres = problem.disc_centres
     radii = np.array(problem.inflated_radii, dtype=float)
     for route in graph_routes(problem, limit):
         first, last = route[1] - route[0], route[-1] - route[-2]
@@ -252,7 +252,7 @@ def graph_routes(
     """
     start = np.array([problem.start.x, problem.start.y])
     goal = np.array([problem.goal.x, problem.goal.y])
-    centres = np.array([[d.x, d.y] for d in problem.obstacles]).reshape(-1, 2)
+    centres = problem.disc_centres
     radii = np.array(problem.inflated_radii, dtype=float)
     distance = float(np.linalg.norm(goal - start))
     if radii.size == 0:  # nothing in the way: the straight line is the only route
@@ -369,6 +369,28 @@ class _VisibilityGraph:
         if lengths is None:  # norm, as the full matrix had it: hypot breaks ties otherwise
             lengths = self.lengths[i] = np.linalg.norm(self.nodes - self.nodes[i], axis=1)
         return np.where(self.visible[i], lengths * self.penalty[i], np.inf)
+
+
+def time_law(tau: FloatArray, rest_start: bool, rest_end: bool) -> FloatArray:
+    """Arc-length fraction u(tau) of a guess along its path: u = 3 tau^2 - 2 tau^3 from rest
+    to rest, u = tau^2 or 1 - (1 - tau)^2 with one end at rest, u = tau with none."""
+    if rest_start and rest_end:
+        return 3 * tau**2 - 2 * tau**3
+    if rest_start:
+        return tau**2
+    if rest_end:
+        return 1 - (1 - tau) ** 2
+    return tau
+
+
+def guess_time(problem: Problem, length: float) -> float:
+    """T_f minimising E / T + w_T T for a straight rest-to-rest profile over ``length`` m,
+    E = 1.2 L^2, within the problem's time window; its longest time without a time
+    weight."""
+    lo, hi = problem.time_window
+    if problem.weights.time <= 0:
+        return hi
+    return float(min(max(math.sqrt(1.2 * length**2 / problem.weights.time), lo), hi))
 
 
 def path_length(polyline: FloatArray) -> float:

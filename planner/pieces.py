@@ -72,12 +72,17 @@ PIECE_DISC_SAMPLES, PIECE_LIMIT_SAMPLES, PIECE_QUADRATURE = 8, 12, 8
 REACH = 0.35
 #: The speed floor of the pieces, as a share of the guess's mean speed.
 SPEED_FLOOR = 0.2
+#: Where a piece is sampled for its length and its clearance from the discs.
+_LENGTH_GRID = np.linspace(0.0, 1.0, 201)
 #: Ipopt's words for a solve whose end point refinement can build on, and for one that ran
 #: out of iterations (whose end point the next solve goes on from).
 SETTLED = frozenset({*CONVERGED, "Solved_To_Acceptable_Level"})
 CAPPED = frozenset({"Maximum_Iterations_Exceeded"})
 #: A disc's margin grows by this many times its deficit where a piece crosses it.
 MARGIN_STEP = 3.0
+#: Shortest piece, as a share of its duration in the guess: a piece that shrinks to nothing
+#: (0.1 s, 184 m/s^2 seen) is legal but ill-conditioned, and its neighbours take its part.
+MIN_DURATION = 0.2
 #: Refinements of one route's solve, at most.
 MAX_REFINEMENTS = 6
 
@@ -130,8 +135,7 @@ def wanted_first(problem: Problem, route: FloatArray | None) -> bool:
 
 
 def _discs(problem: Problem) -> tuple[FloatArray, FloatArray]:
-    centres = np.array([(d.x, d.y) for d in problem.obstacles], dtype=float).reshape(-1, 2)
-    return centres, np.asarray(problem.inflated_radii, dtype=float)
+    return problem.disc_centres, np.asarray(problem.inflated_radii, dtype=float)
 
 
 def _resample(route: FloatArray, count: int) -> FloatArray:
@@ -158,22 +162,10 @@ def piece_shape(problem: Problem, pieces: int, slots: int) -> SolverShape:
     )
 
 
-def _time_law(tau: FloatArray, rest_start: bool, rest_end: bool) -> FloatArray:
-    """Arc-length fraction u(tau) of the guess: 3 tau^2 - 2 tau^3 from rest to rest, and so
-    on (as :func:`planner.planning._fit`)."""
-    if rest_start and rest_end:
-        return 3 * tau**2 - 2 * tau**3
-    if rest_start:
-        return tau**2
-    if rest_end:
-        return 1 - (1 - tau) ** 2
-    return tau
-
-
 def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: float) -> FloatArray:
     """Decision vector whose pieces follow ``route``, each 1/K of ``final_time`` along the
-    guess's time law (:func:`_time_law`), by least squares on everything but the durations
-    (the control points are affine in it for fixed durations).
+    guess's time law (:func:`planner.guess.time_law`), by least squares on everything but
+    the durations (the control points are affine in it for fixed durations).
 
     Equal times, not equal shares of the discs near the route: on the 12 long fields of
     20 m, equal times made 10 plans optimal in pieces, equal shares 6 (docs/tuning.md)."""
@@ -183,7 +175,7 @@ def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: flo
     local = np.linspace(0.0, 1.0, 4 * shape.degree + 1)
     basis = bezier.basis_matrix(shape.degree, local)
     global_tau = (np.arange(shape.pieces)[:, None] + local) / shape.pieces
-    law = _time_law(global_tau, shape.rest_start, shape.rest_end)
+    law = guess.time_law(global_tau, shape.rest_start, shape.rest_end)
     target = guess.smooth_path(route, e_start, e_goal, law.ravel()).reshape(shape.pieces, -1, 2)
     p = problem_vector(problem)
     base = np.zeros(layout.size)
@@ -230,14 +222,14 @@ def points_of(shape: SolverShape, x: FloatArray, p: FloatArray) -> list[FloatArr
 def place_slots(problem: Problem, pieces: list[FloatArray]) -> PieceSlots:
     """Give each piece the discs its curve passes within reach of, with sample windows.
 
-    The reach is generous (:data:`REACH`), because the
-    solve moves the curve; a disc a piece crosses later is added by :func:`refine_slots`.
+    The reach is generous (:data:`REACH`), because the solve moves the curve; a disc a
+    piece crosses later is added by :func:`refine`.
     """
     centres, radii = _discs(problem)
     discs, times, margins = [], [], []
     for points in pieces:
-        z = bezier.evaluate(points, np.linspace(0.0, 1.0, 201))[0]
-        length = float(np.sum(np.linalg.norm(np.diff(z, axis=0), axis=1)))
+        z = bezier.evaluate(points, _LENGTH_GRID)[0]
+        length = _polygon_length(z)
         gap = (
             (np.hypot(z[:, None, 0] - centres[:, 0], z[:, None, 1] - centres[:, 1]) - radii).min(
                 axis=0
@@ -246,7 +238,7 @@ def place_slots(problem: Problem, pieces: list[FloatArray]) -> PieceSlots:
             else np.zeros(0)
         )
         chosen = np.flatnonzero(gap < _reach(radii, length))
-        windows = _windows(centres[chosen], radii[chosen], points)
+        windows = _windows(centres[chosen], radii[chosen], points, length)
         discs.append(chosen)
         times.append(windows.times)
         margins.append(windows.margins)
@@ -258,11 +250,17 @@ def _reach(radii: FloatArray, length: float) -> FloatArray:
     return np.maximum(2.0 * radii, REACH * length)
 
 
-def _windows(centres: FloatArray, radii: FloatArray, points: FloatArray) -> DiscWindows:
-    """Each disc's samples over all of the piece within reach of it: the solve moves the
-    curve, and a window as narrow as one curve's lets it slip through between."""
-    z = bezier.evaluate(points, np.linspace(0.0, 1.0, 201))[0]
-    length = float(np.sum(np.linalg.norm(np.diff(z, axis=0), axis=1)))
+def _polygon_length(z: FloatArray) -> float:
+    """Length (m) of the polygon through points ``z`` (N, 2): a piece's, sampled densely."""
+    return float(np.sum(np.linalg.norm(np.diff(z, axis=0), axis=1)))
+
+
+def _windows(
+    centres: FloatArray, radii: FloatArray, points: FloatArray, length: float
+) -> DiscWindows:
+    """Each disc's samples over all of the piece (``length`` m) within reach of it: the
+    solve moves the curve, and a window as narrow as one curve's lets it slip through
+    between."""
     return disc_windows(centres, radii, points, PIECE_DISC_SAMPLES, _reach(radii, length))
 
 
@@ -308,11 +306,6 @@ def bounds(
     return lbx, ubx
 
 
-#: Shortest piece, as a share of its duration in the guess: a piece that shrinks to nothing
-#: (0.1 s, 184 m/s^2 seen) is legal but ill-conditioned, and its neighbours take its part.
-MIN_DURATION = 0.2
-
-
 @dataclass
 class _Line:
     """One route's line of solves: the shape, the last solution, the slots and limits."""
@@ -338,7 +331,7 @@ def plan_pieces(
     best: Plan | None = None
     while budget.allows_solve() and line.refinements <= MAX_REFINEMENTS:
         solved, params = _solve(problem, line, cache, budget)
-        plan, points = judge(problem, line.shape, solved, params, budget, line)
+        plan, points = judge(problem, solved, params, budget, line)
         if best is None or _rank(plan) < _rank(best):
             best = plan
         if plan.status == "optimal":
@@ -360,12 +353,10 @@ def start_line(problem: Problem, route: FloatArray) -> _Line:
     pieces = piece_count(problem, route)
     shape = piece_shape(problem, pieces, 1)
     length = guess.path_length(route)
-    lo, hi = problem.time_window
-    w_time = problem.weights.time
-    final_time = hi if w_time <= 0 else math.sqrt(1.2 * length**2 / w_time)
+    final_time = guess.guess_time(problem, length)
     if problem.limits.v_max is not None:  # the guess's peak speed, 1.5 L / T, within v_max
-        final_time = max(final_time, 1.5 * length / problem.limits.v_max)
-    final_time = min(max(final_time, lo), hi)
+        lo, hi = problem.time_window
+        final_time = min(max(final_time, 1.5 * length / problem.limits.v_max, lo), hi)
     x = fit(problem, shape, route, final_time)
     slots = place_slots(problem, points_of(shape, x, problem_vector(problem)))
     # A slot to spare, so that a disc added by refinement rarely needs a solver of its own.
@@ -411,14 +402,11 @@ def _rank(plan: Plan) -> tuple[int, float]:
 
 
 def judge(
-    problem: Problem,
-    shape: SolverShape,
-    solved: SolveResult,
-    params: FloatArray,
-    budget: Budget,
-    line: _Line,
+    problem: Problem, solved: SolveResult, params: FloatArray, budget: Budget, line: _Line
 ) -> tuple[Plan, list[FloatArray]]:
-    """The plan of one solve, judged independently of the solver, and its pieces' points."""
+    """The plan of one solve of ``line``, judged independently of the solver, and its
+    pieces' points."""
+    shape = line.shape
     points = points_of(shape, solved.x, params)
     items, clock = [], 0.0
     for k, pts in enumerate(points):
@@ -482,10 +470,12 @@ def _refine_discs(problem: Problem, line: _Line, points: list[FloatArray]) -> bo
     slots = line.slots
     for k, pts in enumerate(points):
         bound = clearance.certified_clearance(pts, centres, radii, 1e-5, enough=0.0)
-        for i in np.flatnonzero(bound < 0.0):
+        crossed = np.flatnonzero(bound < 0.0)
+        length = _polygon_length(bezier.evaluate(pts, _LENGTH_GRID)[0]) if crossed.size else 0.0
+        for i in crossed:
             deficit = float(-bound[i])
             where = np.flatnonzero(slots.discs[k] == i)
-            placed = _windows(centres[i : i + 1], radii[i : i + 1], pts)
+            placed = _windows(centres[i : i + 1], radii[i : i + 1], pts, length)
             if where.size == 0:
                 slots.discs[k] = np.append(slots.discs[k], i)
                 slots.times[k] = np.vstack([slots.times[k], placed.times])

@@ -184,21 +184,13 @@ def _parameters(
         index = layout.index(name)
         fixed[index] = fixed[index] * scale
     count = len(problem.obstacles)
-    centres = np.array([(d.x, d.y) for d in problem.obstacles]).reshape(count, 2)
+    centres = problem.disc_centres
     radii = np.array([d.radius for d in problem.obstacles]) + problem.robot_radius
     return layout.pack(fixed, centres, radii + np.asarray(margins)[:count], windows[:count])
 
 
 def _time_bounds(problem: Problem) -> tuple[float, float]:
     return problem.time_window
-
-
-def _guess_time(problem: Problem, length: float) -> float:
-    """T_f minimising E / T + w_T T for a straight rest-to-rest profile, E = 1.2 L^2."""
-    lo, hi = _time_bounds(problem)
-    if problem.weights.time <= 0:
-        return hi
-    return float(min(max(math.sqrt(1.2 * length**2 / problem.weights.time), lo), hi))
 
 
 def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArray:
@@ -210,7 +202,7 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
     _, _, e_start, e_goal = _ends(problem)
     n = shape.degree
     length = guess.path_length(polyline)
-    final_time = _guess_time(problem, length)
+    final_time = guess.guess_time(problem, length)
     tau, u = _fit_grid(n, shape.rest_start, shape.rest_end)
     target = guess.smooth_path(polyline, e_start, e_goal, u)
     size = shape.decision.size
@@ -241,14 +233,7 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
 def _fit_grid(degree: int, rest_start: bool, rest_end: bool) -> tuple[FloatArray, FloatArray]:
     """The fit's normalised times tau and arc-length fractions u(tau) (see :func:`_fit`)."""
     tau = np.linspace(0.0, 1.0, 4 * degree + 1)
-    if rest_start and rest_end:
-        u = 3 * tau**2 - 2 * tau**3
-    elif rest_start:
-        u = tau**2
-    elif rest_end:
-        u = 1 - (1 - tau) ** 2
-    else:
-        u = tau
+    u = guess.time_law(tau, rest_start, rest_end)
     tau.setflags(write=False)
     u.setflags(write=False)
     return tau, u

@@ -11,6 +11,9 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from planner import schema
 from planner.errors import FieldError, raise_if_any
 from planner.schema import LIMITS, PLANNER_OPTIONS, POSE, PROBLEM, WEIGHTS, Method
@@ -183,6 +186,11 @@ class Problem:
         if self.final_time is not None:
             return self.final_time, self.final_time
         return self.final_time_bounds
+
+    @property
+    def disc_centres(self) -> NDArray[np.float64]:
+        """Disc centres, shape (M, 2), m."""
+        return np.array([(d.x, d.y) for d in self.obstacles], dtype=float).reshape(-1, 2)
 
     @property
     def inflated_radii(self) -> list[float]:

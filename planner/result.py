@@ -803,7 +803,7 @@ def _phase_clearances(
     a turn's clearance exact (the robot stands still)."""
     if not problem.obstacles:
         return None, None, np.zeros(0)
-    centres = np.array([(d.x, d.y) for d in problem.obstacles])
+    centres = problem.disc_centres
     radii = np.asarray(problem.inflated_radii, dtype=float)
     min_sampled = float(clearance.sampled_clearance(traj.x, traj.y, centres, radii).min())
     per_disc = np.full(radii.size, np.inf)

@@ -65,7 +65,7 @@ def place_windows(
     only : bool ndarray, shape (M,), optional
         Re-place only these discs and keep the others from ``previous``.
     """
-    centres = np.array([(d.x, d.y) for d in problem.obstacles]).reshape(-1, 2)
+    centres = problem.disc_centres
     radii = np.asarray(problem.inflated_radii, dtype=float)
     placed = disc_windows(centres, radii, points, count)
     times, margins = placed.times, placed.margins

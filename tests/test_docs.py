@@ -247,18 +247,9 @@ def test_batch_block(clean_copy: Path) -> None:
 
 
 def wait_ready(url: str, process: subprocess.Popen[str], timeout: float = 120) -> None:
-    import httpx
+    from uniplan.loopback import wait_ready as poll
 
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        assert process.poll() is None, "the server exited"
-        try:
-            if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        time.sleep(0.2)
-    raise AssertionError("the server did not become ready")
+    assert poll(url, process, timeout) == "ready", "the server exited or never became ready"
 
 
 @pytest.mark.service

@@ -9,10 +9,27 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import httpx
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def wait_ready(url: str, process: subprocess.Popen[Any], timeout: float) -> str:
+    """Poll ``url``/readyz until it answers 200: ``"ready"``, or ``"exited"`` if the server
+    process ends first, or ``"timeout"`` after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            return "exited"
+        try:
+            if httpx.get(f"{url}/readyz", timeout=1).status_code == 200:
+                return "ready"
+        except httpx.TransportError:
+            pass
+        time.sleep(0.2)
+    return "timeout"
 
 
 def free_port() -> int:
@@ -54,18 +71,12 @@ class LoopbackServer:
         self.process = subprocess.Popen(
             command, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=self.log
         )
-        deadline = time.monotonic() + ready_timeout
-        while time.monotonic() < deadline:
-            if self.process.poll() is not None:
-                raise RuntimeError(f"server exited: {self.log_text()[-4000:]}")
-            try:
-                if httpx.get(f"{self.url}/readyz", timeout=1).status_code == 200:
-                    return
-            except httpx.TransportError:
-                pass
-            time.sleep(0.2)
-        self.stop()
-        raise RuntimeError("server did not become ready")
+        state = wait_ready(self.url, self.process, ready_timeout)
+        if state == "exited":
+            raise RuntimeError(f"server exited: {self.log_text()[-4000:]}")
+        if state == "timeout":
+            self.stop()
+            raise RuntimeError("server did not become ready")
 
     def __enter__(self) -> LoopbackServer:
         return self
