@@ -35,6 +35,7 @@ from planner.schema import (
     Method,
     Number,
     Spec,
+    Turns,
 )
 
 
@@ -113,6 +114,11 @@ class PlannerOptions(_Wire):
     quadrature_intervals: Int = _field(PLANNER_OPTIONS["quadrature_intervals"])
     max_attempts: Int = _field(PLANNER_OPTIONS["max_attempts"])
     max_wall_time: Float | None = _field(PLANNER_OPTIONS["max_wall_time"])
+    turns: Turns = Field(
+        default=PLANNER_OPTIONS["turns"].default,
+        description="at_rest: turn in place at a start or goal at rest where that is cheaper; "
+        "none: one drive from end to end",
+    )
 
 
 _TimeBound = Annotated[Float, _field(PROBLEM["final_time_bounds"].item)]

@@ -94,7 +94,11 @@ def polyline_guesses(problem: Problem, count: int = 3) -> list[FloatArray]:
 
 
 def iter_routes(
-    problem: Problem, limit: int = 9, *, turn_at_rest: bool = True
+    problem: Problem,
+    limit: int = 9,
+    *,
+    turn_at_rest: bool = True,
+    graph: Iterator[FloatArray] | None = None,
 ) -> Iterator[FloatArray]:
     """Routes of :func:`graph_routes`, with U-turn waypoints where an end heading points back.
 
@@ -113,7 +117,8 @@ def iter_routes(
     the loops (docs/tuning.md), so the planner puts the route first only where the fast
     paths solve first. A route that
     leaves nearly straight back (:data:`STRAIGHT_BACK`) would stop on a cusp, and only the
-    loops are offered there.
+    loops are offered there. ``graph`` replaces :func:`graph_routes` as the source of routes
+    (a caller that keeps them).
     """
     start = np.array([problem.start.x, problem.start.y])
     goal = np.array([problem.goal.x, problem.goal.y])
@@ -122,7 +127,7 @@ def iter_routes(
     radius = 0.5 * float(np.linalg.norm(goal - start))
     centres = problem.disc_centres
     radii = np.array(problem.inflated_radii, dtype=float)
-    for route in graph_routes(problem, limit):
+    for route in graph_routes(problem, limit) if graph is None else graph:
         first, last = route[1] - route[0], route[-1] - route[-2]
         back_start = float(first @ e_start) < 0
         back_goal = float(last @ e_goal) < 0

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from planner import bezier, fallback, guess, interior, newton, optimal, pieces
+from planner import bezier, fallback, guess, interior, newton, optimal, pieces, turns
 from planner.cubic import plan_cubic
 from planner.curve import BezierCurve
 from planner.nlp import (
@@ -358,11 +358,24 @@ class _Routes:
     needed and kept, so that a peek at the first one costs no second search."""
 
     def __init__(self, problem: Problem, turn_at_rest: bool) -> None:
-        self._source = guess.iter_routes(problem, turn_at_rest=turn_at_rest)
+        self._graph: list[FloatArray] = []
+        self._source = guess.iter_routes(
+            problem, turn_at_rest=turn_at_rest, graph=self._kept(problem)
+        )
         self._found: list[FloatArray] = []
+
+    def _kept(self, problem: Problem) -> Iterator[FloatArray]:
+        for route in guess.graph_routes(problem):
+            self._graph.append(route)
+            yield route
 
     def first(self) -> FloatArray | None:
         return next(iter(self), None)
+
+    def shortest(self) -> FloatArray | None:
+        """The graph's shortest route as it is (without the U-turn loops of the guesses)."""
+        self.first()
+        return self._graph[0] if self._graph else None
 
     def __iter__(self) -> Iterator[FloatArray]:
         yield from self._found
@@ -417,11 +430,45 @@ def plan_optimal(
     fast_paths: bool = True,
     deadline_s: float | None = None,
 ) -> Plan:
-    """The optimal planner's solve loop (see the module docstring).
+    """The optimal planner: its solve loop (see the module docstring), then turns in place
+    at the rest ends where they make the plan cheaper (:mod:`planner.turns`).
 
     ``fast_paths=False`` leaves every NLP to Ipopt (for comparisons and tests);
     ``deadline_s`` is as in :func:`plan`.
     """
+    began = time.perf_counter()
+
+    def drives(sub: Problem, warm: Plan | None, remaining: float | None) -> Plan:
+        return _plan_drives(
+            sub, warm_start=warm, cache=cache, fast_paths=fast_paths, deadline_s=remaining
+        )
+
+    routes = _Routes(problem, fast_paths and has_fast_path(shape_of(problem)))
+    base = _plan_drives(
+        problem,
+        warm_start=warm_start,
+        cache=cache,
+        fast_paths=fast_paths,
+        deadline_s=deadline_s,
+        routes=routes,
+    )
+    if base.status == "timeout" or problem.options.turns == "none":
+        return base
+    remaining = None if deadline_s is None else deadline_s - (time.perf_counter() - began)
+    return turns.with_turns(problem, drives, base, routes.shortest(), remaining)
+
+
+def _plan_drives(
+    problem: Problem,
+    *,
+    warm_start: Plan | None,
+    cache: SolverCache | None,
+    fast_paths: bool,
+    deadline_s: float | None,
+    routes: _Routes | None = None,
+) -> Plan:
+    """The solve loop of :func:`plan_optimal`, without turns in place, from ``routes`` (the
+    problem's own by default)."""
     cache = DEFAULT_CACHE if cache is None else cache
     base = shape_of(problem)
     bounds = _bounds(problem, base)
@@ -429,7 +476,8 @@ def plan_optimal(
     if deadline_s is not None:
         budget.ends_at = budget.began + deadline_s
     chain = SolverChain(fast_paths, newton_first=not guess.turns_at_rest(problem))
-    routes = _Routes(problem, fast_paths and has_fast_path(base))
+    if routes is None:
+        routes = _Routes(problem, fast_paths and has_fast_path(base))
     # Only a scene of many discs can have PIECES_FIRST of them near its route.
     in_pieces = len(problem.obstacles) >= pieces.PIECES_FIRST and pieces.wanted_first(
         problem, routes.first()

@@ -61,7 +61,7 @@ def _drive_times(length: float, problem: Problem) -> tuple[float, float]:
     return shortest, max(shortest, cheapest)
 
 
-def _turn_times(angle: float, problem: Problem) -> tuple[float, float]:
+def turn_times(angle: float, problem: Problem) -> tuple[float, float]:
     """(shortest duration within the limits, cheapest duration) of a turn by angle rad, s."""
     lim = problem.limits
     turn = abs(angle)
@@ -128,7 +128,7 @@ def _legs(problem: Problem, route: FloatArray) -> tuple[list[FloatArray], list[f
     for k in range(len(stops) - 1):
         angle = stops[k + 1] - stops[k]
         if abs(angle) > 1e-12:
-            legs.append(("turn", *_turn_times(angle, problem), k))
+            legs.append(("turn", *turn_times(angle, problem), k))
         if k < len(steps):
             length = float(np.linalg.norm(steps[k][1] - steps[k][0]))
             legs.append(("drive", *_drive_times(length, problem), k))

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from planner import schema
 from planner.errors import FieldError, raise_if_any
-from planner.schema import LIMITS, PLANNER_OPTIONS, POSE, PROBLEM, WEIGHTS, Method
+from planner.schema import LIMITS, PLANNER_OPTIONS, POSE, PROBLEM, WEIGHTS, Method, Turns
 
 #: Start and goal closer than this (m) count as the same position.
 SAME_POSITION = 1e-9
@@ -130,6 +130,9 @@ class PlannerOptions:
         this way has status ``timeout`` (a solve already under way runs to its iteration
         cap). Building a solver (the first plan of a shape in a process) does not count
         against it, so a plan does not depend on the cache.
+    turns : {"at_rest", "none"}
+        ``"at_rest"``: the plan may turn in place at a start or goal at rest where that
+        makes it cheaper (:mod:`planner.turns`); ``"none"``: one drive from end to end.
     """
 
     degree: int = PLANNER_OPTIONS["degree"].default
@@ -138,6 +141,7 @@ class PlannerOptions:
     quadrature_intervals: int = PLANNER_OPTIONS["quadrature_intervals"].default
     max_attempts: int = PLANNER_OPTIONS["max_attempts"].default
     max_wall_time: float | None = PLANNER_OPTIONS["max_wall_time"].default
+    turns: Turns = PLANNER_OPTIONS["turns"].default  # type: ignore[assignment]
 
 
 @dataclass(frozen=True)

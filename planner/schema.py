@@ -22,6 +22,10 @@ from planner.errors import FieldError
 
 Method = Literal["optimal", "cubic", "seed"]
 METHODS: tuple[str, ...] = get_args(Method)
+#: Where the optimal planner may turn in place: at a start or goal at rest where that makes
+#: the plan cheaper (planner.turns), or nowhere (one drive from end to end).
+Turns = Literal["at_rest", "none"]
+TURNS: tuple[str, ...] = get_args(Turns)
 
 T = TypeVar("T")
 
@@ -203,6 +207,7 @@ PLANNER_OPTIONS: dict[str, Spec] = {
         description="the caller's deadline of a plan (status timeout if it cuts the search); "
         "null means none: the budget is max_attempts solves of capped iterations",
     ),
+    "turns": Choice(TURNS, "at_rest"),
 }
 TIMEOUT = Number(
     None,

@@ -100,13 +100,18 @@ def test_the_planner_asks_for_the_turn_only_where_the_fast_paths_solve(monkeypat
     asked = []
     real = guess.iter_routes
 
-    def spy(problem, limit=9, *, turn_at_rest=True):
+    def spy(problem, limit=9, *, turn_at_rest=True, graph=None):
         asked.append(turn_at_rest)
-        return real(problem, limit, turn_at_rest=turn_at_rest)
+        return real(problem, limit, turn_at_rest=turn_at_rest, graph=graph)
 
     monkeypatch.setattr(guess, "iter_routes", spy)
     start = {"x": 0.0, "y": 0.0, "theta": 0.0}
-    behind = {"start": start, "goal": {"x": -2.0, "y": 1.5, "theta": np.pi}}
+    # One drive (no turns in place), whose search is what this test is about.
+    behind = {
+        "start": start,
+        "goal": {"x": -2.0, "y": 1.5, "theta": np.pi},
+        "options": {"turns": "none"},
+    }
     free = plan(Problem.from_dict(behind), cache=SolverCache())
     limited = plan(Problem.from_dict({**behind, "limits": {"v_max": 2.0}}), cache=SolverCache())
     assert asked == [True, False]  # the fast paths turn at rest; Ipopt (limits) loops

@@ -101,6 +101,7 @@ def test_interior_point_where_newton_runs_into_a_bound(ipopt_only):
     lbx, ubx = _bounds(problem, shape)
     outcome = minimise(newton_objective(shape).bind(params), x0, lbx, ubx)
     assert not outcome.converged and outcome.reason == "bound"
+    problem = Problem.from_dict({**TURN_AROUND, "options": {"turns": "none"}})
     result = plan(problem, cache=SolverCache())
     slow = ipopt_only(problem)
     assert result.solver.return_status == INTERIOR_CONVERGED
@@ -188,7 +189,9 @@ def test_no_newton_where_the_robot_turns_at_rest(monkeypatch):
         return real(*args, **kwargs)
 
     monkeypatch.setattr(newton, "solve", spy)
-    turned = plan(Problem.from_dict(TURN_AROUND), cache=SolverCache())
+    # One drive: the drives after a turn in place no longer point away from the goal.
+    one_drive = {**TURN_AROUND, "options": {"turns": "none"}}
+    turned = plan(Problem.from_dict(one_drive), cache=SolverCache())
     assert turned.status == "optimal" and not calls
     assert turned.solver.return_status == INTERIOR_CONVERGED
     plan(Problem.from_dict(SEED), cache=SolverCache())

@@ -92,7 +92,8 @@ def _scenes() -> list[dict]:
 
 @pytest.mark.parametrize("index", range(5))
 def test_integrating_the_inputs_reproduces_the_plan(index):
-    problem = Problem.from_dict(_scenes()[index])
+    # One curve (test_turns.py rolls out plans that turn in place).
+    problem = Problem.from_dict({**_scenes()[index], "options": {"turns": "none"}})
     result = plan(problem)
     assert result.status == "optimal"
     curve = result.curve
@@ -312,7 +313,11 @@ def test_turning_back_is_a_loop_not_a_hidden_turn_in_place():
     # The goal lies behind the start heading, on its line: the straight answer would creep
     # forward, stop and drive back, a turn in place the flat cost cannot see.
     problem = Problem.from_dict(
-        {"start": {"x": 0, "y": 0, "theta": 0}, "goal": {"x": -3, "y": 0, "theta": math.pi}}
+        {
+            "start": {"x": 0, "y": 0, "theta": 0},
+            "goal": {"x": -3, "y": 0, "theta": math.pi},
+            "options": {"turns": "none"},
+        }
     )
     result = plan(problem)
     assert result.status == "optimal"

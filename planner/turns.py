@@ -1,0 +1,270 @@
+"""Turns in place at a start or goal at rest, where turning is cheaper than curving.
+
+A differential drive at rest can rotate on the spot. A turn by :math:`\\Delta` rad at a
+constant rate over d s costs
+
+.. math:: w_\\omega \\Delta^2 / d + w_T d,
+
+least at :math:`d = |\\Delta| \\sqrt{w_\\omega / w_T}`, or at the shortest d the turn-rate and
+wheel limits allow (:func:`planner.polyline.turn_times`). Either way the turn's cost is
+linear in :math:`|\\Delta|`, while a curve that leaves a rest start against its heading pays
+for the turn in speed or in a loop. The plan is then a turn, the drive from the turned
+heading (its own optimal NLP, of one curve or of pieces), and a turn at the goal:
+
+.. math:: J(a, b) = c_0(a) + J_{drive}(\\theta_0 + a, \\theta_f - b) + c_f(b).
+
+Where an end's heading points away from the route's first (or last) leg by more than
+:data:`TURN_FROM`, :func:`with_turns` minimises J over the start's turn a, then the goal's
+turn b, each by golden-section search between no turn and a turn onto the leg, and keeps the
+cheaper of that plan and the plan without turns. Its status is ``optimal`` when the drive's
+NLP converged and the search ended inside its interval (a stationary turn angle).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planner.errors import InvalidProblem
+from planner.phases import Phase, Phases, Turn
+from planner.polyline import turn_times
+from planner.problem import Pose, Problem
+from planner.result import Plan, SolverStats, plan_of_phases
+from planner.schema import MIN_TIME
+
+FloatArray = NDArray[np.float64]
+
+#: An end's heading must point away from its route leg by more than this (rad) for a turn to
+#: be tried: below it the curve's own turn near rest costs less than a turn in place
+#: (docs/tuning.md).
+TURN_FROM = math.radians(90.0)
+#: The golden-section search stops when its bracket is this narrow, rad.
+ANGLE_TOLERANCE = math.radians(5.0)
+#: A plan of turns must cost this fraction less than the plan without, or it is not worth the
+#: stop it makes.
+MIN_SAVING = 1e-4
+#: (sqrt(5) - 1) / 2, the golden section's ratio.
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+#: Plans the drive of a problem (the optimal planner without turns), given the plan to warm
+#: start from and a deadline in s from now.
+Planner = Callable[[Problem, "Plan | None", "float | None"], Plan]
+
+
+@dataclass
+class _Search:
+    """The plans tried so far: the cheapest safe one, and the work of all of them."""
+
+    problem: Problem
+    planner: Planner
+    began: float
+    deadline_s: float | None
+    best: Plan
+    price: float
+    warm: Plan | None = None
+    iterations: int = 0
+    solves: int = 0
+    build_ms: float = 0.0
+
+    def out_of_time(self) -> bool:
+        return self.deadline_s is not None and time.perf_counter() - self.began >= self.deadline_s
+
+    def drive(self, sub: Problem) -> Plan:
+        remaining = (
+            None
+            if self.deadline_s is None
+            else self.deadline_s - (time.perf_counter() - self.began)
+        )
+        planned = self.planner(sub, self.warm, remaining)
+        assert planned.solver is not None
+        self.iterations += planned.solver.iterations
+        self.solves += planned.solver.solves
+        self.build_ms += planned.solver.build_time_ms
+        if planned.status == "optimal":
+            self.warm = planned
+        return planned
+
+    def offer(self, made: Plan) -> None:
+        """Keep ``made`` if it is safe and cheaper than the best so far (a safe plan of
+        turns whose angle is not yet proven stationary still beats a costlier one)."""
+        safe = made.status in ("optimal", "feasible")
+        best_safe = self.best.status in ("optimal", "feasible")
+        turned = self.best.options.get("turns_in_place") is not None
+        least = self.best.cost * (1.0 - (0.0 if turned else MIN_SAVING))
+        if safe and (not best_safe or made.cost < least):
+            self.best = made
+
+
+def turn_angles(problem: Problem, route: FloatArray | None) -> tuple[float, float]:
+    """The largest turns worth trying at the start and at the goal (rad, signed, 0 for
+    none): onto the first and last legs of ``route`` (K, 2) (the straight line where it is
+    None), the shorter way round, where the end is at rest and its heading points away from
+    the leg by more than :data:`TURN_FROM`."""
+    if route is None:
+        route = np.array([[problem.start.x, problem.start.y], [problem.goal.x, problem.goal.y]])
+    first, last = route[1] - route[0], route[-1] - route[-2]
+    start_turn = math.remainder(math.atan2(first[1], first[0]) - problem.start.theta, 2 * math.pi)
+    goal_turn = math.remainder(problem.goal.theta - math.atan2(last[1], last[0]), 2 * math.pi)
+    return (
+        start_turn if problem.start.v == 0.0 and abs(start_turn) > TURN_FROM else 0.0,
+        goal_turn if problem.goal.v == 0.0 and abs(goal_turn) > TURN_FROM else 0.0,
+    )
+
+
+def with_turns(
+    problem: Problem,
+    planner: Planner,
+    base: Plan,
+    route: FloatArray | None,
+    deadline_s: float | None = None,
+) -> Plan:
+    """``base`` (the plan without turns), or a cheaper plan that turns in place at a rest
+    end (module docstring); the work of every drive planned is added to its solver stats.
+
+    Parameters
+    ----------
+    problem : Problem
+    planner : callable
+        Plans a drive: ``planner(problem, warm_start, deadline_s)``.
+    base : Plan
+        The plan of ``problem`` without turns.
+    route : ndarray, shape (K, 2), optional
+        A collision-free route from start to goal, m, whose end legs the turns head onto
+        (the straight line where it is None).
+    deadline_s : float, optional
+        Where the caller's deadline is, s from now: no drive is planned after it.
+    """
+    limits = turn_angles(problem, route)
+    if limits == (0.0, 0.0) or base.solver is None:
+        return base
+    search = _Search(problem, planner, time.perf_counter(), deadline_s, base, _price(problem, base))
+    turns = [0.0, 0.0]
+    stationary = True
+    for end, limit in enumerate(limits):
+        if limit != 0.0:
+            turns[end], inside = _golden(search, turns, end, limit)
+            stationary = stationary and (inside or turns[end] == 0.0)
+    return _with_work(search, base.solver, stationary)
+
+
+def _price(problem: Problem, base: Plan) -> float:
+    r"""What a second of the drive is worth, :math:`\lambda = -dJ_{drive}/dT`: w_T where the
+    final time is free, and with a fixed one the effort over the time of the plan without
+    turns. For the optimal path of a fixed duration T the effort E scales as 1/T, so by the
+    envelope theorem :math:`-dE/dT = E / T`. A turn's best duration balances it against its
+    own :math:`w_\omega \Delta^2 / d^2`."""
+    if problem.final_time is None:
+        return problem.weights.time
+    return max(base.cost_effort / base.final_time, 1e-9)
+
+
+def _golden(search: _Search, turns: list[float], end: int, limit: float) -> tuple[float, bool]:
+    """The turn at ``end`` (0 start, 1 goal) in [0, limit] that makes the plan cheapest, by
+    golden-section search, the other end's turn held; and whether it lies inside the
+    interval. ``search.best`` keeps the cheapest plan seen."""
+
+    def cost(angle: float) -> float:
+        trial = list(turns)
+        trial[end] = angle
+        made = _turned_plan(search, trial[0], trial[1])
+        return made.cost if made is not None else math.inf
+
+    low, high = 0.0, limit
+    inner_low, inner_high = high - GOLDEN * (high - low), low + GOLDEN * (high - low)
+    cost_low, cost_high = cost(inner_low), cost(inner_high)
+    while abs(high - low) > ANGLE_TOLERANCE and not search.out_of_time():
+        if cost_low <= cost_high:
+            high, inner_high, cost_high = inner_high, inner_low, cost_low
+            inner_low = high - GOLDEN * (high - low)
+            cost_low = cost(inner_low)
+        else:
+            low, inner_low, cost_low = inner_low, inner_high, cost_high
+            inner_high = low + GOLDEN * (high - low)
+            cost_high = cost(inner_high)
+    best_turn = search.best.options.get("turns_in_place")
+    angle = best_turn[end] if best_turn is not None else 0.0
+    return angle, ANGLE_TOLERANCE < abs(angle) < abs(limit) - ANGLE_TOLERANCE
+
+
+def _turned_plan(search: _Search, start_turn: float, goal_turn: float) -> Plan | None:
+    """The plan that turns by ``start_turn`` at the start and ``goal_turn`` at the goal (rad)
+    around the drive planned between the turned headings; it replaces ``search.best`` if it
+    is safe and cheaper. None where the turns leave the drive no time."""
+    problem = search.problem
+    durations = [_duration(search, start_turn), _duration(search, goal_turn)]
+    sub = _drive_problem(problem, start_turn, goal_turn, sum(durations))
+    if sub is None:
+        return None
+    drive = search.drive(sub)
+    items: list[Phase] = []
+    if durations[0] > 0.0:
+        theta = problem.start.theta
+        items.append(_turn(0.0, durations[0], problem.start, theta, theta + start_turn))
+    items += [
+        replace(item, start_time=item.start_time + durations[0]) for item in drive.phases.items
+    ]
+    if durations[1] > 0.0:
+        theta = problem.goal.theta
+        clock = durations[0] + drive.final_time
+        items.append(_turn(clock, durations[1], problem.goal, theta - goal_turn, theta))
+    made = plan_of_phases(problem, "optimal", Phases(tuple(items)), None, drive.solver, {})
+    if made.status == "feasible" and drive.status == "optimal":
+        made.status = "optimal"  # the drive converged; the search judges the angle later
+    made.options = {**drive.options, "turns_in_place": [start_turn, goal_turn]}
+    search.offer(made)
+    return made if made.status in ("optimal", "feasible") else None
+
+
+def _duration(search: _Search, angle: float) -> float:
+    r"""The cheapest duration of a turn by ``angle`` rad within the limits, s (0 for none):
+    :math:`|\Delta| \sqrt{w_\omega / \lambda}`, with :math:`\lambda` the price of time."""
+    if angle == 0.0:
+        return 0.0
+    shortest = turn_times(angle, search.problem)[0]
+    return max(shortest, abs(angle) * math.sqrt(search.problem.weights.omega / search.price))
+
+
+def _turn(start_time: float, duration: float, pose: Pose, begin: float, end: float) -> Turn:
+    """A turn at a constant rate from heading ``begin`` to ``end`` (rad) where ``pose``
+    stands."""
+    return Turn(start_time, duration, pose.x, pose.y, np.array([begin, end]))
+
+
+def _drive_problem(
+    problem: Problem, start_turn: float, goal_turn: float, turning: float
+) -> Problem | None:
+    """The problem of the drive between the turned headings, with ``turning`` s less time;
+    None where that leaves no valid time."""
+    start = replace(problem.start, theta=problem.start.theta + start_turn)
+    goal = replace(problem.goal, theta=problem.goal.theta - goal_turn)
+    try:
+        if problem.final_time is not None:
+            return replace(problem, start=start, goal=goal, final_time=problem.final_time - turning)
+        low, high = problem.final_time_bounds
+        bounds = (max(low - turning, MIN_TIME), high - turning)
+        return replace(problem, start=start, goal=goal, final_time_bounds=bounds)
+    except InvalidProblem:  # the turns take all the time there is
+        return None
+
+
+def _with_work(search: _Search, base: SolverStats, stationary: bool) -> Plan:
+    """The best plan with the work of the whole call (the plan without turns and every
+    drive of the search); a plan of turns whose angle is not stationary is ``feasible``."""
+    best = search.best
+    if best.options.get("turns_in_place") is not None and not stationary:
+        best.status = "feasible" if best.status == "optimal" else best.status
+    assert best.solver is not None
+    best.solver = dataclasses.replace(
+        best.solver,
+        iterations=base.iterations + search.iterations,
+        solves=base.solves + search.solves,
+        wall_time_ms=base.wall_time_ms + 1e3 * (time.perf_counter() - search.began),
+        build_time_ms=base.build_time_ms + search.build_ms,
+    )
+    return best
