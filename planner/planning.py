@@ -490,7 +490,9 @@ def _plan_drives(
         best = _follow(problem, attempt, guess_index, bounds, budget, cache, chain, best)
     assert best is not None and best.solver is not None
     if best.status not in ("optimal", "feasible") and not in_pieces and problem.obstacles:
+        single = best
         best = _in_pieces(problem, routes.first(), best, budget, cache)
+        best = _cheaper_slowed(problem, single, best)
     assert best is not None
     if best.status not in ("optimal", "feasible"):
         best = fallback.rescue(problem, best)  # a safe plan, or best with the reason
@@ -528,6 +530,15 @@ def _in_pieces(
     # Between two unsafe plans keep the one curve's: the fallback slows a single curve.
     safe = made.status in ("optimal", "feasible")
     return made if safe and made.status == best.status and made.cost < best.cost else best
+
+
+def _cheaper_slowed(problem: Problem, single: Plan, best: Plan | None) -> Plan | None:
+    """``best`` (a plan of pieces), or the one curve ``single`` slowed until its limits hold
+    where that is safe and cheaper: pieces can end in a dearer local optimum."""
+    if best is None or best is single or problem.start.v != 0.0 or problem.goal.v != 0.0:
+        return best
+    slowed = fallback.slowed(problem, single)
+    return slowed if slowed is not None and slowed.cost < best.cost else best
 
 
 def _follow(

@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from planner import Problem, RolloutRequest, plan, rollout
+from planner import Problem, RolloutRequest, fallback, plan, planning, rollout
 from planner.fallback import ALONG_ROUTE, SLOWED
+from planner.result import assess
 
 ROOT = Path(__file__).resolve().parents[2]
 #: A 20 m corridor whose discs the single-curve NLP does not get past with the defaults
@@ -110,6 +112,24 @@ def test_a_plan_that_only_breaks_limits_is_slowed_until_they_hold():
     relaxed = plan(Problem.from_dict({**data, "limits": {"v_max": 0.5}}))
     assert relaxed.status == "optimal"
     assert result.cost <= 1.01 * relaxed.cost
+
+
+def test_pieces_give_way_to_the_slowed_curve_where_it_is_cheaper():
+    """A safe plan of pieces (here the route plan stands in for one) is kept only if the
+    one curve slowed to its limits costs more."""
+    data = json.loads((ROOT / "examples" / "problem.json").read_text())
+    free = plan(Problem.from_dict(data))
+    peak = float(np.max(_dense(free).v))
+    limited = Problem.from_dict({**data, "limits": {"v_max": 0.9 * peak}})
+    single = replace(free, assessment=assess(limited, free.curve), status="infeasible")
+    assert single.violations and {v.constraint for v in single.violations} == {"limits.v_max"}
+    dear = fallback.along_route(limited, single)
+    assert dear is not None and dear.status == "feasible"
+    kept = planning._cheaper_slowed(limited, single, dear)
+    assert kept.solver.return_status == SLOWED and kept.cost < dear.cost
+    assert kept.final_time == pytest.approx(free.final_time / 0.9, rel=1e-3)
+    cheap = replace(dear, cost_effort=0.0, cost_time=0.0)  # a plan of pieces that costs less
+    assert planning._cheaper_slowed(limited, single, cheap) is cheap
 
 
 def test_a_route_plan_over_http_rolls_out_from_its_phases():
