@@ -11,6 +11,12 @@ turn at an end at rest (:func:`planner.guess.turns_at_rest`):
    Newton would have converged, median times, and the fast path's fallbacks to Ipopt.
 2. The turn-around suites (seeds 7 and 11-14): the fast paths and Ipopt alone, each from the
    route first (the turn at rest) and from the loops first.
+
+Parts 1 and 2 plan one drive (``options.turns`` ``none``): they are about the curve's own turn
+near rest. Part 3 is about turns in place (:mod:`planner.turns`): 99 obstacle-free goals 1-6 m
+from a start at rest, 30-180 degrees off its heading, with every end searched
+(``TURN_FROM`` 0), and the saving of the plan with turns over one drive against how far each
+end's heading points from its leg (the figures behind ``planner.turns.TURN_FROM``).
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import planner.newton
-from planner import Problem, guess, plan, planning
+from planner import Problem, guess, plan, planning, turns
 from planner.optimal import SolverCache
 from planner.result import INTERIOR_CONVERGED, NEWTON_CONVERGED
 from uniplan.suites import generate
@@ -65,7 +71,8 @@ def _planned(problems: list[dict[str, Any]], patches: dict[str, Any]) -> list[tu
             setattr(planning, name, value)
         planner.newton.solve = spied
         for data in problems:
-            problem = Problem.from_dict(data)
+            options = {**data.get("options", {}), "turns": "none"}
+            problem = Problem.from_dict({**data, "options": options})
             plan(problem, cache=cache)  # build what this shape needs
             newton.clear()
             began = time.perf_counter()
@@ -103,7 +110,44 @@ def _newton_first(problem: Problem) -> bool:
 def main() -> int:
     _behind_a_start_at_rest()
     _turnaround_suites()
+    _turns_in_place()
     return 0
+
+
+def _turns_in_place() -> None:
+    """Part 3: what turns in place save, by how far the ends point from their legs."""
+    saved_from = turns.TURN_FROM
+    turns.TURN_FROM = 0.0
+    by_angle: dict[int, list[float]] = {}
+    try:
+        for distance in (1.0, 3.0, 6.0):
+            for degrees in range(30, 181, 15):
+                bearing = math.radians(degrees)
+                for heading in (0.0, bearing, math.pi):
+                    data = {
+                        "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+                        "goal": {
+                            "x": distance * math.cos(bearing),
+                            "y": distance * math.sin(bearing),
+                            "theta": heading,
+                        },
+                    }
+                    turned = plan(Problem.from_dict(data))
+                    one = plan(Problem.from_dict({**data, "options": {"turns": "none"}}))
+                    # How far the farther end points from its leg (the straight line here).
+                    off = max(
+                        degrees,
+                        round(abs(math.degrees(math.remainder(heading - bearing, 2 * math.pi)))),
+                    )
+                    by_angle.setdefault(15 * (off // 15), []).append(1 - turned.cost / one.cost)
+    finally:
+        turns.TURN_FROM = saved_from
+    print("\n3. turns in place: saving over one drive, by the larger end's angle off its leg")
+    for angle, savings in sorted(by_angle.items()):
+        print(
+            f"   {angle:3d}-{angle + 14:3d} deg: {len(savings):2d} problems, median "
+            f"{100 * statistics.median(savings):.2f}%, max {100 * max(savings):.2f}%"
+        )
 
 
 def _behind_a_start_at_rest() -> None:

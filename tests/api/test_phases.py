@@ -35,6 +35,22 @@ def test_a_plan_of_one_piece_has_it_as_its_one_phase(service):
     }
 
 
+def test_a_turn_around_turns_in_place_first(service):
+    """The start heading points away from the goal: the plan turns at rest, then drives;
+    with ``options.turns`` ``none`` it is one drive."""
+    turn_around = {"start": {"x": 0, "y": 0, "theta": 0}, "goal": {"x": -2, "y": 1.5, "theta": 3}}
+    body = service.post("/v1/plans", json=turn_around).json()
+    Plan.model_validate(body)
+    assert body["status"] == "optimal" and body["flat_outputs"] is None
+    turn, drive = body["phases"]
+    assert turn["kind"] == "turn" and (turn["x"], turn["y"], turn["start_time"]) == (0, 0, 0)
+    assert drive["kind"] == "drive" and drive["start_time"] == turn["end_time"]
+    assert drive["end_time"] == pytest.approx(body["final_time"])
+    one = service.post("/v1/plans", json={**turn_around, "options": {"turns": "none"}}).json()
+    assert [p["kind"] for p in one["phases"]] == ["drive"] and one["flat_outputs"] is not None
+    assert body["cost"]["total"] < one["cost"]["total"]
+
+
 def test_a_route_plan_is_its_phases(route_plan):
     Plan.model_validate(route_plan)
     assert route_plan["status"] == "feasible"

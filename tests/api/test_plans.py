@@ -90,6 +90,7 @@ def _problem(response) -> dict:
         ({"samples": 1}, "samples", "greater than or equal to 2"),
         ({"colour": "red"}, "colour", "Extra inputs"),
         ({"method": "rrt"}, "method", "optimal"),
+        ({"options": {"turns": "sideways"}}, "options.turns", "at_rest"),
         ({"obstacles": [DISC] * 65}, "obstacles", "at most 64"),
     ],
 )
