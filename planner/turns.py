@@ -15,7 +15,7 @@ heading (its own optimal NLP, of one curve or of pieces), and a turn at the goal
 
 Where an end's heading points away from the route's first (or last) leg by more than
 :data:`TURN_FROM`, :func:`with_turns` minimises J over the start's turn a, then the goal's
-turn b, each by golden-section search between no turn and a turn onto the leg, and keeps the
+turn b, each by parabolic interpolation between no turn and a turn onto the leg, and keeps the
 cheaper of that plan and the plan without turns. Its status is ``optimal`` when the drive's
 NLP converged and the search ended inside its interval (a stationary turn angle).
 """
@@ -44,14 +44,13 @@ FloatArray = NDArray[np.float64]
 #: be tried: below it the curve's own turn near rest costs less than a turn in place
 #: (docs/tuning.md).
 TURN_FROM = math.radians(90.0)
-#: The golden-section search stops when its bracket is this narrow, rad.
-ANGLE_TOLERANCE = math.radians(5.0)
+#: The turn angle's search stops at a step below this, rad.
+ANGLE_TOLERANCE = math.radians(2.0)
+#: Parabolic steps of the turn angle's search after its first three angles.
+PARABOLIC_STEPS = 3
 #: A plan of turns must cost this fraction less than the plan without, or it is not worth the
 #: stop it makes.
 MIN_SAVING = 1e-4
-#: (sqrt(5) - 1) / 2, the golden section's ratio.
-GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
-
 #: Plans the drive of a problem (the optimal planner without turns), given the plan to warm
 #: start from and a deadline in s from now.
 Planner = Callable[[Problem, "Plan | None", "float | None"], Plan]
@@ -148,7 +147,7 @@ def with_turns(
     stationary = True
     for end, limit in enumerate(limits):
         if limit != 0.0:
-            turns[end], inside = _golden(search, turns, end, limit)
+            turns[end], inside = _search_angle(search, turns, end, limit)
             stationary = stationary and (inside or turns[end] == 0.0)
     return _with_work(search, base.solver, stationary)
 
@@ -164,10 +163,22 @@ def _price(problem: Problem, base: Plan) -> float:
     return max(base.cost_effort / base.final_time, 1e-9)
 
 
-def _golden(search: _Search, turns: list[float], end: int, limit: float) -> tuple[float, bool]:
-    """The turn at ``end`` (0 start, 1 goal) in [0, limit] that makes the plan cheapest, by
-    golden-section search, the other end's turn held; and whether it lies inside the
-    interval. ``search.best`` keeps the cheapest plan seen."""
+def _search_angle(
+    search: _Search, turns: list[float], end: int, limit: float
+) -> tuple[float, bool]:
+    """The turn at ``end`` (0 start, 1 goal) in [0, limit] that makes the plan cheapest, the
+    other end's turn held, and whether it lies inside the interval; ``search.best`` keeps
+    the cheapest plan seen.
+
+    Successive parabolic interpolation: the cost at no turn (the best plan so far), half
+    the limit and the limit, then up to :data:`PARABOLIC_STEPS` vertices of the parabola
+    through the cheapest angle and its two neighbours,
+
+    .. math:: a^* = b - \\frac{1}{2} \\frac{(b - a)^2 (f_b - f_c) - (b - c)^2 (f_b - f_a)}
+              {(b - a)(f_b - f_c) - (b - c)(f_b - f_a)},
+
+    until a vertex falls within :data:`ANGLE_TOLERANCE` of an angle already tried.
+    """
 
     def cost(angle: float) -> float:
         trial = list(turns)
@@ -175,20 +186,25 @@ def _golden(search: _Search, turns: list[float], end: int, limit: float) -> tupl
         made = _turned_plan(search, trial[0], trial[1])
         return made.cost if made is not None else math.inf
 
-    low, high = 0.0, limit
-    inner_low, inner_high = high - GOLDEN * (high - low), low + GOLDEN * (high - low)
-    cost_low, cost_high = cost(inner_low), cost(inner_high)
-    while abs(high - low) > ANGLE_TOLERANCE and not search.out_of_time():
-        if cost_low <= cost_high:
-            high, inner_high, cost_high = inner_high, inner_low, cost_low
-            inner_low = high - GOLDEN * (high - low)
-            cost_low = cost(inner_low)
-        else:
-            low, inner_low, cost_low = inner_low, inner_high, cost_high
-            inner_high = low + GOLDEN * (high - low)
-            cost_high = cost(inner_high)
-    best_turn = search.best.options.get("turns_in_place")
-    angle = best_turn[end] if best_turn is not None else 0.0
+    tried = {0.0: search.best.cost}
+    for angle in (0.5 * limit, limit):
+        tried[angle] = cost(angle)
+    for _ in range(PARABOLIC_STEPS):
+        angles = sorted(tried)
+        best = min(range(len(angles)), key=lambda i: tried[angles[i]])
+        if best in (0, len(angles) - 1) or search.out_of_time():
+            break
+        a, b, c = angles[best - 1 : best + 2]
+        fa, fb, fc = tried[a], tried[b], tried[c]
+        denominator = (b - a) * (fb - fc) - (b - c) * (fb - fa)
+        if not math.isfinite(denominator) or denominator == 0.0:
+            break
+        vertex = b - 0.5 * ((b - a) ** 2 * (fb - fc) - (b - c) ** 2 * (fb - fa)) / denominator
+        if min(abs(vertex - angle) for angle in angles) < ANGLE_TOLERANCE:
+            break
+        tried[vertex] = cost(vertex)
+    kept = search.best.options.get("turns_in_place")
+    angle = kept[end] if kept is not None else 0.0
     return angle, ANGLE_TOLERANCE < abs(angle) < abs(limit) - ANGLE_TOLERANCE
 
 

@@ -81,7 +81,12 @@ def test_issue_14_cost_is_the_curves_own_with_two_quadrature_intervals() -> None
     assert data["options"] == {"quadrature_intervals": 2}
     result = plan(Problem.from_dict(data))
     if result.status in ("optimal", "feasible"):
-        truth = true_effort(result.curve, data["weights"]["omega"])
+        w = data["weights"]["omega"]
+        # Each drive's adaptive quadrature; a turn in place at a constant rate has
+        # int omega^2 dt = (theta_1 - theta_0)^2 / d.
+        truth = sum(true_effort(d.curve, w) for d in result.phases.drives) + w * sum(
+            (t.theta[-1] - t.theta[0]) ** 2 / t.duration for t in result.phases.turns
+        )
         assert result.cost_effort == pytest.approx(truth, rel=1e-3)
     else:
         names = {v.constraint for v in result.violations}
