@@ -153,14 +153,17 @@ def with_turns(
 
 
 def _price(problem: Problem, base: Plan) -> float:
-    r"""What a second of the drive is worth, :math:`\lambda = -dJ_{drive}/dT`: w_T where the
-    final time is free, and with a fixed one the effort over the time of the plan without
-    turns. For the optimal path of a fixed duration T the effort E scales as 1/T, so by the
-    envelope theorem :math:`-dE/dT = E / T`. A turn's best duration balances it against its
-    own :math:`w_\omega \Delta^2 / d^2`."""
-    if problem.final_time is None:
-        return problem.weights.time
-    return max(base.cost_effort / base.final_time, 1e-9)
+    r"""What a second of the drive is worth, :math:`\lambda = -dE/dT`, E the drive's effort.
+
+    For the optimal path of a fixed duration T the effort scales as 1/T, so by the envelope
+    theorem :math:`-dE/dT = E / T`, read off the plan without turns. A free final time
+    inside its bounds has :math:`E = w_T T` at the optimum, so this is w_T there; it is more
+    where the upper bound or a fixed final time holds the plan back (and all of it where
+    w_T is 0). A turn's best duration balances it against its own
+    :math:`w_\omega \Delta^2 / d^2`.
+    """
+    free = problem.weights.time if problem.final_time is None else 0.0
+    return max(free, base.cost_effort / base.final_time, 1e-12)
 
 
 def _search_angle(

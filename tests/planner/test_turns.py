@@ -104,6 +104,16 @@ def test_fixed_final_time_is_kept() -> None:
     assert made.phases.items[-1].end_time == pytest.approx(5.0)
 
 
+def test_without_a_time_weight_the_turn_takes_its_share_of_the_longest_time() -> None:
+    """w_T = 0: the plan runs to the upper final-time bound, and the price of time is the
+    effort over the time, not zero (a zero price would make the turn infinitely long)."""
+    problem = Problem.from_dict({**TURN_AROUND, "weights": {"omega": 0.1, "time": 0.0}})
+    made = plan(problem)
+    assert made.status in ("optimal", "feasible")
+    assert made.final_time == pytest.approx(problem.final_time_bounds[1], rel=1e-6)
+    assert made.cost <= _without_turns(problem).cost * (1 + 1e-9)
+
+
 @pytest.mark.parametrize("scene", ["seed", "5 discs", "10 discs", "moving start"])
 def test_no_turn_where_the_heading_points_along_the_route(scene: str) -> None:
     problem = Problem.from_dict(named_scenes()[scene])
