@@ -233,6 +233,10 @@ def _turned_plan(search: _Search, start_turn: float, goal_turn: float) -> Plan |
         clock = durations[0] + drive.final_time
         items.append(_turn(clock, durations[1], problem.goal, theta - goal_turn, theta))
     made = plan_of_phases(problem, "optimal", Phases(tuple(items)), None, drive.solver, {})
+    if drive.solver is not None and drive.solver.objective is not None:
+        # The solver's objective of the whole plan: the drive's, plus the turns' exact cost.
+        whole = drive.solver.objective + (made.cost - drive.cost)
+        made.solver = dataclasses.replace(drive.solver, objective=whole)
     if made.status == "feasible" and drive.status == "optimal":
         made.status = "optimal"  # the drive converged; the search judges the angle later
     made.options = {**drive.options, "turns_in_place": [start_turn, goal_turn]}

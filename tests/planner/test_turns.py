@@ -69,6 +69,8 @@ def test_cost_adds_up_from_the_phases() -> None:
         }
     )
     assert drive.duration + turn.duration == pytest.approx(made.final_time)
+    # The reported objective is the whole plan's, as for one curve: within 1e-4 of its cost.
+    assert made.solver.objective == pytest.approx(made.cost, rel=1e-4)
     assert made.cost == pytest.approx(turn_cost + _without_turns(sub).cost, rel=1e-6)
 
 
