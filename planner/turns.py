@@ -26,7 +26,7 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,7 +35,7 @@ from planner.errors import InvalidProblem
 from planner.phases import Phase, Phases, Turn
 from planner.polyline import turn_times
 from planner.problem import Pose, Problem
-from planner.result import Plan, SolverStats, plan_of_phases
+from planner.result import STATUS_RANK, Plan, SolverStats, plan_of_phases
 from planner.schema import MIN_TIME
 
 FloatArray = NDArray[np.float64]
@@ -51,42 +51,80 @@ PARABOLIC_STEPS = 3
 #: A plan of turns must cost this fraction less than the plan without, or it is not worth the
 #: stop it makes.
 MIN_SAVING = 1e-4
-#: Plans the drive of a problem (the optimal planner without turns), given the plan to warm
-#: start from and a deadline in s from now.
+#: Plans the drive of a problem (the optimal planner without turns), given a plan to warm
+#: start from and the caller's deadline in s from now.
 Planner = Callable[[Problem, "Plan | None", "float | None"], Plan]
 
 
 @dataclass
 class _Search:
-    """The plans tried so far: the cheapest safe one, and the work of all of them."""
+    """The plans tried so far: the cheapest safe one, and the work of all of them.
+
+    ``wall_left`` is what remains of ``options.max_wall_time`` (s, solver builds excluded)
+    and ``deadline_left`` of the caller's deadline (s, builds included), both from
+    ``began``; past either no drive is planned and :attr:`cut` records it.
+    """
 
     problem: Problem
     planner: Planner
     began: float
-    deadline_s: float | None
+    wall_left: float | None
+    deadline_left: float | None
     best: Plan
     price: float
-    warm: Plan | None = None
     iterations: int = 0
     solves: int = 0
     build_ms: float = 0.0
+    cut: bool = False
+    #: The optimal drives planned, by their (start, goal) turns (rad).
+    drives: dict[tuple[float, float], Plan] = field(default_factory=dict)
 
-    def out_of_time(self) -> bool:
-        return self.deadline_s is not None and time.perf_counter() - self.began >= self.deadline_s
+    def _left(self) -> tuple[float | None, float | None]:
+        elapsed = time.perf_counter() - self.began
+        wall = None if self.wall_left is None else self.wall_left - elapsed + 1e-3 * self.build_ms
+        deadline = None if self.deadline_left is None else self.deadline_left - elapsed
+        return wall, deadline
 
-    def drive(self, sub: Problem) -> Plan:
-        remaining = (
-            None
-            if self.deadline_s is None
-            else self.deadline_s - (time.perf_counter() - self.began)
-        )
-        planned = self.planner(sub, self.warm, remaining)
+    def drive(self, sub: Problem, turns: tuple[float, float]) -> Plan | None:
+        """The plan of the drive ``sub`` between headings turned by ``turns``, within what
+        is left of the deadlines; None, and :attr:`cut`, once they have passed.
+
+        Each drive is planned from the planner's own guesses, as a problem of its own:
+        warm starts from a neighbouring angle's drive carried its loop into plans that a
+        cold start makes far cheaper. Only where that drive is not optimal is it planned
+        again from the nearest optimal drive, and the better of the two kept.
+        """
+        planned = self._planned(sub, None)
+        if planned is None or planned.status == "optimal" or not self.drives:
+            self._keep(turns, planned)
+            return planned
+        near = min(self.drives, key=lambda t: abs(t[0] - turns[0]) + abs(t[1] - turns[1]))
+        again = self._planned(sub, self.drives[near])
+        if again is not None and (STATUS_RANK[again.status], again.cost) < (
+            STATUS_RANK[planned.status],
+            planned.cost,
+        ):
+            planned = again
+        self._keep(turns, planned)
+        return planned
+
+    def _keep(self, turns: tuple[float, float], planned: Plan | None) -> None:
+        if planned is not None and planned.status == "optimal":
+            self.drives[turns] = planned
+
+    def _planned(self, sub: Problem, warm: Plan | None) -> Plan | None:
+        wall, deadline = self._left()
+        if (wall is not None and wall <= 0.0) or (deadline is not None and deadline <= 0.0):
+            self.cut = True
+            return None
+        if wall is not None:
+            sub = replace(sub, options=replace(sub.options, max_wall_time=wall))
+        planned = self.planner(sub, warm, deadline)
         assert planned.solver is not None
         self.iterations += planned.solver.iterations
         self.solves += planned.solver.solves
         self.build_ms += planned.solver.build_time_ms
-        if planned.status == "optimal":
-            self.warm = planned
+        self.cut = self.cut or planned.status == "timeout"
         return planned
 
     def offer(self, made: Plan) -> None:
@@ -130,7 +168,7 @@ def with_turns(
     ----------
     problem : Problem
     planner : callable
-        Plans a drive: ``planner(problem, warm_start, deadline_s)``.
+        Plans a drive: ``planner(problem, deadline_s)``.
     base : Plan
         The plan of ``problem`` without turns.
     route : ndarray, shape (K, 2), optional
@@ -140,16 +178,33 @@ def with_turns(
         Where the caller's deadline is, s from now: no drive is planned after it.
     """
     limits = turn_angles(problem, route)
-    if limits == (0.0, 0.0) or base.solver is None:
+    reason = base.infeasible_reason
+    if limits == (0.0, 0.0) or base.solver is None or (reason is not None and reason.proven):
         return base
-    search = _Search(problem, planner, time.perf_counter(), deadline_s, base, _price(problem, base))
+    search = _Search(
+        problem,
+        planner,
+        time.perf_counter(),
+        _wall_left(problem, base.solver),
+        deadline_s,
+        base,
+        _price(problem, base),
+    )
     turns = [0.0, 0.0]
-    stationary = True
+    settled = True
     for end, limit in enumerate(limits):
         if limit != 0.0:
-            turns[end], inside = _search_angle(search, turns, end, limit)
-            stationary = stationary and (inside or turns[end] == 0.0)
-    return _with_work(search, base.solver, stationary)
+            turns[end], stationary = _search_angle(search, turns, end, limit)
+            settled = settled and (stationary or turns[end] == 0.0)
+    # Each end's angle is searched once, the other's held: both together are not proven.
+    return _with_work(search, base.solver, settled and 0.0 in turns)
+
+
+def _wall_left(problem: Problem, base: SolverStats) -> float | None:
+    """What the plan without turns left of ``options.max_wall_time``, s (builds excluded)."""
+    if problem.options.max_wall_time is None:
+        return None
+    return problem.options.max_wall_time - 1e-3 * (base.wall_time_ms - base.build_time_ms)
 
 
 def _price(problem: Problem, base: Plan) -> float:
@@ -170,45 +225,71 @@ def _search_angle(
     search: _Search, turns: list[float], end: int, limit: float
 ) -> tuple[float, bool]:
     """The turn at ``end`` (0 start, 1 goal) in [0, limit] that makes the plan cheapest, the
-    other end's turn held, and whether it lies inside the interval; ``search.best`` keeps
-    the cheapest plan seen.
+    other end's turn held, and whether the search settled on it inside the interval (a
+    stationary angle); ``search.best`` keeps the cheapest plan seen.
 
-    Successive parabolic interpolation: the cost at no turn (the best plan so far), half
-    the limit and the limit, then up to :data:`PARABOLIC_STEPS` vertices of the parabola
+    Successive parabolic interpolation: the cost at no turn (the best plan so far; a
+    quarter of the limit where that is no NLP optimum), half the limit and the limit, then
+    up to :data:`PARABOLIC_STEPS` vertices of the parabola
     through the cheapest angle and its two neighbours,
 
     .. math:: a^* = b - \\frac{1}{2} \\frac{(b - a)^2 (f_b - f_c) - (b - c)^2 (f_b - f_a)}
               {(b - a)(f_b - f_c) - (b - c)(f_b - f_a)},
 
-    until a vertex falls within :data:`ANGLE_TOLERANCE` of an angle already tried.
+    until a vertex falls within :data:`ANGLE_TOLERANCE` of an angle already tried, or the
+    bracket's costs agree within :data:`MIN_SAVING` (the drives' own costs are no finer).
     """
 
     def cost(angle: float) -> float:
+        """The plan's cost at this turn, or inf where its drive is no NLP optimum (a
+        fallback's plan is not on the same curve of costs)."""
         trial = list(turns)
         trial[end] = angle
         made = _turned_plan(search, trial[0], trial[1])
-        return made.cost if made is not None else math.inf
+        optimal = made is not None and (trial[0], trial[1]) in search.drives
+        return made.cost if optimal else math.inf
 
-    tried = {0.0: search.best.cost}
-    for angle in (0.5 * limit, limit):
+    # No turn is the best plan so far, where it is an NLP optimum; a fallback's plan or an
+    # unsafe one is not on the same curve of costs, and a quarter turn stands in for it.
+    tried = {0.0: search.best.cost} if search.best.status == "optimal" else {}
+    for angle in (0.5 * limit, limit) if tried else (0.25 * limit, 0.5 * limit, limit):
         tried[angle] = cost(angle)
-    for _ in range(PARABOLIC_STEPS):
-        angles = sorted(tried)
+    settled = False
+    for step in range(PARABOLIC_STEPS + 1):  # the last pass only judges the bracket
+        angles = sorted(a for a in tried if math.isfinite(tried[a]))
+        if len(angles) < 3:
+            break
         best = min(range(len(angles)), key=lambda i: tried[angles[i]])
-        if best in (0, len(angles) - 1) or search.out_of_time():
+        if best in (0, len(angles) - 1) or search.cut:
             break
         a, b, c = angles[best - 1 : best + 2]
         fa, fb, fc = tried[a], tried[b], tried[c]
-        denominator = (b - a) * (fb - fc) - (b - c) * (fb - fa)
-        if not math.isfinite(denominator) or denominator == 0.0:
+        if max(fa, fc) - fb <= MIN_SAVING * abs(fb):  # flatter than a turn must save
+            settled = True
             break
-        vertex = b - 0.5 * ((b - a) ** 2 * (fb - fc) - (b - c) ** 2 * (fb - fa)) / denominator
-        if min(abs(vertex - angle) for angle in angles) < ANGLE_TOLERANCE:
+        vertex = _vertex((a, b, c), (fa, fb, fc))
+        if vertex is None:
+            break
+        if min(abs(vertex - angle) for angle in tried) < ANGLE_TOLERANCE:
+            settled = min(abs(vertex - angle) for angle in angles) < ANGLE_TOLERANCE
+            break
+        if step == PARABOLIC_STEPS:
             break
         tried[vertex] = cost(vertex)
     kept = search.best.options.get("turns_in_place")
     angle = kept[end] if kept is not None else 0.0
-    return angle, ANGLE_TOLERANCE < abs(angle) < abs(limit) - ANGLE_TOLERANCE
+    inside = ANGLE_TOLERANCE < abs(angle) < abs(limit) - ANGLE_TOLERANCE
+    return angle, settled and inside
+
+
+def _vertex(angles: tuple[float, float, float], costs: tuple[float, float, float]) -> float | None:
+    """The vertex of the parabola through three (angle, cost) points, b the middle one;
+    None where they are collinear."""
+    (a, b, c), (fa, fb, fc) = angles, costs
+    denominator = (b - a) * (fb - fc) - (b - c) * (fb - fa)
+    if not math.isfinite(denominator) or denominator == 0.0:
+        return None
+    return b - 0.5 * ((b - a) ** 2 * (fb - fc) - (b - c) ** 2 * (fb - fa)) / denominator
 
 
 def _turned_plan(search: _Search, start_turn: float, goal_turn: float) -> Plan | None:
@@ -220,7 +301,9 @@ def _turned_plan(search: _Search, start_turn: float, goal_turn: float) -> Plan |
     sub = _drive_problem(problem, start_turn, goal_turn, sum(durations))
     if sub is None:
         return None
-    drive = search.drive(sub)
+    drive = search.drive(sub, (start_turn, goal_turn))
+    if drive is None:
+        return None
     items: list[Phase] = []
     if durations[0] > 0.0:
         theta = problem.start.theta
@@ -276,12 +359,15 @@ def _drive_problem(
         return None
 
 
-def _with_work(search: _Search, base: SolverStats, stationary: bool) -> Plan:
+def _with_work(search: _Search, base: SolverStats, settled: bool) -> Plan:
     """The best plan with the work of the whole call (the plan without turns and every
-    drive of the search); a plan of turns whose angle is not stationary is ``feasible``."""
+    drive of the search). A plan of turns whose angles are not proven stationary is
+    ``feasible``; where a deadline cut the search, the plan is ``timeout``."""
     best = search.best
-    if best.options.get("turns_in_place") is not None and not stationary:
+    if best.options.get("turns_in_place") is not None and not settled:
         best.status = "feasible" if best.status == "optimal" else best.status
+    if search.cut:
+        best.status = "timeout"
     assert best.solver is not None
     best.solver = dataclasses.replace(
         best.solver,

@@ -10,9 +10,12 @@ import pytest
 from benchmarks.reference import multiple_shooting
 from benchmarks.scenes import named_scenes
 from planner import Problem, guess, plan, turns
+from planner.flat import UnicycleTrajectory
 from planner.phases import Drive, Turn
 from planner.planning import _plan_drives
+from planner.result import Plan
 from planner.tracking import RolloutRequest, rollout
+from tests.planner.test_fallback import ring_of_discs
 
 TURN_AROUND = named_scenes()["turn-around"]
 #: The goal straight ahead, to be reached facing back: the goal heading points away from the
@@ -23,12 +26,23 @@ FACE_BACK = {
 }
 
 
-def _without_turns(problem: Problem):  # type: ignore[no-untyped-def]
+def _without_turns(problem: Problem) -> Plan:
     return _plan_drives(problem, warm_start=None, cache=None, fast_paths=True, deadline_s=None)
 
 
-def _dense(made, points: int = 4001):  # type: ignore[no-untyped-def]
+def _dense(made: Plan, points: int = 4001) -> UnicycleTrajectory:
     return made.phases.sample(np.linspace(0.0, made.final_time, points))
+
+
+def _clearance(problem: Problem, traj: UnicycleTrajectory) -> float:
+    """Least distance from the path to any inflated disc on the grid, m."""
+    return min(
+        (
+            float(np.min(np.hypot(traj.x - d.x, traj.y - d.y)) - d.radius - problem.robot_radius)
+            for d in problem.obstacles
+        ),
+        default=math.inf,
+    )
 
 
 def test_turn_around_turns_in_place_and_costs_less() -> None:
@@ -78,7 +92,7 @@ def test_goal_turn_ends_the_plan_facing_the_goal_heading() -> None:
     problem = Problem.from_dict(FACE_BACK)
     made = plan(problem)
     last = made.phases.items[-1]
-    assert made.status == "optimal" and isinstance(last, Turn)
+    assert made.status in ("optimal", "feasible") and isinstance(last, Turn)
     assert (last.x, last.y) == (3.0, 0.5) and last.theta[-1] == pytest.approx(3.0)
     assert last.end_time == pytest.approx(made.final_time)
     end = _dense(made)
@@ -90,7 +104,8 @@ def test_rate_limited_turn_meets_the_limit_everywhere() -> None:
     problem = Problem.from_dict({**TURN_AROUND, "limits": {"omega_max": 1.0}})
     made = plan(problem)
     turn = made.phases.items[0]
-    assert made.status == "optimal" and isinstance(turn, Turn)
+    # Safe; optimal only where the angle's search settled inside its interval.
+    assert made.status in ("optimal", "feasible") and isinstance(turn, Turn)
     # With the rate bound tighter than sqrt(w_T / w_omega), the turn runs at the bound.
     assert turn.duration == pytest.approx(abs(turn.theta[-1] - turn.theta[0]) / 1.0)
     dense = _dense(made)
@@ -98,12 +113,16 @@ def test_rate_limited_turn_meets_the_limit_everywhere() -> None:
     assert made.assessment.limit_ratios["omega_max"] <= 1.0
 
 
-def test_fixed_final_time_is_kept() -> None:
-    problem = Problem.from_dict({**TURN_AROUND, "final_time": 5.0})
+@pytest.mark.parametrize("final_time", [3.0, 5.0])
+def test_fixed_final_time_is_kept(final_time: float) -> None:
+    problem = Problem.from_dict({**TURN_AROUND, "final_time": final_time})
     made = plan(problem)
-    assert isinstance(made.phases.items[0], Turn)
-    assert made.final_time == pytest.approx(5.0)
-    assert made.phases.items[-1].end_time == pytest.approx(5.0)
+    assert made.status in ("optimal", "feasible") and isinstance(made.phases.items[0], Turn)
+    assert made.final_time == pytest.approx(final_time)
+    assert made.phases.items[-1].end_time == pytest.approx(final_time)
+    end = _dense(made)
+    assert (end.x[-1], end.y[-1]) == pytest.approx((-2.0, 1.5), abs=1e-9)
+    assert made.cost < _without_turns(problem).cost
 
 
 def test_without_a_time_weight_the_turn_takes_its_share_of_the_longest_time() -> None:
@@ -111,9 +130,15 @@ def test_without_a_time_weight_the_turn_takes_its_share_of_the_longest_time() ->
     effort over the time, not zero (a zero price would make the turn infinitely long)."""
     problem = Problem.from_dict({**TURN_AROUND, "weights": {"omega": 0.1, "time": 0.0}})
     made = plan(problem)
-    assert made.status in ("optimal", "feasible")
+    base = _without_turns(problem)
+    turn = made.phases.items[0]
+    assert made.status in ("optimal", "feasible") and isinstance(turn, Turn)
     assert made.final_time == pytest.approx(problem.final_time_bounds[1], rel=1e-6)
-    assert made.cost <= _without_turns(problem).cost * (1 + 1e-9)
+    # Its duration balances w_omega angle^2 / d^2 against the price E / T of the plan
+    # without turns.
+    price = base.cost_effort / base.final_time
+    angle = turn.theta[-1] - turn.theta[0]
+    assert turn.duration == pytest.approx(abs(angle) * math.sqrt(0.1 / price), rel=1e-9)
 
 
 @pytest.mark.parametrize("scene", ["seed", "5 discs", "10 discs", "moving start"])
@@ -127,9 +152,71 @@ def test_no_turn_where_the_heading_points_along_the_route(scene: str) -> None:
 def test_moving_end_never_turns_in_place() -> None:
     moving = {**TURN_AROUND, "start": {**TURN_AROUND["start"], "v": 0.5}}
     assert turns.turn_angles(Problem.from_dict(moving), None)[0] == 0.0
+    assert all(isinstance(p, Drive) for p in plan(Problem.from_dict(moving)).phases.items)
     assert turns.turn_angles(Problem.from_dict(TURN_AROUND), None)[0] == pytest.approx(
         math.atan2(1.5, -2.0)
     )
+
+
+def test_turns_at_both_ends_are_safe_but_not_claimed_optimal() -> None:
+    """Each end's angle is searched with the other's held: a plan that turns at both ends
+    is not proven jointly optimal, so it is feasible."""
+    problem = Problem.from_dict(
+        {"start": {"x": 0, "y": 0, "theta": 3.0}, "goal": {"x": 3, "y": 0, "theta": 3.0}}
+    )
+    made = plan(problem)
+    kinds = [p.kind for p in made.phases.items]
+    assert kinds[0] == kinds[-1] == "turn" and made.status == "feasible"
+    end = _dense(made)
+    assert end.theta[0] == pytest.approx(3.0) and end.theta[-1] == pytest.approx(3.0)
+    assert made.cost < _without_turns(problem).cost
+
+
+def test_each_drive_is_planned_cold_so_a_loop_is_not_carried_over() -> None:
+    """The goal 1 cm ahead, to be reached facing back: one drive loops round (3.16); the
+    plan drives the centimetre and turns in place, as a cold start of that drive finds."""
+    problem = Problem.from_dict(
+        {"start": {"x": 0, "y": 0, "theta": 0}, "goal": {"x": 0.01, "y": 0, "theta": 3.0}}
+    )
+    made = plan(problem)
+    assert isinstance(made.phases.items[-1], Turn)
+    assert made.cost < 0.65 * _without_turns(problem).cost
+    w = problem.weights
+    turn = made.phases.items[-1]
+    assert made.cost > 2 * abs(turn.theta[-1] - turn.theta[0]) * math.sqrt(w.omega * w.time)
+
+
+def test_a_deadline_cuts_the_search_and_says_so() -> None:
+    """With the caller's deadline gone, no drive is planned: the plan without turns comes
+    back as it was, with status timeout."""
+    problem = Problem.from_dict(TURN_AROUND)
+    base = _without_turns(problem)
+    calls: list[Problem] = []
+
+    def planner(sub: Problem, warm: Plan | None, deadline: float | None) -> Plan:
+        calls.append(sub)
+        return _without_turns(sub)
+
+    cut = turns.with_turns(problem, planner, base, None, deadline_s=0.0)
+    assert calls == [] and cut is base and cut.status == "timeout"
+    bounded = Problem.from_dict({**TURN_AROUND, "options": {"max_wall_time": 1e-9}})
+    assert turns.with_turns(bounded, planner, _without_turns(bounded), None).status == "timeout"
+    assert calls == []
+
+
+def test_no_search_where_no_route_is_proven() -> None:
+    """The start walled in by a closed ring of discs, facing away from the goal: the plan is
+    proven infeasible (no_route), and no turn is searched."""
+    walled = {
+        "start": {"x": 0, "y": 0, "theta": math.pi},
+        "goal": {"x": 6, "y": 0},
+        "obstacles": ring_of_discs(-0.2),
+        "robot_radius": 0.1,
+    }
+    one = plan(Problem.from_dict({**walled, "options": {"turns": "none"}}))
+    made = plan(Problem.from_dict(walled))
+    assert made.infeasible_reason is not None and made.infeasible_reason.proven
+    assert made.status == "infeasible" and made.solver.solves == one.solver.solves
 
 
 def test_rollout_tracks_the_turn_and_the_drive() -> None:
