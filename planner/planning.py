@@ -48,7 +48,7 @@ from planner.nlp import (
     slots_for,
 )
 from planner.optimal import DEFAULT_CACHE, SolverCache
-from planner.problem import Problem
+from planner.problem import Problem, turns_in_place_only
 from planner.result import (
     CONVERGED,
     STATUS_RANK,
@@ -436,6 +436,8 @@ def plan_optimal(
     ``fast_paths=False`` leaves every NLP to Ipopt (for comparisons and tests);
     ``deadline_s`` is as in :func:`plan`.
     """
+    if turns_in_place_only(problem):
+        return turns.turn_only(problem)
     began = time.perf_counter()
 
     def drives(sub: Problem, warm: Plan | None, remaining: float | None) -> Plan:

@@ -302,19 +302,37 @@ def _conflicts(p: Problem) -> list[FieldError]:
     return errors
 
 
+def same_position(p: Problem) -> bool:
+    """Whether the goal stands where the start does."""
+    return math.hypot(p.goal.x - p.start.x, p.goal.y - p.start.y) <= SAME_POSITION
+
+
+def turns_in_place_only(p: Problem) -> bool:
+    """Whether the plan is one turn in place: the goal at the start's position with another
+    heading, both at rest, by the optimal method with turns allowed."""
+    return (
+        same_position(p)
+        and p.method == "optimal"
+        and p.start.v == 0.0
+        and p.goal.v == 0.0
+        and p.options.turns == "at_rest"
+    )
+
+
 def _geometry(p: Problem) -> list[FieldError]:
     """A goal at the start, and ends inside an inflated disc."""
     errors: list[FieldError] = []
-    if math.hypot(p.goal.x - p.start.x, p.goal.y - p.start.y) <= SAME_POSITION:
+    if same_position(p):
         dtheta = abs(math.remainder(p.goal.theta - p.start.theta, 2 * math.pi))
         if dtheta <= SAME_HEADING:
             errors.append(FieldError("goal", "goal is the start pose: there is nothing to plan"))
-        else:
+        elif not turns_in_place_only(p):
             errors.append(
                 FieldError(
                     "goal",
                     "goal is at the start position with another heading: that is a turn in "
-                    "place, which a forward flat plan cannot make",
+                    "place, which only the optimal method plans (both ends at rest, "
+                    "options.turns at_rest); a forward flat plan cannot make it",
                 )
             )
     for i, (d, radius) in enumerate(zip(p.obstacles, p.inflated_radii, strict=True)):

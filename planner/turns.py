@@ -51,6 +51,8 @@ PARABOLIC_STEPS = 3
 #: A plan of turns must cost this fraction less than the plan without, or it is not worth the
 #: stop it makes.
 MIN_SAVING = 1e-4
+#: ``solver.return_status`` of a plan that is one turn in place (no solver runs).
+TURN_ONLY = "Turn_In_Place"
 #: Plans the drive of a problem (the optimal planner without turns), given a plan to warm
 #: start from and the caller's deadline in s from now.
 Planner = Callable[[Problem, "Plan | None", "float | None"], Plan]
@@ -198,6 +200,32 @@ def with_turns(
             settled = settled and (stationary or turns[end] == 0.0)
     # Each end's angle is searched once, the other's held: both together are not proven.
     return _with_work(search, base.solver, settled and 0.0 in turns)
+
+
+def turn_only(problem: Problem) -> Plan:
+    """The plan of a goal at the start's position: one turn in place, the shorter way round.
+
+    It is the optimum: any heading profile over d s has :math:`\\int \\omega^2 dt \\ge
+    \\Delta^2 / d` (Cauchy-Schwarz), with equality at a constant rate, and standing still
+    costs no effort; the cost :math:`w_\\omega \\Delta^2 / d + w_T d` is convex in d, so its
+    least within the limits and the final-time bounds is the cheapest duration clipped to
+    them (a fixed final time is the duration).
+    """
+    began = time.perf_counter()
+    angle = math.remainder(problem.goal.theta - problem.start.theta, 2 * math.pi)
+    if problem.final_time is not None:
+        duration = problem.final_time
+    else:
+        low, high = problem.final_time_bounds
+        duration = min(max(turn_times(angle, problem)[1], low), high)
+    theta = problem.start.theta
+    phases = Phases((_turn(0.0, duration, problem.start, theta, theta + angle),))
+    stats = SolverStats(0, 0.0, TURN_ONLY, solves=0)
+    made = plan_of_phases(problem, "optimal", phases, None, stats, {"turns_in_place": [angle, 0.0]})
+    if made.status == "feasible":
+        made.status = "optimal"  # the closed-form optimum above
+    made.solver = dataclasses.replace(stats, wall_time_ms=1e3 * (time.perf_counter() - began))
+    return made
 
 
 def _wall_left(problem: Problem, base: SolverStats) -> float | None:

@@ -115,6 +115,10 @@ class _Scene:
     limits: Mapping[str, float | None] | None = None
 
 
+#: The plan view is at least this wide and high, m: a turn in place alone is a point.
+MIN_VIEW = 0.5
+
+
 def _number(value: Any) -> float | None:
     """A finite float, or None for anything else (None, missing, NaN, a string)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -344,9 +348,12 @@ def _bounds(xs: Iterable[float], ys: Iterable[float], scene: _Scene) -> tuple[fl
 
 def _set_limits(ax: Axes, bounds: tuple[float, ...], pad: float = 0.08) -> None:
     x0, x1, y0, y1 = bounds
-    span = max(x1 - x0, y1 - y0, 1e-6)
-    ax.set_xlim(x0 - pad * span, x1 + pad * span)
-    ax.set_ylim(y0 - pad * span, y1 + pad * span)
+    span = max(x1 - x0, y1 - y0, MIN_VIEW)
+    # Centred on what is drawn, at least MIN_VIEW across (a turn in place draws a point).
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    half_x, half_y = max(0.5 * (x1 - x0), 0.5 * MIN_VIEW), max(0.5 * (y1 - y0), 0.5 * MIN_VIEW)
+    ax.set_xlim(cx - half_x - pad * span, cx + half_x + pad * span)
+    ax.set_ylim(cy - half_y - pad * span, cy + half_y + pad * span)
     ax.set_aspect("equal", adjustable="box")
 
 
@@ -522,7 +529,7 @@ def _draw_plan(
     goal = scene.goal or (float(traj.x[-1]), float(traj.y[-1]), float(traj.theta[-1]))
     _draw_discs(ax, scene, labels=full)
     bounds = _bounds([*traj.x, start[0], goal[0]], [*traj.y, start[1], goal[1]], scene)
-    size = max(bounds[1] - bounds[0], bounds[3] - bounds[2], 1e-6)
+    size = max(bounds[1] - bounds[0], bounds[3] - bounds[2], MIN_VIEW)
     ax.plot(traj.x, traj.y, color=PATH, linewidth=1.8, zorder=3, label=label, gid="path")
     _heading_arrows(ax, traj.x, traj.y, traj.theta, 0.045 * size)
     _draw_turns(ax, view.phases)

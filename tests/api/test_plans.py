@@ -84,7 +84,12 @@ def _problem(response) -> dict:
         ),
         ({"method": "cubic"}, "final_time", "needs a final_time"),
         ({"goal": {"x": 0, "y": 0, "theta": 0}}, "goal", "nothing to plan"),
-        ({"goal": {"x": 0, "y": 0, "theta": 1}}, "goal", "turn in place"),
+        ({"goal": {"x": 0, "y": 0, "theta": 1, "v": 0.5}}, "goal", "turn in place"),
+        (
+            {"goal": {"x": 0, "y": 0, "theta": 1}, "method": "cubic", "final_time": 2},
+            "goal",
+            "only the optimal method",
+        ),
         ({"limits": {"v_max": 0}}, "limits.v_max", "greater than 0"),
         ({"limits": {"wheel_speed_max": 1}}, "limits.track_width", "together"),
         ({"samples": 1}, "samples", "greater than or equal to 2"),

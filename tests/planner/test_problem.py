@@ -45,7 +45,14 @@ CASES = [
     (_with(limits={"wheel_speed_max": 1.0}), "limits.track_width", "together"),
     (_with(method="cubic"), "final_time", "needs a final_time"),
     (_with(goal__x=0, goal__y=0), "goal", "nothing to plan"),
-    (_with(goal__x=0, goal__y=0, goal__theta=1.0), "goal", "turn in place"),
+    # A turn in place is the optimal method's, both ends at rest (tests/planner/test_turns.py).
+    (_with(goal__x=0, goal__y=0, goal__theta=1.0, goal__v=0.5), "goal", "turn in place"),
+    (
+        _with(goal__x=0, goal__y=0, goal__theta=1.0, method="cubic", final_time=2.0),
+        "goal",
+        "only the optimal method",
+    ),
+    (_with(goal__x=0, goal__y=0, goal__theta=1.0, options={"turns": "none"}), "goal", "at_rest"),
     (_with(start__v=-0.5), "start.v", "forward only"),
     (_with(goal__v=-1), "goal.v", "forward only"),
     (_with(method="rrt"), "method", "one of"),

@@ -219,6 +219,48 @@ def test_no_search_where_no_route_is_proven() -> None:
     assert made.status == "infeasible" and made.solver.solves == one.solver.solves
 
 
+@pytest.mark.parametrize(
+    "extra,duration",
+    [
+        ({}, 2.5 * math.sqrt(0.1)),  # |angle| sqrt(w_omega / w_T)
+        ({"limits": {"omega_max": 0.5}}, 2.5 / 0.5),  # at the rate limit
+        ({"final_time": 3.0}, 3.0),
+        ({"weights": {"omega": 0.1, "time": 0.0}}, 60.0),  # the upper final-time bound
+    ],
+)
+def test_a_goal_at_the_start_is_one_turn_in_place(extra: dict, duration: float) -> None:
+    """Same position, another heading: one turn at a constant rate, the shorter way round,
+    whose cost is w_omega angle^2 / d + w_T d; the optimum (Cauchy-Schwarz)."""
+    problem = Problem.from_dict(
+        {
+            "start": {"x": 1.0, "y": 2.0, "theta": 0.5},
+            "goal": {"x": 1.0, "y": 2.0, "theta": 3.0},
+            **extra,
+        }
+    )
+    made = plan(problem)
+    (turn,) = made.phases.items
+    assert made.status == "optimal" and isinstance(turn, Turn)
+    assert made.to_dict()["flat_outputs"] is None
+    assert turn.duration == pytest.approx(duration)
+    w = problem.weights
+    assert made.cost == pytest.approx(w.omega * 2.5**2 / duration + w.time * duration)
+    dense = _dense(made)
+    assert np.all(dense.v == 0.0) and np.all(dense.x == 1.0) and np.all(dense.y == 2.0)
+    assert dense.theta[-1] == pytest.approx(3.0)
+    run = rollout(RolloutRequest.from_dict({"plan": made.to_dict()}))
+    assert run.metrics["final_position_error"] < 1e-6
+
+
+def test_a_turn_the_long_way_is_never_taken() -> None:
+    """From 3 rad to -3 rad is 0.28 rad the short way (through pi), not 6 rad."""
+    problem = Problem.from_dict(
+        {"start": {"x": 0, "y": 0, "theta": 3.0}, "goal": {"x": 0, "y": 0, "theta": -3.0}}
+    )
+    (turn,) = plan(problem).phases.items
+    assert turn.theta[-1] - turn.theta[0] == pytest.approx(2 * math.pi - 6.0)
+
+
 def test_rollout_tracks_the_turn_and_the_drive() -> None:
     made = plan(Problem.from_dict(TURN_AROUND))
     run = rollout(RolloutRequest.from_dict({"plan": made.to_dict()}))
