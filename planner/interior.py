@@ -44,6 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner import bezier
+from planner.limit_rows import LimitPoint, LimitRows, limit_rows
 from planner.newton import BoundObjective, positive_definite_shift
 from planner.nlp import Multipliers, Nlp, SolveResult, SolverShape
 from planner.result import INTERIOR_CONVERGED
@@ -115,30 +116,55 @@ def disc_rows(shape: SolverShape, params: FloatArray, objective: BoundObjective)
     return DiscRows(offset, linear, radius2, rows, shape.slots * samples)
 
 
-class _Constraints:
-    """c(y) >= 0 on the free variables y: the disc rows, then the finite bounds.
+def nlp_limit_rows(nlp: Nlp, objective: BoundObjective, discs: DiscRows) -> LimitRows | None:
+    """The limit rows of ``nlp`` (:mod:`planner.limit_rows`), which follow its disc rows in
+    the constraint vector; None without limits."""
+    if not any(nlp.shape.limits):
+        return None
+    rows = limit_rows(
+        nlp.shape, nlp.params, objective.offset, objective.linear, discs.constraint_count
+    )
+    if discs.constraint_count + rows.count != nlp.constraint_count:
+        raise ValueError("the NLP has rows besides its discs and limits (safeguards?)")
+    return rows
 
-    The Jacobian lives in the lower rows of one array whose upper rows are the samples' maps
-    :math:`G_j` (x and y rows interleaved), so that the system matrix's curvature and
-    Jacobian terms are one product (:meth:`system`). Each :meth:`jacobian` call overwrites it.
+
+class _Constraints:
+    """c(y) >= 0 on the free variables y: the disc rows, the limit rows, then the finite
+    bounds.
+
+    The Jacobian lives in the lower rows of one array whose upper rows are the disc samples'
+    maps :math:`G_j` (x and y rows interleaved), so that the system matrix's Jacobian terms
+    and the discs' curvature are one product (:meth:`system`); the limit rows' curvature is
+    added to it (:meth:`planner.limit_rows.LimitRows.curvature`). Each :meth:`jacobian`
+    call overwrites that array.
     """
 
     def __init__(
         self,
         discs: DiscRows,
+        limits: LimitRows | None,
         x_full: FloatArray,
-        free: NDArray[np.bool_],
+        free: _FreeVariables,
         lbx: FloatArray,
         ubx: FloatArray,
     ) -> None:
-        fixed = ~free
+        fixed = ~free.mask
         offset = discs.offset + np.einsum("jdi,i->jd", discs.linear[:, :, fixed], x_full[fixed])
         self.offset = offset.ravel()  # (2J,): x and y of each sample, interleaved
-        self.linear = np.ascontiguousarray(discs.linear[:, :, free])  # (J, 2, size)
+        self.linear = np.ascontiguousarray(discs.linear[:, :, free.mask])  # (J, 2, size)
         size = self.linear.shape[2]
         self.radius2 = discs.radius2
         self.discs = count = discs.radius2.size
-        lo, hi = lbx[free], ubx[free]
+        self.discs_full = discs
+        self.limits, self.free = limits, free
+        self.limit_count = 0 if limits is None else limits.count
+        self.limit_point: LimitPoint | None = None
+        # The NLP's row of each row here that is not a bound (discs, then limits).
+        limit_rows_in_nlp = [] if limits is None else [limits.first_row + np.arange(limits.count)]
+        self.nlp_rows = np.concatenate([discs.rows, *limit_rows_in_nlp]).astype(np.int64)
+        self.shaped = count + self.limit_count  # rows that are not bounds
+        lo, hi = lbx[free.mask], ubx[free.mask]
         self.lower = np.flatnonzero(np.isfinite(lo))
         self.upper = np.flatnonzero(np.isfinite(hi))
         # Bound rows: y_i - lo_i and hi_i - y_i, as sign * y[index] + constant.
@@ -146,31 +172,54 @@ class _Constraints:
         self.bound_sign = np.concatenate([np.ones(self.lower.size), -np.ones(self.upper.size)])
         self.bound_constant = np.concatenate([-lo[self.lower], hi[self.upper]])
         bounds = self.bound_index.size
-        self.rows = count + bounds
+        self.rows = self.shaped + bounds
         self.eye = np.eye(size)
-        self.stacked = np.zeros((2 * count + count + bounds, size))
+        self.stacked = np.zeros((2 * count + self.rows, size))
         self.stacked[: 2 * count] = self.linear.reshape(2 * count, size)
-        self.stacked[3 * count + np.arange(bounds), self.bound_index] = self.bound_sign
+        self.stacked[2 * count + self.shaped + np.arange(bounds), self.bound_index] = (
+            self.bound_sign
+        )
         self.linear_flat = self.stacked[: 2 * count]
         self.jac = self.stacked[2 * count :]  # a view: rows of dc/dy
 
     def value(self, y: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """c(y), and the samples' offsets from their discs' centres, shape (J, 2)."""
+        """c(y), and the disc samples' offsets from their centres, shape (J, 2)."""
         offsets = (self.offset + self.linear_flat @ y).reshape(-1, 2)
         disc = np.einsum("jd,jd->j", offsets, offsets) - self.radius2
         bound = self.bound_sign * y[self.bound_index] + self.bound_constant
-        return np.concatenate([disc, bound]), offsets
+        if self.limits is None:
+            return np.concatenate([disc, bound]), offsets
+        limit = self.limits.values(self.free.full(y))
+        return np.concatenate([disc, limit, bound]), offsets
 
-    def jacobian(self, offsets: FloatArray) -> FloatArray:
-        """dc/dy, shape (rows, size), at the point with these offsets: 2 (z_j - o_j)^T G_j."""
+    def jacobian(self, y: FloatArray, offsets: FloatArray) -> FloatArray:
+        """dc/dy, shape (rows, size), at y, whose disc offsets are ``offsets``: the discs'
+        rows are 2 (z_j - o_j)^T G_j."""
         np.einsum("jd,jdi->ji", 2.0 * offsets, self.linear, out=self.jac[: self.discs])
+        if self.limits is not None:
+            self.limit_point = self.limits.derivatives(self.free.full(y))
+            self.jac[self.discs : self.shaped] = self.limit_point.jacobian[:, self.free.index]
         return self.jac
 
     def system(self, lam: FloatArray, sigma: FloatArray) -> FloatArray:
-        """:math:`J^T \\Sigma J - \\sum_j \\lambda_j \\nabla^2 c_j`, with
-        :math:`\\nabla^2 c_j = 2 G_j^T G_j`, for the Jacobian last computed."""
+        """:math:`J^T \\Sigma J - \\sum_j \\lambda_j \\nabla^2 c_j` for the Jacobian last
+        computed, with :math:`\\nabla^2 c_j = 2 G_j^T G_j` for a disc row."""
         weights = np.concatenate([np.repeat(-2.0 * lam[: self.discs], 2), sigma])
-        return (self.stacked.T * weights) @ self.stacked
+        out = (self.stacked.T * weights) @ self.stacked
+        if self.limits is not None:
+            assert self.limit_point is not None
+            curvature = self.limits.curvature(self.limit_point, lam[self.discs : self.shaped])
+            out -= curvature[self.free.block]
+        return out
+
+    def full_jacobian(self, x: FloatArray) -> FloatArray:
+        """d(disc and limit rows)/dx in every variable, fixed ones included: (shaped, size)."""
+        disc = self.discs_full
+        offsets = disc.offset + disc.linear @ x
+        jac = 2.0 * np.einsum("jd,jdi->ji", offsets, disc.linear)
+        if self.limits is None:
+            return jac
+        return np.vstack([jac, self.limits.derivatives(x).jacobian])
 
 
 def solve(
@@ -205,22 +254,23 @@ def solve(
     """
     objective = nlp.objective
     discs = disc_rows(nlp.shape, nlp.params, objective)
+    limits = nlp_limit_rows(nlp, objective, discs)
     lam_g0 = None if warm is None else warm.constraints
     x = np.clip(np.array(x0, dtype=float), nlp.lbx, nlp.ubx)
     free = _FreeVariables(x, nlp.lbx < nlp.ubx)
-    cons = _Constraints(discs, x, free.mask, nlp.lbx, nlp.ubx)
+    cons = _Constraints(discs, limits, x, free, nlp.lbx, nlp.ubx)
     if cons.rows == 0:  # nothing for a barrier to do: Newton's problem
         return SolveResult(
             x, math.inf, Multipliers(np.zeros_like(x), np.zeros(0)), 0, "rows", False
         )
-    state = _start(cons, free.of(x), lam_g0, discs)
+    state = _start(cons, free.of(x), lam_g0, nlp.constraint_count)
     reason, iteration = "iterations", 0
     for iteration in range(max_iterations + 1):
         reason = _iterate(objective, cons, free, state, last=iteration == max_iterations)
         if reason:
             break
     x_out = free.full(state.y).copy() if free.all_free else free.full(state.y)
-    multipliers = _multipliers(state, cons, discs, free, x_out, reason == "converged")
+    multipliers = _multipliers(state, cons, nlp.constraint_count, x_out, reason == "converged")
     converged = reason == "converged"
     return SolveResult(
         x_out,
@@ -276,18 +326,20 @@ class _State:
     filter_: list[tuple[float, float]] = field(default_factory=list)
 
 
-def _start(cons: _Constraints, y: FloatArray, lam_g0: FloatArray | None, discs: DiscRows) -> _State:
+def _start(
+    cons: _Constraints, y: FloatArray, lam_g0: FloatArray | None, constraint_count: int
+) -> _State:
     """Slacks at c pushed 1% inside (Ipopt's bound_push), multipliers on the central path;
-    a warm start keeps the given disc multipliers where they are larger."""
+    a warm start keeps the given disc and limit multipliers where they are larger."""
     c, offsets = cons.value(y)
-    jac = cons.jacobian(offsets)
-    warm = lam_g0 is not None and cons.discs > 0 and lam_g0.size == discs.constraint_count
-    mu = MU_WARM if warm else (MU_INIT if cons.discs else MU_INIT_BOUNDS_ONLY)
+    jac = cons.jacobian(y, offsets)
+    warm = lam_g0 is not None and cons.shaped > 0 and lam_g0.size == constraint_count
+    mu = MU_WARM if warm else (MU_INIT if cons.shaped else MU_INIT_BOUNDS_ONLY)
     s = np.maximum(c, 1e-2 * np.maximum(1.0, np.abs(c)))
     lam = mu / s
     if warm:
         assert lam_g0 is not None
-        lam[: cons.discs] = np.maximum(-lam_g0[discs.rows], lam[: cons.discs])
+        lam[: cons.shaped] = np.maximum(-lam_g0[cons.nlp_rows], lam[: cons.shaped])
     return _State(y, s, lam, mu, c, jac)
 
 
@@ -365,7 +417,7 @@ def _step(
     if accepted is None:
         return "line_search"
     st.y, st.s, st.c, offsets = accepted
-    st.jac = cons.jacobian(offsets)
+    st.jac = cons.jacobian(st.y, offsets)
     # Keep each multiplier within a factor 1e10 of mu / s (Ipopt's kappa_sigma).
     central = mu / st.s
     st.lam = np.minimum(np.maximum(lam + alpha_dual * dlam, 1e-10 * central), 1e10 * central)
@@ -373,19 +425,14 @@ def _step(
 
 
 def _multipliers(
-    st: _State,
-    cons: _Constraints,
-    discs: DiscRows,
-    free: _FreeVariables,
-    x_out: FloatArray,
-    converged: bool,
+    st: _State, cons: _Constraints, constraint_count: int, x_out: FloatArray, converged: bool
 ) -> Multipliers:
     """The rows' and bounds' multipliers in CasADi's convention, on the NLP's rows."""
-    lam = st.lam
-    lam_g = np.zeros(discs.constraint_count)
-    lam_g[discs.rows] = -lam[: cons.discs]
+    lam, free = st.lam, cons.free
+    lam_g = np.zeros(constraint_count)
+    lam_g[cons.nlp_rows] = -lam[: cons.shaped]
     lam_x = np.zeros_like(x_out)
-    bounds = lam[cons.discs :]
+    bounds = lam[cons.shaped :]
     lam_x[free.index[cons.lower]] -= bounds[: cons.lower.size]
     lam_x[free.index[cons.upper]] += bounds[cons.lower.size :]
     if np.isfinite(st.value) and converged:
@@ -393,10 +440,8 @@ def _multipliers(
         fixed = np.flatnonzero(~free.mask)
         if fixed.size:  # grad_full is the gradient at x_out, from the last iteration
             assert st.grad_full is not None
-            disc_jac_full = 2.0 * np.einsum(
-                "jd,jdi->ji", discs.offset + discs.linear @ x_out, discs.linear
-            )
-            lam_x[fixed] = -(st.grad_full - disc_jac_full.T @ lam[: cons.discs])[fixed]
+            rows_jac = cons.full_jacobian(x_out)
+            lam_x[fixed] = -(st.grad_full - rows_jac.T @ lam[: cons.shaped])[fixed]
     return Multipliers(lam_x, lam_g)
 
 

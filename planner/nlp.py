@@ -121,9 +121,10 @@ class SolverShape:
 
 def has_fast_path(shape: SolverShape) -> bool:
     """Whether the numpy fast paths (:mod:`planner.newton`, :mod:`planner.interior`) solve
-    this shape's NLPs first: no limits and no safeguards, so that the only constraints are
-    discs and bounds. Otherwise Ipopt solves every one."""
-    return not shape.speed_floor and not any(shape.limits) and shape.pieces == 1
+    this shape's NLPs first: one curve without safeguards, so that the only constraints are
+    discs, limits and bounds (Newton takes those without discs or limits). Otherwise Ipopt
+    solves every one."""
+    return not shape.speed_floor and shape.pieces == 1
 
 
 # --- layouts -------------------------------------------------------------------------------

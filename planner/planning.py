@@ -319,7 +319,7 @@ class Budget:
 
 @dataclass(frozen=True)
 class SolverChain:
-    """Which solvers try an NLP, in order: Newton (no discs), the interior-point method,
+    """Which solvers try an NLP, in order: Newton (no discs or limits), the interior-point method,
     then Ipopt on whatever they leave.
 
     Attributes
@@ -340,7 +340,7 @@ class SolverChain:
         those of the solvers that did not converge before it."""
         spent = 0
         if self.fast_paths and nlp.compiled.newton is not None:
-            if nlp.shape.slots == 0 and self.newton_first:
+            if nlp.shape.slots == 0 and not any(nlp.shape.limits) and self.newton_first:
                 solved = newton.solve(nlp, x0)
                 if solved.converged:
                     return solved
