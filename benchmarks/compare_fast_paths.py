@@ -7,7 +7,9 @@ interior-point method first, Ipopt where they do not converge) and once with Ipo
 prints the statuses, how many plans end at the same cost (to 1e-6), the differences where
 they do not (different local minima of a non-convex problem), how often the interior-point
 method converged, its iterations, and the time both ways. The scenes are the planner
-benchmark's (named and 40 random fields) and a standard suite (``--suite-seed``).
+benchmark's (named and 40 random fields) and a standard suite (``--suite-seed``); with
+``--limits``, the named scenes, the first 10 random fields and a turn-around suite each
+under every kind of limit in :data:`LIMIT_KINDS` instead.
 """
 
 from __future__ import annotations
@@ -29,15 +31,34 @@ from planner.optimal import SolverCache
 from planner.planning import plan_optimal
 from uniplan.suites import generate
 
+#: The limits of ``--limits``: each scene once under each.
+LIMIT_KINDS: dict[str, dict[str, float]] = {
+    "v": {"v_max": 0.8},
+    "v and omega": {"v_max": 0.8, "omega_max": 1.0},
+    "dv/dt": {"a_max": 0.5},
+    "wheels": {"wheel_speed_max": 0.7, "track_width": 0.3},
+}
+
+
+def limit_scenes(suite_seed: int, count: int) -> list[dict[str, Any]]:
+    """The named scenes, 10 random fields and a turn-around suite, under each limit kind."""
+    base = list(named_scenes().values()) + random_fields(10)
+    base += [s.problem for s in generate(["turnaround"], seed=suite_seed, count=count)]
+    return [{**data, "limits": limits} for limits in LIMIT_KINDS.values() for data in base]
+
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite-seed", type=int, default=7, help="seed of the standard suite")
     parser.add_argument("--count", type=int, default=10, help="scenes per generated suite")
     parser.add_argument("--fields", type=int, default=40, help="random disc fields")
+    parser.add_argument("--limits", action="store_true", help="scenes with limits instead")
     args = parser.parse_args()
-    scenes = list(named_scenes().values()) + random_fields(args.fields)
-    scenes += [s.problem for s in generate(seed=args.suite_seed, count=args.count)]
+    if args.limits:
+        scenes = limit_scenes(args.suite_seed, args.count)
+    else:
+        scenes = list(named_scenes().values()) + random_fields(args.fields)
+        scenes += [s.problem for s in generate(seed=args.suite_seed, count=args.count)]
     runs = plan_both_ways(scenes)
     print(f"{len(scenes)} scenes")
     print("statuses, fast paths:", dict(Counter(p.status for p in runs.fast)))

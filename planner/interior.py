@@ -56,6 +56,8 @@ TOLERANCE = 1e-8
 #: Iterations before the fast path gives up and leaves the problem to Ipopt: a solve that
 #: needs more is cheaper in Ipopt (the values of these constants: docs/tuning.md).
 MAX_ITERATIONS = 50
+#: The same with limit rows, whose solves are longer: Ipopt's iterations there cost more.
+MAX_ITERATIONS_LIMITS = 100
 #: Initial barrier parameter, and the one after a warm start. Smaller than Ipopt's 0.1: the
 #: guesses start near the optimum's homotopy class, and a large barrier pushes them off it.
 MU_INIT = 3e-3
@@ -227,7 +229,7 @@ def solve(
     x0: FloatArray,
     warm: Multipliers | None = None,
     *,
-    max_iterations: int = MAX_ITERATIONS,
+    max_iterations: int | None = None,
 ) -> SolveResult:
     """Minimise f subject to the disc rows and the bounds of ``nlp``, from ``x0``.
 
@@ -241,8 +243,9 @@ def solve(
     warm : Multipliers, optional
         From a previous solve of the same shape (CasADi's sign); the solve then starts
         with a small barrier parameter, as Ipopt's warm start does.
-    max_iterations : int
-        Iterations before it gives up (status ``iterations``).
+    max_iterations : int, optional
+        Iterations before it gives up (status ``iterations``): by default
+        :data:`MAX_ITERATIONS`, or :data:`MAX_ITERATIONS_LIMITS` where ``nlp`` has limits.
 
     Returns
     -------
@@ -265,6 +268,8 @@ def solve(
         )
     state = _start(cons, free.of(x), lam_g0, nlp.constraint_count)
     reason, iteration = "iterations", 0
+    if max_iterations is None:
+        max_iterations = MAX_ITERATIONS if limits is None else MAX_ITERATIONS_LIMITS
     for iteration in range(max_iterations + 1):
         reason = _iterate(objective, cons, free, state, last=iteration == max_iterations)
         if reason:
