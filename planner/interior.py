@@ -1,14 +1,17 @@
-"""The fast path for problems whose only constraints are discs: a dense interior-point solve.
+"""The fast path for one curve whose constraints are discs, limits and bounds: a dense
+interior-point solve.
 
-With discs but no limits or safeguards, the optimal planner's NLP (:mod:`planner.nlp`) is
+Without safeguards, the optimal planner's NLP of one curve (:mod:`planner.nlp`) is
 
 .. math::
     \\min_x f(x) \\quad \\text{s.t.} \\quad
-    c_j(x) = |z_j(x) - o_j|^2 - R_j^2 \\ge 0, \\quad l \\le x \\le u,
+    c_j(x) = |z_j(x) - o_j|^2 - R_j^2 \\ge 0, \\quad c_k(x) \\ge 0, \\quad l \\le x \\le u,
 
 with :math:`z_j(x) = a_j + G_j x` the curve at disc sample j (the control points are affine
-in x, so each sample is too) and f the objective of :mod:`planner.newton`. It is small and
-dense: 15 to 17 variables at the default degree 11, and 12 rows a disc. Ipopt's iteration
+in x, so each sample is too), :math:`c_k` the limit rows of :mod:`planner.limit_rows` (the
+CasADi build's, with their exact derivatives) and f the objective of :mod:`planner.newton`.
+It is small and dense: 15 to 17 variables at the default degree 11, 12 rows a disc, and 42
+rows a limit (84 for omega and dv/dt, 168 for the wheels). Ipopt's iteration
 is mostly its linear algebra around MUMPS on a tiny system; here an iteration is a few
 dense numpy products and the Cholesky factor of a 15 x 15 matrix, several times cheaper
 (docs/tuning.md).
@@ -22,13 +25,13 @@ conditions
 
 reduced to :math:`(W + J^T \\Sigma J)\\, dx = -\\nabla f + J^T(\\mu / s - \\Sigma (c - s))`
 with :math:`\\Sigma = \\Lambda S^{-1}` and :math:`W = \\nabla^2 f - \\sum_j \\lambda_j 2
-G_j^T G_j`; :math:`W + J^T \\Sigma J` is shifted by :math:`\\delta I` until it has a Cholesky
-factor (Ipopt's inertia correction), steps keep 1% of the way to zero slack or multiplier,
-Ipopt's filter line search on the infeasibility :math:`|c - s|_1` and the barrier
-objective :math:`f - \\mu \\sum \\log s` accepts them, and :math:`\\mu` falls as
-:math:`\\min(0.2 \\mu, \\mu^{1.5})` once the barrier problem is solved to :math:`10 \\mu`
-(Ipopt's monotone rule). Bounds are rows of c with a constant Jacobian. The optimality test
-is Ipopt's scaled KKT error at its tolerance.
+G_j^T G_j - \\sum_k \\lambda_k \\nabla^2 c_k`; :math:`W + J^T \\Sigma J` is shifted by
+:math:`\\delta I` until it has a Cholesky factor (Ipopt's inertia correction), steps keep
+1% of the way to zero slack or multiplier, Ipopt's filter line search on the infeasibility
+:math:`|c - s|_1` and the barrier objective :math:`f - \\mu \\sum \\log s` accepts them,
+and :math:`\\mu` falls as :math:`\\min(0.2 \\mu, \\mu^{1.5})` once the barrier problem is
+solved to :math:`10 \\mu` (Ipopt's monotone rule). Bounds are rows of c with a constant
+Jacobian. The optimality test is Ipopt's scaled KKT error at its tolerance.
 
 The caller accepts only a converged result; otherwise Ipopt solves from the same point. The
 planner then certifies the curve independently in either case (:mod:`planner.result`).

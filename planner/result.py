@@ -503,8 +503,8 @@ class SolverStats:
     return_status : str
         Ipopt's status of the solve that produced the plan, ``Newton_Converged`` when it was
         the Newton fast path of a problem without constraints (:mod:`planner.newton`), or
-        ``Interior_Point_Converged`` when it was the interior-point fast path of a problem
-        whose only constraints are discs and bounds (:mod:`planner.interior`).
+        ``Interior_Point_Converged`` when it was the interior-point fast path of one curve
+        whose constraints are discs, limits and bounds (:mod:`planner.interior`).
     solves : int
         NLP solves made (margin refinements and alternative guesses included).
     objective : float
@@ -714,7 +714,7 @@ NEWTON_CONVERGED = "Newton_Converged"
 #: (:mod:`planner.interior`).
 INTERIOR_CONVERGED = "Interior_Point_Converged"
 #: Statuses of a solve that converged to a local optimum: Ipopt's, and the fast paths'
-#: (Newton for problems without constraints, interior point for problems with discs only).
+#: (Newton for problems without constraints, interior point for discs and limits).
 CONVERGED = frozenset({"Solve_Succeeded", NEWTON_CONVERGED, INTERIOR_CONVERGED})
 
 

@@ -9,6 +9,7 @@ import pytest
 
 from planner import Problem, guess, plan
 from planner.optimal import SolverCache
+from planner.planning import plan_optimal
 from uniplan.suites import generate
 
 
@@ -114,10 +115,12 @@ def test_the_planner_asks_for_the_turn_only_where_the_fast_paths_solve(monkeypat
     }
     free = plan(Problem.from_dict(behind), cache=SolverCache())
     limited = plan(Problem.from_dict({**behind, "limits": {"v_max": 2.0}}), cache=SolverCache())
-    assert asked == [True, False]  # the fast paths turn at rest; Ipopt (limits) loops
-    assert free.status == limited.status == "optimal"
+    alone = plan_optimal(Problem.from_dict(behind), cache=SolverCache(), fast_paths=False)
+    assert asked == [True, True, False]  # the fast paths (limits too) turn at rest; Ipopt loops
+    assert free.status == limited.status == alone.status == "optimal"
     assert free.solver.return_status == "Interior_Point_Converged"
-    assert limited.solver.return_status == "Solve_Succeeded"
+    assert limited.solver.return_status == "Interior_Point_Converged"
+    assert alone.solver.return_status == "Solve_Succeeded"
 
 
 @pytest.mark.parametrize("seed", [11, 12])
@@ -174,12 +177,12 @@ def test_loops_through_a_disc_are_not_offered():
                 points = a + u * (b - a)
                 gaps = np.linalg.norm(points[:, None, :] - centres[None], axis=2) - radii
                 assert gaps.min() > 0.0
-    # Ipopt (a limit) and the fast path reach the same plan: the limit is not active.
+    # Ipopt alone (from the loops first) and the fast path reach the same plan.
     free = plan(p, cache=SolverCache())
-    limited = plan(Problem.from_dict({**problem, "limits": {"v_max": 2.0}}), cache=SolverCache())
-    assert free.status == limited.status == "optimal"
-    assert limited.solver.return_status == "Solve_Succeeded"
-    assert limited.cost == pytest.approx(free.cost, rel=1e-3)
+    alone = plan_optimal(p, cache=SolverCache(), fast_paths=False)
+    assert free.status == alone.status == "optimal"
+    assert alone.solver.return_status == "Solve_Succeeded"
+    assert alone.cost == pytest.approx(free.cost, rel=1e-3)
 
 
 def test_a_giant_disc_under_the_trip_is_hugged() -> None:

@@ -220,14 +220,14 @@ def test_rows_jacobian_and_system_against_direct_formulas():
     rows = interior.disc_rows(shape, params, objective)
     x = np.clip(x0, lbx, ubx)
     free = lbx < ubx
-    cons = interior._Constraints(rows, x, free, lbx, ubx)
+    cons = interior._Constraints(rows, None, x, interior._FreeVariables(x, free), lbx, ubx)
     rng = np.random.default_rng(5)
     y0 = x[free] + 0.05 * rng.normal(size=free.sum())
     y1 = y0 + 0.05 * rng.normal(size=y0.size)
     _, offsets1 = cons.value(y1)
-    jac_at_y1 = cons.jacobian(offsets1).copy()
+    jac_at_y1 = cons.jacobian(y1, offsets1).copy()
     c0, offsets0 = cons.value(y0)
-    jac = cons.jacobian(offsets0)  # the same array, now at y0
+    jac = cons.jacobian(y0, offsets0)  # the same array, now at y0
     full = x.copy()
     full[free] = y0
     disc = np.sum((rows.offset + rows.linear @ full) ** 2, axis=1) - rows.radius2

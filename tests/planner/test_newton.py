@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -120,17 +121,20 @@ def test_interior_point_where_the_optimum_is_on_a_bound(ipopt_only):
     assert result.cost == pytest.approx(ipopt_only(problem).cost, rel=1e-7)
 
 
-def test_fast_paths_only_without_limits():
+def test_fast_paths_without_safeguards_only():
+    """Discs and limits have the numpy model (the interior point solves them); a shape with
+    the safeguards has none, and Ipopt solves it."""
     with_disc = {**SEED, "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1.0}]}
     with_limit = {**SEED, "limits": {"v_max": 0.8}}
-    for data, fast in ((with_disc, True), (with_limit, False)):
+    for data in (with_disc, with_limit):
         problem = Problem.from_dict(data)
         cache = SolverCache()
         result = plan(problem, cache=cache)
-        expected = INTERIOR_CONVERGED if fast else "Solve_Succeeded"
-        assert result.solver.return_status == expected
+        assert result.solver.return_status == INTERIOR_CONVERGED
         with cache.lease(shape_of(problem)) as compiled:
-            assert (compiled.newton is not None) == fast
+            assert compiled.newton is not None
+        with cache.lease(replace(shape_of(problem), speed_floor=True)) as compiled:
+            assert compiled.newton is None
 
 
 def test_newton_stops_at_its_step_limit():
