@@ -65,6 +65,10 @@ MAX_ITERATIONS_LIMITS = 100
 #: guesses start near the optimum's homotopy class, and a large barrier pushes them off it.
 MU_INIT = 3e-3
 MU_WARM = 1e-4
+#: The barrier parameter after a warm start of an NLP with limits: there the next solve
+#: only tightens a limit a little (:func:`planner.planning._tightened_scale`), and a small
+#: barrier keeps the previous optimum's active set.
+MU_WARM_LIMITS = 1e-7
 #: Initial barrier parameter without discs (only the bounds of T_f and mu): there a large
 #: barrier keeps mu_0 and mu_f, which set the speed next to a rest end, off their lower
 #: bounds in the first steps, where a small mu lets the curve head for a near-stop (a cusp
@@ -343,6 +347,8 @@ def _start(
     jac = cons.jacobian(y, offsets)
     warm = lam_g0 is not None and cons.shaped > 0 and lam_g0.size == constraint_count
     mu = MU_WARM if warm else (MU_INIT if cons.shaped else MU_INIT_BOUNDS_ONLY)
+    if warm and cons.limits is not None:
+        mu = MU_WARM_LIMITS
     s = np.maximum(c, 1e-2 * np.maximum(1.0, np.abs(c)))
     lam = mu / s
     if warm:
