@@ -100,13 +100,13 @@ class LimitRows:
     def derivatives(self, x: FloatArray) -> LimitPoint:
         """The rows at x with their Jacobian (count, size), and what :meth:`curvature`
         needs there."""
-        features, grads, hessians = feature_derivatives(self.hodograph(x), self.features)
+        features, grads, second = feature_derivatives(self.hodograph(x), self.features)
         time_value, time_slope, time_curve = self._time_terms(float(x[0]))
         rows = np.einsum("kfm,fm->km", self.coefficients, features) + time_value[:, None]
-        row_grads = np.einsum("kfm,fmd->kmd", self.coefficients, grads)  # (K, M, 4)
-        jac = np.einsum("kmd,mdi->kmi", row_grads, self.linear).reshape(self.count, -1)
+        row_grads = np.einsum("kfm,fmd->mkd", self.coefficients, grads)  # (M, K, 4)
+        jac = np.matmul(row_grads, self.linear).transpose(1, 0, 2).reshape(self.count, -1)
         jac[:, 0] += np.repeat(time_slope, self.offset.shape[0])  # T is x[0]
-        return LimitPoint(rows.ravel(), jac, hessians, time_curve)
+        return LimitPoint(rows.ravel(), jac, second, time_curve)
 
     def curvature(self, point: LimitPoint, lam: FloatArray) -> FloatArray:
         """:math:`\\sum_k \\lambda_k \\nabla^2 c_k` in x, shape (size, size), at the
@@ -114,7 +114,7 @@ class LimitRows:
         blocks, instants = self.coefficients.shape[0], self.offset.shape[0]
         lam_km = lam.reshape(blocks, instants)
         weights = np.einsum("km,kfm->fm", lam_km, self.coefficients)
-        per_instant = np.einsum("fm,fmde->mde", weights, point.feature_hessians)  # (M, 4, 4)
+        per_instant = point.second_order.combined(weights)  # (M, 4, 4)
         size = self.linear.shape[2]
         flat = self.linear.reshape(4 * instants, size)
         out = flat.T @ (per_instant @ self.linear).reshape(4 * instants, size)
@@ -130,15 +130,15 @@ class LimitPoint:
     ----------
     values : ndarray, shape (count,)
     jacobian : ndarray, shape (count, size)
-    feature_hessians : ndarray, shape (F, M, 4, 4)
-        Of each feature in u at each instant.
+    second_order : SecondOrder
+        The features' Hessians in u at each instant.
     time_curvature : ndarray, shape (K,)
         The second derivative of each block's term in T.
     """
 
     values: FloatArray
     jacobian: FloatArray
-    feature_hessians: FloatArray
+    second_order: SecondOrder
     time_curvature: FloatArray
 
 
@@ -264,72 +264,101 @@ def feature_values(u: FloatArray, used: tuple[int, ...] = _ALL) -> FloatArray:
 
 def feature_derivatives(
     u: FloatArray, used: tuple[int, ...] = _ALL
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The features ``used`` (indices into :data:`FEATURES`), their gradients and Hessians
-    in u: shapes (F, M), (F, M, 4), (F, M, 4, 4) for F = len(used).
+) -> tuple[FloatArray, FloatArray, SecondOrder]:
+    """The features ``used`` (indices into :data:`FEATURES`) at each instant, their
+    gradients in u and their Hessians in factored form: shapes (F, M), (F, M, 4), and a
+    :class:`SecondOrder`, for F = len(used).
 
-    With N = |W|^2, r = |W|, c = W x W' and d = W . W', the quotient rules
-    :math:`\\nabla(p/q) = \\nabla p / q - p \\nabla q / q^2` and
-    :math:`\\nabla^2(p/q) = \\nabla^2 p / q - (\\nabla p \\nabla q^T + \\nabla q
-    \\nabla p^T) / q^2 - p \\nabla^2 q / q^2 + 2 p \\nabla q \\nabla q^T / q^3` give
-    :math:`\\Omega = c / N` and :math:`d / r`; :math:`r = \\sqrt N` has
-    :math:`\\nabla r = \\nabla N / (2r)`, :math:`\\nabla^2 r = \\nabla^2 N / (2r) -
-    \\nabla N \\nabla N^T / (4 r^3)`.
+    With N = |W|^2, r = |W|, c = W x W' and d = W . W', whose gradients
+    :math:`v = (\\nabla N, \\nabla c, \\nabla d)` are linear in u and whose Hessians
+    :math:`C = (\\nabla^2 N, \\nabla^2 c, \\nabla^2 d)` are constant, each feature's
+    gradient is :math:`\\sum_p g_p v_p` and its Hessian
+    :math:`\\sum_p g_p C_p + \\sum_{pq} b_{pq} v_p v_q^T`, by the chain and quotient rules:
+
+    - N: g = (1, 0, 0), b = 0;
+    - r: g = (1/(2r), 0, 0), :math:`b_{NN} = -1/(4r^3)`;
+    - :math:`\\Omega = c/N`: g = (-c/N^2, 1/N, 0), :math:`b_{cN} = b_{Nc} = -1/N^2`,
+      :math:`b_{NN} = 2c/N^3`;
+    - d/r: g = (-d/(2r^3), 0, 1/r), :math:`b_{dN} = b_{Nd} = -1/(2r^3)`,
+      :math:`b_{NN} = 3d/(4r^5)`.
     """
     m = u.shape[0]
     wx, wy, dwx, dwy = u.T
-    zero = np.zeros(m)
-    norm2 = (wx * wx + wy * wy, np.stack([2 * wx, 2 * wy, zero, zero], axis=1), _NORM2_HESSIAN)
-    found = {_NORM2: norm2}
-    if _NORM in used or _ALONG in used:
-        norm = np.sqrt(norm2[0])
-        d_norm = norm2[1] / (2 * norm)[:, None]
-        h_norm = (
-            _NORM2_HESSIAN / (2 * norm)[:, None, None]
-            - _outer(d_norm, d_norm) / norm[:, None, None]
-        )
-        found[_NORM] = (norm, d_norm, h_norm)
-    if _RATE in used:
-        cross = (wx * dwy - wy * dwx, np.stack([dwy, -dwx, -wy, wx], axis=1), _CROSS_HESSIAN)
-        found[_RATE] = _quotient(*cross, *norm2)
-    if _ALONG in used:
-        dot = (wx * dwx + wy * dwy, np.stack([dwx, dwy, wx, wy], axis=1), _DOT_HESSIAN)
-        found[_ALONG] = _quotient(*dot, *found[_NORM])
-    picked = [found[f] for f in used]
-    values = np.stack([p[0] for p in picked])
-    grads = np.stack([p[1] for p in picked])
-    hessians = np.stack([np.broadcast_to(p[2], (m, 4, 4)) for p in picked])
-    return values, grads, hessians
+    vectors = np.empty((3, m, 4))
+    np.multiply(u, _NORM2_GRADIENT, out=vectors[0])
+    np.multiply(u[:, ::-1], _CROSS_GRADIENT, out=vectors[1])
+    vectors[2] = u[:, _DOT_GRADIENT]
+    norm2 = wx * wx + wy * wy
+    values = np.empty((len(used), m))
+    slopes = np.zeros((len(used), 3, m))  # g, which is also a for every feature but r
+    pairs = np.zeros((len(used), 3, 3, m))  # b
+    for row, feature in enumerate(used):
+        if feature == _NORM2:
+            values[row], slopes[row, 0] = norm2, 1.0
+            continue
+        if feature == _RATE:
+            inv = 1.0 / norm2
+            cross = wx * dwy - wy * dwx
+            values[row] = cross * inv
+            slopes[row, 0], slopes[row, 1] = -cross * inv * inv, inv
+            pairs[row, 0, 1] = pairs[row, 1, 0] = -inv * inv
+            pairs[row, 0, 0] = 2 * cross * inv**3
+            continue
+        norm = np.sqrt(norm2)
+        inv = 1.0 / norm
+        if feature == _NORM:
+            values[row], slopes[row, 0] = norm, 0.5 * inv
+            pairs[row, 0, 0] = -0.25 * inv**3
+            continue
+        dot = wx * dwx + wy * dwy
+        values[row] = dot * inv
+        slopes[row, 0], slopes[row, 2] = -0.5 * dot * inv**3, inv
+        pairs[row, 0, 2] = pairs[row, 2, 0] = -0.5 * inv**3
+        pairs[row, 0, 0] = 0.75 * dot * inv**5
+    grads = np.einsum("fpm,pmd->fmd", slopes, vectors)
+    return values, grads, SecondOrder(vectors, slopes, pairs)
 
 
-#: The constant Hessians of |W|^2, W x W' and W . W' in u = (Wx, Wy, W'x, W'y).
-_NORM2_HESSIAN = np.diag([2.0, 2.0, 0.0, 0.0])
-_CROSS_HESSIAN = np.array([[0.0, 0, 0, 1], [0, 0, -1, 0], [0, -1, 0, 0], [1, 0, 0, 0]])
-_DOT_HESSIAN = np.array([[0.0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0]])
+@dataclass(frozen=True)
+class SecondOrder:
+    """The features' Hessians in u, factored (:func:`feature_derivatives`).
+
+    Attributes
+    ----------
+    vectors : ndarray, shape (3, M, 4)
+        :math:`v_p`: the gradients of N, c and d at each instant.
+    slopes : ndarray, shape (F, 3, M)
+        :math:`g_p` of each feature: the coefficients of :math:`v_p` in its gradient and of
+        :math:`C_p` in its Hessian.
+    pairs : ndarray, shape (F, 3, 3, M)
+        :math:`b_{pq}` of each feature.
+    """
+
+    vectors: FloatArray
+    slopes: FloatArray
+    pairs: FloatArray
+
+    def combined(self, weights: FloatArray) -> FloatArray:
+        """:math:`\\sum_f w_{f,m} \\nabla^2 \\text{feature}_f` at each instant m, shape
+        (M, 4, 4), for ``weights`` (F, M)."""
+        constant = np.einsum("fm,fpm->mp", weights, self.slopes) @ _HESSIANS.reshape(3, 16)
+        if not self.pairs.any():  # |W|^2 alone: constant Hessians
+            return constant.reshape(-1, 4, 4)
+        pair = np.einsum("fm,fpqm->mpq", weights, self.pairs)  # (M, 3, 3)
+        v = np.ascontiguousarray(self.vectors.transpose(1, 0, 2))  # (M, 3, 4)
+        return constant.reshape(-1, 4, 4) + np.swapaxes(v, 1, 2) @ (pair @ v)
 
 
-def _outer(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Per-instant outer products a_m b_m^T of (M, 4) arrays: (M, 4, 4)."""
-    return a[:, :, None] * b[:, None, :]
-
-
-def _quotient(
-    p: FloatArray,
-    dp: FloatArray,
-    hp: FloatArray,
-    q: FloatArray,
-    dq: FloatArray,
-    hq: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """p / q with its gradient and Hessian, from those of p and q (M, M x 4, M x 4 x 4)."""
-    inv = 1.0 / q
-    ratio = p * inv
-    grad = (dp - ratio[:, None] * dq) * inv[:, None]
-    cross = _outer(dp, dq)
-    hess = (
-        hp * inv[:, None, None]
-        - (cross + np.swapaxes(cross, 1, 2)) * (inv * inv)[:, None, None]
-        - hq * (ratio * inv)[:, None, None]
-        + 2.0 * _outer(dq, dq) * (ratio * inv * inv)[:, None, None]
-    )
-    return ratio, grad, hess
+#: The gradients of |W|^2, W x W' and W . W' in u = (Wx, Wy, W'x, W'y): u * _NORM2_GRADIENT,
+#: u[::-1] * _CROSS_GRADIENT and u[_DOT_GRADIENT].
+_NORM2_GRADIENT = np.array([2.0, 2.0, 0.0, 0.0])
+_CROSS_GRADIENT = np.array([1.0, -1.0, -1.0, 1.0])
+_DOT_GRADIENT = np.array([2, 3, 0, 1])
+#: Their constant Hessians.
+_HESSIANS = np.array(
+    [
+        np.diag([2.0, 2.0, 0.0, 0.0]),
+        [[0.0, 0, 0, 1], [0, 0, -1, 0], [0, -1, 0, 0], [1, 0, 0, 0]],
+        [[0.0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0]],
+    ]
+)

@@ -119,12 +119,17 @@ def test_limit_rows_value_jacobian_and_curvature_match_casadi(name):
 
 
 def test_feature_derivatives_against_finite_differences():
-    """|W|^2, |W|, Omega and W.W'/|W| with their gradients and Hessians in u, against
-    central differences of the values alone."""
+    """|W|^2, |W|, Omega and W.W'/|W| with their gradients and Hessians in u (combined from
+    the factored form), against central differences of the values and of the gradients."""
     rng = np.random.default_rng(8)
     u = rng.normal(size=(5, 4)) + np.array([2.0, 0.0, 0.0, 0.0])
-    values, grads, hessians = limit_rows.feature_derivatives(u)
+    values, grads, second = limit_rows.feature_derivatives(u)
     np.testing.assert_allclose(values, limit_rows.feature_values(u), rtol=1e-14)
+    features = len(limit_rows.FEATURES)
+    # Each feature's Hessians: the factored form combined with a weight 1 on it alone.
+    hessians = np.stack(
+        [second.combined(np.outer(np.eye(features)[f], np.ones(5))) for f in range(features)]
+    )
     step = 1e-5
     for d in range(4):
         e = np.zeros(4)
