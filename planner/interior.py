@@ -238,7 +238,7 @@ def solve(
     *,
     max_iterations: int | None = None,
 ) -> SolveResult:
-    """Minimise f subject to the disc rows and the bounds of ``nlp``, from ``x0``.
+    """Minimise f subject to the disc rows, limit rows and bounds of ``nlp``, from ``x0``.
 
     Parameters
     ----------
@@ -265,7 +265,6 @@ def solve(
     objective = nlp.objective
     discs = disc_rows(nlp.shape, nlp.params, objective)
     limits = nlp_limit_rows(nlp, objective, discs)
-    lam_g0 = None if warm is None else warm.constraints
     x = np.clip(np.array(x0, dtype=float), nlp.lbx, nlp.ubx)
     free = _FreeVariables(x, nlp.lbx < nlp.ubx)
     cons = _Constraints(discs, limits, x, free, nlp.lbx, nlp.ubx)
@@ -273,7 +272,7 @@ def solve(
         return SolveResult(
             x, math.inf, Multipliers(np.zeros_like(x), np.zeros(0)), 0, "rows", False
         )
-    state = _start(cons, free.of(x), lam_g0, nlp.constraint_count)
+    state = _start(cons, free.of(x), None if warm is None else warm.constraints, nlp)
     reason, iteration = "iterations", 0
     if max_iterations is None:
         max_iterations = MAX_ITERATIONS if limits is None else MAX_ITERATIONS_LIMITS
@@ -282,16 +281,10 @@ def solve(
         if reason:
             break
     x_out = free.full(state.y).copy() if free.all_free else free.full(state.y)
-    multipliers = _multipliers(state, cons, nlp.constraint_count, x_out, reason == "converged")
     converged = reason == "converged"
-    return SolveResult(
-        x_out,
-        float(state.value),
-        multipliers,
-        iteration,
-        INTERIOR_CONVERGED if converged else reason,
-        converged,
-    )
+    multipliers = _multipliers(state, cons, nlp.constraint_count, x_out, converged)
+    status = INTERIOR_CONVERGED if converged else reason
+    return SolveResult(x_out, float(state.value), multipliers, iteration, status, converged)
 
 
 class _FreeVariables:
@@ -338,14 +331,12 @@ class _State:
     filter_: list[tuple[float, float]] = field(default_factory=list)
 
 
-def _start(
-    cons: _Constraints, y: FloatArray, lam_g0: FloatArray | None, constraint_count: int
-) -> _State:
+def _start(cons: _Constraints, y: FloatArray, lam_g0: FloatArray | None, nlp: Nlp) -> _State:
     """Slacks at c pushed 1% inside (Ipopt's bound_push), multipliers on the central path;
     a warm start keeps the given disc and limit multipliers where they are larger."""
     c, offsets = cons.value(y)
     jac = cons.jacobian(y, offsets)
-    warm = lam_g0 is not None and cons.shaped > 0 and lam_g0.size == constraint_count
+    warm = lam_g0 is not None and cons.shaped > 0 and lam_g0.size == nlp.constraint_count
     mu = MU_WARM if warm else (MU_INIT if cons.shaped else MU_INIT_BOUNDS_ONLY)
     if warm and cons.limits is not None:
         mu = MU_WARM_LIMITS
