@@ -33,8 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from planner import bezier
-from planner.nlp import SolverShape, hodograph_matrix, sample_times
+from planner.nlp import SolverShape, hodograph_bases, sample_times
 
 FloatArray = NDArray[np.float64]
 
@@ -60,7 +59,7 @@ class LimitRows:
         Row block k at instant m is ``time_coefficient[k] T^time_power[k]`` plus
         ``coefficients[k, f, m]`` times feature ``features[f]``.
     time_coefficient : ndarray, shape (K,)
-        The limit of each block times its sign: v_max^2 (m^2/s^2), omega_max (rad/s),
+        The limit of each block: v_max^2 (m^2/s^2), omega_max (rad/s),
         a_max (m/s^2), wheel_speed_max (m/s), each already scaled by the planner.
     time_power : ndarray, shape (K,)
         2 for the speed and acceleration rows, 1 for the others.
@@ -162,13 +161,7 @@ def _hodograph_maps(
 ) -> tuple[FloatArray, FloatArray]:
     """u = (W, W')(tau) as u0 (M, 4) + B (M, 4, size) x, from the control points' affine
     map P = offset (n + 1, 2) + linear (n + 1, 2, size) x."""
-    reduced = hodograph_matrix(shape.degree, shape.rest_start, shape.rest_end)
-    w_deg = reduced.shape[0] - 1
-    w_basis = bezier.basis_matrix(w_deg, tau) @ reduced
-    if w_deg > 0:
-        dw_basis = bezier.basis_matrix(w_deg - 1, tau) @ bezier.derivative_matrix(w_deg) @ reduced
-    else:
-        dw_basis = np.zeros_like(w_basis)
+    w_basis, dw_basis = hodograph_bases(shape, tau)
     size = linear.shape[2]
     u0 = np.concatenate([w_basis @ offset, dw_basis @ offset], axis=1)  # (M, 4)
     maps = [basis @ linear.reshape(linear.shape[0], -1) for basis in (w_basis, dw_basis)]

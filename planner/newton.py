@@ -41,7 +41,7 @@ from planner.nlp import (
     SolveResult,
     SolverShape,
     control_points,
-    reduced_hodograph_matrix,
+    hodograph_bases,
 )
 from planner.result import NEWTON_CONVERGED
 
@@ -122,13 +122,7 @@ def newton_objective(shape: SolverShape) -> NewtonObjective:
     nodes, weights = quadrature.gauss_rule(
         shape.quadrature_intervals, GAUSS_ORDER, shape.quadrature_grading
     )
-    reduced = reduced_hodograph_matrix(shape)  # W control points = reduced @ P
-    w_deg = reduced.shape[0] - 1
-    w_basis = bezier.basis_matrix(w_deg, nodes) @ reduced
-    if w_deg > 0:
-        dw_basis = bezier.basis_matrix(w_deg - 1, nodes) @ bezier.derivative_matrix(w_deg) @ reduced
-    else:
-        dw_basis = np.zeros_like(w_basis)
+    w_basis, dw_basis = hodograph_bases(shape, np.asarray(nodes))
     return NewtonObjective(
         shape, speed_form, np.array(weights), w_basis, dw_basis, np.vstack([w_basis, dw_basis])
     )

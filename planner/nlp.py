@@ -461,6 +461,19 @@ def hodograph_matrix(n: int, rest_start: bool, rest_end: bool) -> FloatArray:
     return np.array(rows)
 
 
+def hodograph_bases(shape: SolverShape, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """W and W' (Z' = s W, :func:`reduced_hodograph_matrix`) at normalised times ``tau``
+    from the control points P: two matrices of shape (len(tau), n + 1)."""
+    reduced = reduced_hodograph_matrix(shape)  # W control points = reduced @ P
+    w_deg = reduced.shape[0] - 1
+    w_basis = bezier.basis_matrix(w_deg, tau) @ reduced
+    if w_deg > 0:
+        dw_basis = bezier.basis_matrix(w_deg - 1, tau) @ bezier.derivative_matrix(w_deg) @ reduced
+    else:
+        dw_basis = np.zeros_like(w_basis)
+    return w_basis, dw_basis
+
+
 def sample_times(shape: SolverShape) -> FloatArray:
     """Interior constraint instants tau_j = j / (N + 1), j = 1..N."""
     count = shape.constraint_samples

@@ -108,17 +108,15 @@ def test_solution_meets_the_kkt_conditions_of_the_casadi_nlp(name, straight):
         assert start_rows.min() < 0.0  # it really started inside a disc
 
 
-def test_ipopt_warm_started_from_its_multipliers_stops_at_once():
-    """The multipliers are CasADi's: Ipopt started from them is already at the optimum."""
-    _, shape, params, x0, lbx, ubx = _nlp(WITH_DISCS["one disc"])
-    solved = interior.solve(_bound(shape, params, lbx, ubx), x0)
-    assert solved.converged
-    warm = build(planning.replace(shape, warm=True))
+def assert_ipopt_warm_started_stops_at_once(nlp: Nlp, solved, rel: float = 1e-9) -> None:
+    """Ipopt on ``nlp``'s warm shape, started at a fast solve's point and multipliers, is
+    already at the optimum: it ends within 3 iterations at the same objective."""
+    warm = build(planning.replace(nlp.shape, warm=True))
     result = warm.solver(
         x0=solved.x,
-        p=params,
-        lbx=lbx,
-        ubx=ubx,
+        p=nlp.params,
+        lbx=nlp.lbx,
+        ubx=nlp.ubx,
         lbg=0.0,
         ubg=np.inf,
         lam_x0=solved.multipliers.bounds,
@@ -127,11 +125,27 @@ def test_ipopt_warm_started_from_its_multipliers_stops_at_once():
     stats = warm.solver.stats()
     assert stats["return_status"] == "Solve_Succeeded"
     assert stats["iter_count"] <= 3
-    assert float(result["f"]) == pytest.approx(solved.f, rel=1e-9)
+    assert float(result["f"]) == pytest.approx(solved.f, rel=rel)
 
 
-def test_a_failed_fast_solve_falls_back_to_ipopt(ipopt_only, monkeypatch):
-    problem = Problem.from_dict(WITH_DISCS["one disc"])
+def test_ipopt_warm_started_from_its_multipliers_stops_at_once():
+    """The multipliers are CasADi's: Ipopt started from them is already at the optimum."""
+    _, shape, params, x0, lbx, ubx = _nlp(WITH_DISCS["one disc"])
+    nlp = _bound(shape, params, lbx, ubx)
+    solved = interior.solve(nlp, x0)
+    assert solved.converged
+    assert_ipopt_warm_started_stops_at_once(nlp, solved)
+
+
+@pytest.mark.parametrize(
+    ("data", "solves"),
+    [
+        (WITH_DISCS["one disc"], 1),
+        ({**WITH_DISCS["one disc"], "limits": {"v_max": 0.8}}, 2),  # the limit rows too
+    ],
+)
+def test_a_failed_fast_solve_falls_back_to_ipopt(ipopt_only, monkeypatch, data, solves):
+    problem = Problem.from_dict(data)
     slow = ipopt_only(problem)
     real = interior.solve
 
@@ -144,8 +158,8 @@ def test_a_failed_fast_solve_falls_back_to_ipopt(ipopt_only, monkeypatch):
     assert result.status == "optimal"
     assert result.cost == pytest.approx(slow.cost, rel=1e-12)
     # Ipopt solved from the same start, and the two fast-path iterations count as well.
-    assert result.solver.solves == slow.solver.solves == 1
-    assert result.solver.iterations == slow.solver.iterations + 2
+    assert result.solver.solves == slow.solver.solves == solves
+    assert result.solver.iterations == slow.solver.iterations + 2 * solves
 
 
 def test_a_warm_start_without_discs_is_a_cold_start():

@@ -1,5 +1,6 @@
 """Limits in the interior-point fast path: the numpy limit rows against the CasADi build
-term by term, and plans under each kind of limit against Ipopt alone on the same NLP."""
+term by term, and plans under each kind of limit against Ipopt alone on the same NLP (the
+fallback to Ipopt with limits: tests/planner/test_interior.py)."""
 
 from __future__ import annotations
 
@@ -17,6 +18,8 @@ from planner.optimal import SolverCache, build
 from planner.planning import _bounds, _fit, _parameters, _points_of, shape_of
 from planner.result import INTERIOR_CONVERGED, LIMIT_TOLERANCE
 from planner.windows import place_windows
+from tests.planner.test_interior import assert_ipopt_warm_started_stops_at_once
+from tests.planner.test_nlp import _casadi, _close, _points
 
 SEED = {"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": {"x": 5.0, "y": 5.0, "theta": 0.0}}
 DISC = {"x": 2.5, "y": 2.5, "radius": 1.0}
@@ -78,16 +81,6 @@ def _rows(nlp: Nlp) -> limit_rows.LimitRows:
     return rows
 
 
-def _casadi(nlp: Nlp, name: str, *args):
-    return nlp.compiled.solver.get_function(name)(*args)
-
-
-def _close(mine: np.ndarray, reference: np.ndarray, tolerance: float = 1e-10) -> None:
-    """Equal to ``tolerance`` relative to the reference's largest entry."""
-    scale = max(1.0, float(np.abs(reference).max()))
-    np.testing.assert_allclose(mine, reference, rtol=0, atol=tolerance * scale)
-
-
 @pytest.mark.parametrize("name", list(ROW_SCENES))
 def test_limit_rows_value_jacobian_and_curvature_match_casadi(name):
     """c_k, dc_k/dx and sum_k lambda_k d2c_k/dx2 of the limit rows against CasADi's g, its
@@ -99,12 +92,7 @@ def test_limit_rows_value_jacobian_and_curvature_match_casadi(name):
     first = rows.first_row
     assert first + rows.count == nlp.constraint_count  # the limit rows close the vector
     rng = np.random.default_rng(3)
-    points = [x0]
-    for size in (0.02, 0.1, 0.3):
-        x = x0 + size * np.abs(x0).max() * rng.standard_normal(x0.size)
-        x[0] = abs(x[0]) + 0.5
-        points.append(x)
-    for x in points:
+    for x in _points(nlp, x0):
         g_ref = np.asarray(_casadi(nlp, "nlp_g", x, nlp.params)).ravel()[first:]
         jac_ref = np.asarray(_casadi(nlp, "nlp_jac_g", x, nlp.params)[1])[first:]
         at = rows.derivatives(x)
@@ -148,6 +136,7 @@ def test_fast_path_with_limits_but_not_with_safeguards_or_pieces():
     assert not has_fast_path(replace(shape, pieces=3))
 
 
+@pytest.mark.slow  # a second each: two plans, one of them Ipopt's
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_fast_path_under_each_limit_gives_ipopts_plan(kind, ipopt_only):
     """Solved by the interior point (its last solve) to Ipopt's cost, the limit binding and
@@ -208,40 +197,7 @@ def test_ipopt_warm_started_from_the_limit_multipliers_stops_at_once():
     nlp, x0 = _nlp(ROW_SCENES["rest to rest, every limit"])
     solved = interior.solve(nlp, x0)
     assert solved.converged
-    warm = build(replace(nlp.shape, warm=True))
-    result = warm.solver(
-        x0=solved.x,
-        p=nlp.params,
-        lbx=nlp.lbx,
-        ubx=nlp.ubx,
-        lbg=0.0,
-        ubg=np.inf,
-        lam_x0=solved.multipliers.bounds,
-        lam_g0=solved.multipliers.constraints,
-    )
-    stats = warm.solver.stats()
-    assert stats["return_status"] == "Solve_Succeeded"
-    assert stats["iter_count"] <= 3
-    assert float(result["f"]) == pytest.approx(solved.f, rel=1e-8)
-
-
-def test_a_limit_problem_the_fast_path_cannot_solve_ends_in_ipopt(ipopt_only, monkeypatch):
-    """Stopped after two iterations, every fast solve leaves its NLP to Ipopt from the same
-    point: the plan is Ipopt's, and the fast path's iterations are counted."""
-    problem = Problem.from_dict({**SEED, "obstacles": [DISC], "limits": KINDS["v"]})
-    slow = ipopt_only(problem)
-    real = interior.solve
-
-    def stopped(*args, **kwargs):
-        return real(*args, **{**kwargs, "max_iterations": 2})
-
-    monkeypatch.setattr(interior, "solve", stopped)
-    result = plan(problem, cache=SolverCache())
-    assert result.solver.return_status == "Solve_Succeeded"
-    assert result.status == "optimal"
-    assert result.cost == pytest.approx(slow.cost, rel=1e-12)
-    assert result.solver.solves == slow.solver.solves
-    assert result.solver.iterations == slow.solver.iterations + 2 * slow.solver.solves
+    assert_ipopt_warm_started_stops_at_once(nlp, solved, rel=1e-8)
 
 
 def test_the_unconstrained_newton_step_is_not_tried_with_limits(monkeypatch):
