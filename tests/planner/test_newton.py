@@ -133,8 +133,8 @@ def test_fast_paths_without_safeguards_only():
         assert result.solver.return_status == INTERIOR_CONVERGED
         with cache.lease(shape_of(problem)) as compiled:
             assert compiled.newton is not None
-        with cache.lease(replace(shape_of(problem), speed_floor=True)) as compiled:
-            assert compiled.newton is None
+    with cache.lease(replace(shape_of(problem), speed_floor=True)) as compiled:
+        assert compiled.newton is None
 
 
 def test_newton_stops_at_its_step_limit():
