@@ -121,9 +121,10 @@ class SolverShape:
 
 def has_fast_path(shape: SolverShape) -> bool:
     """Whether the numpy fast paths (:mod:`planner.newton`, :mod:`planner.interior`) solve
-    this shape's NLPs first: no limits and no safeguards, so that the only constraints are
-    discs and bounds. Otherwise Ipopt solves every one."""
-    return not shape.speed_floor and not any(shape.limits) and shape.pieces == 1
+    this shape's NLPs first: one curve without safeguards, so that the only constraints are
+    discs, limits and bounds (Newton takes those without discs or limits). Otherwise Ipopt
+    solves every one."""
+    return not shape.speed_floor and shape.pieces == 1
 
 
 # --- layouts -------------------------------------------------------------------------------
@@ -458,6 +459,19 @@ def hodograph_matrix(n: int, rest_start: bool, rest_end: bool) -> FloatArray:
     for j in range(m - r0 - r1 + 1):
         rows.append(q[j + r0] * comb(m, j + r0) / comb(m - r0 - r1, j))
     return np.array(rows)
+
+
+def hodograph_bases(shape: SolverShape, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """W and W' (Z' = s W, :func:`reduced_hodograph_matrix`) at normalised times ``tau``
+    from the control points P: two matrices of shape (len(tau), n + 1)."""
+    reduced = reduced_hodograph_matrix(shape)  # W control points = reduced @ P
+    w_deg = reduced.shape[0] - 1
+    w_basis = bezier.basis_matrix(w_deg, tau) @ reduced
+    if w_deg > 0:
+        dw_basis = bezier.basis_matrix(w_deg - 1, tau) @ bezier.derivative_matrix(w_deg) @ reduced
+    else:
+        dw_basis = np.zeros_like(w_basis)
+    return w_basis, dw_basis
 
 
 def sample_times(shape: SolverShape) -> FloatArray:
