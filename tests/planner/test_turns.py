@@ -100,6 +100,7 @@ def test_goal_turn_ends_the_plan_facing_the_goal_heading() -> None:
     assert made.cost < _without_turns(problem).cost
 
 
+@pytest.mark.slow
 def test_rate_limited_turn_meets_the_limit_everywhere() -> None:
     problem = Problem.from_dict({**TURN_AROUND, "limits": {"omega_max": 1.0}})
     made = plan(problem)
@@ -149,6 +150,7 @@ def test_no_turn_where_the_heading_points_along_the_route(scene: str) -> None:
     assert made.phases.single_curve is not None and "turns_in_place" not in made.options
 
 
+@pytest.mark.slow
 def test_moving_end_never_turns_in_place() -> None:
     moving = {**TURN_AROUND, "start": {**TURN_AROUND["start"], "v": 0.5}}
     assert turns.turn_angles(Problem.from_dict(moving), None)[0] == 0.0
@@ -158,6 +160,7 @@ def test_moving_end_never_turns_in_place() -> None:
     )
 
 
+@pytest.mark.slow
 def test_turns_at_both_ends_are_safe_but_not_claimed_optimal() -> None:
     """Each end's angle is searched with the other's held: a plan that turns at both ends
     is not proven jointly optimal, so it is feasible."""
@@ -204,6 +207,7 @@ def test_a_deadline_cuts_the_search_and_says_so() -> None:
     assert calls == []
 
 
+@pytest.mark.slow
 def test_no_search_where_no_route_is_proven() -> None:
     """The start walled in by a closed ring of discs, facing away from the goal: the plan is
     proven infeasible (no_route), and no turn is searched."""
