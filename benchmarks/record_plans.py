@@ -5,7 +5,7 @@ Run ``python benchmarks/record_plans.py record before.json`` on the old code and
 docs/tuning.md).
 
 The scenes are the planner benchmark's (named, and its random fields), a standard suite, and
-the named scenes with limits or a fixed final time (Ipopt's path).
+the named scenes with limits or a fixed final time.
 For each it records the status, cost, final time and control points of the plan, planned
 cold with a fresh solver cache; ``compare`` reports the largest difference of each and exits
 1 when any exceeds ``--tolerance`` or a status changed.
@@ -31,7 +31,7 @@ def scenes(fields: int, suite_seed: int, count: int) -> dict[str, dict[str, Any]
     out = dict(named_scenes())
     out.update({f"field {i}": data for i, data in enumerate(random_fields(fields))})
     out.update({s.id: s.problem for s in generate(seed=suite_seed, count=count)})
-    # Limits and fixed final times take Ipopt's path and the safeguards.
+    # Limits and fixed final times: the limit rows, and the safeguards where they are needed.
     limited = {
         "v_max": {"v_max": 0.8},
         "omega_max": {"v_max": 0.5, "omega_max": 1.0},

@@ -485,6 +485,9 @@ def _filter_search(
         trial_f = objective.value(full(trial_y))
         if math.isfinite(trial_f):
             trial_c, offsets = cons.value(trial_y)
+            if not np.all(np.isfinite(trial_c)):  # a limit row divides by |W|^2: backtrack
+                alpha *= 0.5
+                continue
             trial_theta = np.abs(trial_c - trial_s).sum()
             trial_phi = trial_f - mu * np.log(trial_s).sum()
             switching = slope < 0.0 and alpha * switching_slope > theta**1.1

@@ -331,3 +331,44 @@ def test_windows_follow_the_curve_per_disc_and_keep_the_others():
     np.testing.assert_allclose(again.margins, margins, rtol=1e-12)
     np.testing.assert_array_equal(again.times[[0, 2]], older.times[[0, 2]])
     assert again.margins[1] == pytest.approx(older.margins[1])  # never below the old margin
+
+
+class _Falling:
+    """An objective that falls along the step everywhere: -x_0."""
+
+    def value(self, x: np.ndarray) -> float:
+        return -float(x[0])
+
+
+class _RowsUndefinedFar:
+    """One row, c = 1 - y_0, undefined (NaN) past y_0 = 0.75, as a limit row is where the
+    curve's hodograph vanishes."""
+
+    def value(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        row = np.array([1.0 - y[0]]) if y[0] <= 0.75 else np.array([np.nan])
+        return row, np.zeros((0, 2))
+
+
+def test_the_line_search_backtracks_from_undefined_rows():
+    """The full step lands where a row is NaN, while the objective is finite and falls: the
+    search must backtrack to a point whose rows are defined (half the step here), not accept
+    a NaN infeasibility that no filter comparison can refuse."""
+    y, s = np.zeros(1), np.array([2.0])
+    accepted = interior._filter_search(
+        _Falling(),  # type: ignore[arg-type]
+        _RowsUndefinedFar(),  # type: ignore[arg-type]
+        lambda v: v,
+        y,
+        s,
+        np.ones(1),
+        np.zeros(1),
+        1.0,
+        0.1,
+        0.0,
+        np.array([-1.0]),
+        np.array([1.0 - 2.0]),
+        [],
+    )
+    assert accepted is not None
+    trial_y, _, trial_c, _ = accepted
+    assert trial_y[0] == 0.5 and np.all(np.isfinite(trial_c))

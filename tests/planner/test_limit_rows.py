@@ -187,6 +187,8 @@ def test_solution_meets_the_kkt_conditions_of_the_casadi_nlp(name):
     residual = grad_f + jac_g.T @ solved.multipliers.constraints + solved.multipliers.bounds
     assert np.abs(residual).max() <= 1e-6 * max(1.0, np.abs(grad_f).max())
     assert np.abs(solved.multipliers.constraints * g).max() <= 1e-6
+    # g >= 0 rows: CasADi's multipliers of active lower bounds are <= 0, never of either sign.
+    assert solved.multipliers.constraints.max() <= 1e-9
     first = _rows(nlp).first_row
     assert np.any(solved.multipliers.constraints[first:] < -1e-5)  # a limit is active
 
