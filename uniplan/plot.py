@@ -1131,6 +1131,18 @@ def plot_plan_grid(
             Patch(facecolor=DISC_FACE, edgecolor=DISC_EDGE, label="obstacle"),
             Patch(fill=False, edgecolor=DISC_EDGE, linestyle="--", label="inflated"),
         ]
+        if any(_plan_view(plan).phases.turns for _, plan in pairs):
+            handles.append(
+                Line2D(
+                    [],
+                    [],
+                    marker="o",
+                    markerfacecolor="none",
+                    markeredgecolor=TURN,
+                    linestyle="none",
+                    label="turn in place",
+                )
+            )
         _figure_legend(fig, handles, "outside lower center", 8.0)
         fig.suptitle(
             "J: the plan's cost;  clr: its clearance from the inflated discs, m, certified "

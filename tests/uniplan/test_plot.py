@@ -233,6 +233,18 @@ def test_plot_plan_grid(planned, tmp_path):
     write(P.plot_plan_grid([]), tmp_path, "grid-empty")
 
 
+def test_the_grid_legend_names_turns_in_place_only_where_one_is_drawn(planned):
+    turn_around = {"start": {"x": 0, "y": 0, "theta": 0}, "goal": {"x": -2, "y": 1.5, "theta": 3}}
+    turning = plan(Problem.from_dict(turn_around))
+    assert turning.phases.turns
+
+    def labels(pairs: list) -> set[str]:
+        return {t.get_text() for t in P.plot_plan_grid(pairs).legends[0].get_texts()}
+
+    assert "turn in place" in labels([(PROBLEM, planned), (turn_around, turning.to_dict())])
+    assert "turn in place" not in labels([(PROBLEM, planned)])
+
+
 def test_import_planner_does_not_import_matplotlib():
     code = "import planner, sys; assert 'matplotlib' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
