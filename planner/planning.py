@@ -384,6 +384,11 @@ class _Routes:
             yield route
 
 
+def _routes_for(problem: Problem, fast_paths: bool) -> _Routes:
+    """The problem's routes, the turn at rest first where the fast paths solve its NLPs."""
+    return _Routes(problem, fast_paths and has_fast_path(shape_of(problem)))
+
+
 def _starting_points(
     problem: Problem, base: SolverShape, warm_start: Plan | None, routes: _Routes
 ) -> Iterator[Any]:
@@ -445,7 +450,7 @@ def plan_optimal(
             sub, warm_start=warm, cache=cache, fast_paths=fast_paths, deadline_s=remaining
         )
 
-    routes = _Routes(problem, fast_paths and has_fast_path(shape_of(problem)))
+    routes = _routes_for(problem, fast_paths)
     base = _plan_drives(
         problem,
         warm_start=warm_start,
@@ -479,7 +484,7 @@ def _plan_drives(
         budget.ends_at = budget.began + deadline_s
     chain = SolverChain(fast_paths, newton_first=not guess.turns_at_rest(problem))
     if routes is None:
-        routes = _Routes(problem, fast_paths and has_fast_path(base))
+        routes = _routes_for(problem, fast_paths)
     # Only a scene of many discs can have PIECES_FIRST of them near its route.
     in_pieces = len(problem.obstacles) >= pieces.PIECES_FIRST and pieces.wanted_first(
         problem, routes.first()

@@ -17,7 +17,8 @@ Where an end's heading points away from the route's first (or last) leg by more 
 :data:`TURN_FROM`, :func:`with_turns` minimises J over the start's turn a, then the goal's
 turn b, each by parabolic interpolation between no turn and a turn onto the leg, and keeps the
 cheaper of that plan and the plan without turns. Its status is ``optimal`` when the drive's
-NLP converged and the search ended inside its interval (a stationary turn angle).
+NLP converged and the search settled inside its interval (a stationary turn angle) at one
+end; a plan that turns at both ends is ``feasible``.
 """
 
 from __future__ import annotations
@@ -170,7 +171,7 @@ def with_turns(
     ----------
     problem : Problem
     planner : callable
-        Plans a drive: ``planner(problem, deadline_s)``.
+        Plans a drive: ``planner(problem, warm_start, deadline_s)``.
     base : Plan
         The plan of ``problem`` without turns.
     route : ndarray, shape (K, 2), optional
@@ -298,8 +299,9 @@ def _search_angle(
         vertex = _vertex((a, b, c), (fa, fb, fc))
         if vertex is None:
             break
-        if min(abs(vertex - angle) for angle in tried) < ANGLE_TOLERANCE:
-            settled = min(abs(vertex - angle) for angle in angles) < ANGLE_TOLERANCE
+        if min(abs(vertex - t) for t in tried) < ANGLE_TOLERANCE:
+            # Settled only next to an angle whose drive is an NLP optimum, not a failed one.
+            settled = min(abs(vertex - t) for t in angles) < ANGLE_TOLERANCE
             break
         if step == PARABOLIC_STEPS:
             break
