@@ -16,7 +16,10 @@ Parts 1 and 2 plan one drive (``options.turns`` ``none``): they are about the cu
 near rest. Part 3 is about turns in place (:mod:`planner.turns`): 99 obstacle-free goals 1-6 m
 from a start at rest, 30-180 degrees off its heading, with every end searched
 (``TURN_FROM`` 0), and the saving of the plan with turns over one drive against how far each
-end's heading points from its leg (the figures behind ``planner.turns.TURN_FROM``).
+end's heading points from its leg (the figures behind ``planner.turns.TURN_FROM``). Part 4
+plans part 1's 648 goals with turns in place and as one drive (statuses, how many turn, the
+saving, the warm median), and the turn-around with and without ``omega_max`` 1 (the figures
+the README and ``docs/how-it-works.md`` quote).
 """
 
 from __future__ import annotations
@@ -111,7 +114,39 @@ def main() -> int:
     _behind_a_start_at_rest()
     _turnaround_suites()
     _turns_in_place()
+    _turns_over_the_sweep()
     return 0
+
+
+def _turns_over_the_sweep() -> None:
+    """Part 4: part 1's goals with turns in place against one drive, and the turn-around."""
+    rows = []
+    for data in _sweep():
+        plan(Problem.from_dict(data))  # build what this shape needs
+        began = time.perf_counter()
+        turned = plan(Problem.from_dict(data))
+        ms = 1e3 * (time.perf_counter() - began)
+        one = plan(Problem.from_dict({**data, "options": {"turns": "none"}}))
+        rows.append((turned, one, ms))
+    safe = ("optimal", "feasible")
+    savings = [1 - t.cost / o.cost for t, o, _ in rows if t.status in safe and o.status in safe]
+    print(f"\n4. the {len(rows)} goals of part 1 with turns in place")
+    print("   statuses with turns:", dict(Counter(t.status for t, _, _ in rows)))
+    print("   statuses as one drive:", dict(Counter(o.status for _, o, _ in rows)))
+    print(
+        f"   turn in place: {sum('turns_in_place' in t.options for t, _, _ in rows)}; saving "
+        f"median {100 * statistics.median(savings):.2f}%, max {100 * max(savings):.2f}%, "
+        f"dearer: {sum(s < -1e-9 for s in savings)}; median ms "
+        f"{statistics.median(r[2] for r in rows):.1f}"
+    )
+    turn_around = {"start": {"x": 0.0, "y": 0.0}, "goal": {"x": -2.0, "y": 1.5, "theta": math.pi}}
+    for limits in ({}, {"omega_max": 1.0}):
+        made = plan(Problem.from_dict({**turn_around, "limits": limits}))
+        angle = math.degrees(made.options.get("turns_in_place", [0.0])[0])
+        print(
+            f"   turn-around {limits or 'without limits'}: {made.status}, cost {made.cost:.4f}, "
+            f"turns {angle:.0f} deg, {made.solver.solves} solves"
+        )
 
 
 def _turns_in_place() -> None:
