@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner import bezier
+from planner.derivatives import NlpDerivatives
 from planner.limit_rows import LimitPoint, LimitRows, limit_rows
 from planner.newton import BoundObjective, positive_definite_shift
 from planner.nlp import Multipliers, Nlp, SolveResult, SolverShape
@@ -173,21 +174,15 @@ class _Constraints:
         limit_rows_in_nlp = [] if limits is None else [limits.first_row + np.arange(limits.count)]
         self.nlp_rows = np.concatenate([discs.rows, *limit_rows_in_nlp]).astype(np.int64)
         self.shaped = count + self.limit_count  # rows that are not bounds
-        lo, hi = lbx[free.mask], ubx[free.mask]
-        self.lower = np.flatnonzero(np.isfinite(lo))
-        self.upper = np.flatnonzero(np.isfinite(hi))
-        # Bound rows: y_i - lo_i and hi_i - y_i, as sign * y[index] + constant.
-        self.bound_index = np.concatenate([self.lower, self.upper])
-        self.bound_sign = np.concatenate([np.ones(self.lower.size), -np.ones(self.upper.size)])
-        self.bound_constant = np.concatenate([-lo[self.lower], hi[self.upper]])
-        bounds = self.bound_index.size
-        self.rows = self.shaped + bounds
+        self.row_signs = np.ones(self.shaped)  # every row is g >= 0
+        self.has_limits = limits is not None
+        self.bounds = bounds = _BoundRows(lbx, ubx, free)
+        self.lower, self.upper = bounds.lower, bounds.upper
+        self.rows = self.shaped + bounds.count
         self.eye = np.eye(size)
         self.stacked = np.zeros((2 * count + self.rows, size))
         self.stacked[: 2 * count] = self.linear.reshape(2 * count, size)
-        self.stacked[2 * count + self.shaped + np.arange(bounds), self.bound_index] = (
-            self.bound_sign
-        )
+        self.stacked[2 * count + self.shaped :] = bounds.jacobian(size)
         self.linear_flat = self.stacked[: 2 * count]
         self.jac = self.stacked[2 * count :]  # a view: rows of dc/dy
 
@@ -195,7 +190,7 @@ class _Constraints:
         """c(y), and the disc samples' offsets from their centres, shape (J, 2)."""
         offsets = (self.offset + self.linear_flat @ y).reshape(-1, 2)
         disc = np.einsum("jd,jd->j", offsets, offsets) - self.radius2
-        bound = self.bound_sign * y[self.bound_index] + self.bound_constant
+        bound = self.bounds.values(y)
         if self.limits is None:
             return np.concatenate([disc, bound]), offsets
         limit = self.limits.values(self.free.full(y))
@@ -231,6 +226,118 @@ class _Constraints:
         return np.vstack([jac, self.limits.derivatives(x).jacobian])
 
 
+class _BoundRows:
+    """The finite bounds of the free variables as rows :math:`y_i - l_i \\ge 0` (the
+    lower bounds, in :attr:`lower`) and :math:`u_i - y_i \\ge 0` (the upper, :attr:`upper`),
+    each as ``sign * y[index] + constant``."""
+
+    def __init__(self, lbx: FloatArray, ubx: FloatArray, free: _FreeVariables) -> None:
+        lo, hi = lbx[free.mask], ubx[free.mask]
+        self.lower = np.flatnonzero(np.isfinite(lo))
+        self.upper = np.flatnonzero(np.isfinite(hi))
+        self.index = np.concatenate([self.lower, self.upper])
+        self.sign = np.concatenate([np.ones(self.lower.size), -np.ones(self.upper.size)])
+        self.constant = np.concatenate([-lo[self.lower], hi[self.upper]])
+        self.count = self.index.size
+
+    def values(self, y: FloatArray) -> FloatArray:
+        return self.sign * y[self.index] + self.constant
+
+    def jacobian(self, size: int) -> FloatArray:
+        """The rows' constant Jacobian, shape (count, size)."""
+        jac = np.zeros((self.count, size))
+        jac[np.arange(self.count), self.index] = self.sign
+        return jac
+
+
+class _FunctionObjective:
+    """f from the CasADi build's functions (:class:`planner.derivatives.NlpDerivatives`).
+
+    Its Hessian comes with the rows' (:meth:`_FunctionRows.system`, one evaluation of the
+    Lagrangian's), so :meth:`derivatives` gives a zero matrix in its place.
+    """
+
+    def __init__(self, derivatives: NlpDerivatives) -> None:
+        self._derivatives = derivatives
+        self._zero = np.zeros((derivatives.size, derivatives.size))
+
+    def value(self, x: FloatArray) -> float:
+        value = self._derivatives.objective(x)
+        return value if math.isfinite(value) else math.inf
+
+    def derivatives(self, x: FloatArray) -> tuple[float, FloatArray, FloatArray]:
+        value, grad = self._derivatives.gradient(x)
+        return value, grad, self._zero
+
+
+class _FunctionRows:
+    """c(y) >= 0 from the CasADi build's rows g: each finite bound of a row of g is a row
+    here, :math:`g_r - l_r` or :math:`u_r - g_r` (sign +1 or -1), rows free on both sides
+    are left out; then the finite bounds of the free variables.
+
+    :meth:`system` evaluates the Hessian of the Lagrangian, the objective's included, at
+    the point of the last :meth:`jacobian`.
+    """
+
+    def __init__(self, nlp: Nlp, derivatives: NlpDerivatives, free: _FreeVariables) -> None:
+        count = nlp.constraint_count
+        lbg = np.zeros(count) if nlp.lbg is None else nlp.lbg
+        ubg = np.full(count, np.inf) if nlp.ubg is None else nlp.ubg
+        # A row with equal bounds (a fixed final time of pieces) has no interior: the
+        # caller leaves such NLPs to Ipopt (status ``equality``).
+        self.equalities = bool(np.any(lbg == ubg))
+        lower, upper = np.flatnonzero(np.isfinite(lbg)), np.flatnonzero(np.isfinite(ubg))
+        self.nlp_rows = np.concatenate([lower, upper])
+        self.row_signs = np.concatenate([np.ones(lower.size), -np.ones(upper.size)])
+        self.row_bounds = np.concatenate([lbg[lower], ubg[upper]])
+        self.shaped = self.nlp_rows.size
+        self.has_limits = any(nlp.shape.limits)
+        self.derivatives, self.free = derivatives, free
+        self.bounds = bounds = _BoundRows(nlp.lbx, nlp.ubx, free)
+        self.lower, self.upper = bounds.lower, bounds.upper
+        self.rows = self.shaped + bounds.count
+        size = free.index.size
+        self.eye = np.eye(size)
+        self.jac = np.zeros((self.rows, size))
+        self.jac[self.shaped :] = bounds.jacobian(size)
+        self._at: FloatArray | None = None  # where the Jacobian was last evaluated
+
+    def _signed(self, g: FloatArray) -> FloatArray:
+        return self.row_signs * (g[self.nlp_rows] - self.row_bounds)
+
+    def value(self, y: FloatArray) -> tuple[FloatArray, None]:
+        g = self.derivatives.rows(self.free.full(y))
+        return np.concatenate([self._signed(g), self.bounds.values(y)]), None
+
+    def jacobian(self, y: FloatArray, _: None) -> FloatArray:
+        """dc/dy at y (the array is overwritten by the next call)."""
+        self._at = self.free.full(y).copy()
+        _, jac = self.derivatives.jacobian(self._at)
+        self.jac[: self.shaped] = self.row_signs[:, None] * jac[self.nlp_rows][:, self.free.index]
+        return self.jac
+
+    def system(self, lam: FloatArray, sigma: FloatArray) -> FloatArray:
+        """:math:`J^T \\Sigma J + \\nabla^2 f - \\sum_i \\lambda_i \\nabla^2 c_i` at the
+        last Jacobian's point: with :math:`c_i = \\pm (g_r - b)`, CasADi's multiplier of row
+        r is :math:`-\\sum_i \\pm \\lambda_i`."""
+        assert self._at is not None
+        lam_g = np.zeros(self.derivatives.constraint_count)
+        np.add.at(lam_g, self.nlp_rows, -self.row_signs * lam[: self.shaped])
+        hess = self.derivatives.lagrangian_hessian(self._at, lam_g)[self.free.block]
+        return hess + (self.jac.T * sigma) @ self.jac
+
+    def full_jacobian(self, x: FloatArray) -> FloatArray:
+        """dc/dx of the rows that are not bounds, in every variable: (shaped, size)."""
+        _, jac = self.derivatives.jacobian(x)
+        return self.row_signs[:, None] * jac[self.nlp_rows]
+
+
+#: The two encodings the iteration runs on: the numpy one of one curve, or the CasADi
+#: build's functions.
+_Objective = BoundObjective | _FunctionObjective
+_Rows = _Constraints | _FunctionRows
+
+
 def solve(
     nlp: Nlp,
     x0: FloatArray,
@@ -243,7 +350,8 @@ def solve(
     Parameters
     ----------
     nlp : Nlp
-        A shape with fast paths (:func:`planner.nlp.has_fast_path`).
+        A shape with the numpy encoding (:func:`planner.nlp.has_fast_path`), or one whose
+        build carries its derivatives (:attr:`planner.optimal.CompiledSolver.derivatives`).
     x0 : ndarray, shape (size,)
         Start (T_f in s, mu in m). Variables with equal bounds stay fixed. ``x0`` need not
         be feasible.
@@ -259,23 +367,32 @@ def solve(
     SolveResult
         Status :data:`planner.result.INTERIOR_CONVERGED` when the scaled KKT error is below
         :data:`TOLERANCE`; otherwise ``iterations``, ``non_finite``, ``factor``,
-        ``line_search``, or ``rows`` (no constraint rows at all: nothing for the barrier
-        method to do).
+        ``line_search``, ``rows`` (no constraint rows at all: nothing for the barrier
+        method to do), or ``equality`` (a row with equal bounds, which has no interior).
     """
-    objective = nlp.objective
-    discs = disc_rows(nlp.shape, nlp.params, objective)
-    limits = nlp_limit_rows(nlp, objective, discs)
     x = np.clip(np.array(x0, dtype=float), nlp.lbx, nlp.ubx)
     free = _FreeVariables(x, nlp.lbx < nlp.ubx)
-    cons = _Constraints(discs, limits, x, free, nlp.lbx, nlp.ubx)
+    objective: _Objective
+    cons: _Rows
+    if nlp.compiled.newton is not None:  # the numpy encoding (one curve)
+        objective = nlp.objective
+        discs = disc_rows(nlp.shape, nlp.params, objective)
+        cons = _Constraints(discs, nlp_limit_rows(nlp, objective, discs), x, free, nlp.lbx, nlp.ubx)
+    else:  # the CasADi build's own derivatives (pieces)
+        derivatives = nlp.compiled.derivatives
+        if derivatives is None:
+            raise ValueError("this shape has neither a numpy encoding nor derivatives")
+        derivatives.bind(nlp.params)
+        objective = _FunctionObjective(derivatives)
+        cons = _FunctionRows(nlp, derivatives, free)
+        if cons.equalities:
+            return _not_started(x, "equality")
     if cons.rows == 0:  # nothing for a barrier to do: Newton's problem
-        return SolveResult(
-            x, math.inf, Multipliers(np.zeros_like(x), np.zeros(0)), 0, "rows", False
-        )
+        return _not_started(x, "rows")
     state = _start(cons, free.of(x), None if warm is None else warm.constraints, nlp)
     reason, iteration = "iterations", 0
     if max_iterations is None:
-        max_iterations = MAX_ITERATIONS if limits is None else MAX_ITERATIONS_LIMITS
+        max_iterations = MAX_ITERATIONS_LIMITS if cons.has_limits else MAX_ITERATIONS
     for iteration in range(max_iterations + 1):
         reason = _iterate(objective, cons, free, state, last=iteration == max_iterations)
         if reason:
@@ -285,6 +402,10 @@ def solve(
     multipliers = _multipliers(state, cons, nlp.constraint_count, x_out, converged)
     status = INTERIOR_CONVERGED if converged else reason
     return SolveResult(x_out, float(state.value), multipliers, iteration, status, converged)
+
+
+def _not_started(x: FloatArray, reason: str) -> SolveResult:
+    return SolveResult(x, math.inf, Multipliers(np.zeros_like(x), np.zeros(0)), 0, reason, False)
 
 
 class _FreeVariables:
@@ -331,25 +452,26 @@ class _State:
     filter_: list[tuple[float, float]] = field(default_factory=list)
 
 
-def _start(cons: _Constraints, y: FloatArray, lam_g0: FloatArray | None, nlp: Nlp) -> _State:
+def _start(cons: _Rows, y: FloatArray, lam_g0: FloatArray | None, nlp: Nlp) -> _State:
     """Slacks at c pushed 1% inside (Ipopt's bound_push), multipliers on the central path;
     a warm start keeps the given disc and limit multipliers where they are larger."""
     c, offsets = cons.value(y)
     jac = cons.jacobian(y, offsets)
     warm = lam_g0 is not None and cons.shaped > 0 and lam_g0.size == nlp.constraint_count
     mu = MU_WARM if warm else (MU_INIT if cons.shaped else MU_INIT_BOUNDS_ONLY)
-    if warm and cons.limits is not None:
+    if warm and cons.has_limits:
         mu = MU_WARM_LIMITS
     s = np.maximum(c, 1e-2 * np.maximum(1.0, np.abs(c)))
     lam = mu / s
     if warm:
         assert lam_g0 is not None
-        lam[: cons.shaped] = np.maximum(-lam_g0[cons.nlp_rows], lam[: cons.shaped])
+        given = -cons.row_signs * lam_g0[cons.nlp_rows]
+        lam[: cons.shaped] = np.maximum(given, lam[: cons.shaped])
     return _State(y, s, lam, mu, c, jac)
 
 
 def _iterate(
-    objective: BoundObjective, cons: _Constraints, free: _FreeVariables, st: _State, last: bool
+    objective: _Objective, cons: _Rows, free: _FreeVariables, st: _State, last: bool
 ) -> str:
     """One interior-point iteration on ``st`` in place; the reason to stop, or ''."""
     st.value, st.grad_full, hess = objective.derivatives(free.full(st.y))
@@ -381,8 +503,8 @@ def _iterate(
 
 
 def _step(
-    objective: BoundObjective,
-    cons: _Constraints,
+    objective: _Objective,
+    cons: _Rows,
     free: _FreeVariables,
     st: _State,
     grad: FloatArray,
@@ -430,12 +552,12 @@ def _step(
 
 
 def _multipliers(
-    st: _State, cons: _Constraints, constraint_count: int, x_out: FloatArray, converged: bool
+    st: _State, cons: _Rows, constraint_count: int, x_out: FloatArray, converged: bool
 ) -> Multipliers:
     """The rows' and bounds' multipliers in CasADi's convention, on the NLP's rows."""
     lam, free = st.lam, cons.free
     lam_g = np.zeros(constraint_count)
-    lam_g[cons.nlp_rows] = -lam[: cons.shaped]
+    np.add.at(lam_g, cons.nlp_rows, -cons.row_signs * lam[: cons.shaped])
     lam_x = np.zeros_like(x_out)
     bounds = lam[cons.shaped :]
     lam_x[free.index[cons.lower]] -= bounds[: cons.lower.size]
@@ -451,8 +573,8 @@ def _multipliers(
 
 
 def _filter_search(
-    objective: BoundObjective,
-    cons: _Constraints,
+    objective: _Objective,
+    cons: _Rows,
     full: Callable[[FloatArray], FloatArray],
     y: FloatArray,
     s: FloatArray,

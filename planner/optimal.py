@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner import bezier, quadrature
+from planner.derivatives import NlpDerivatives
 from planner.newton import NewtonObjective, newton_objective
 from planner.nlp import (
     EDGE_TIMES,
@@ -105,6 +106,9 @@ class CompiledSolver:
     #: :mod:`planner.interior` with discs), present when the NLP's only constraints are
     #: the discs' clearances.
     newton: NewtonObjective | None = None
+    #: The build's own derivatives for :mod:`planner.interior` where there is no numpy
+    #: model (plans of pieces).
+    derivatives: NlpDerivatives | None = None
 
 
 #: CasADi's symbolic core is not thread-safe: two threads building at once crash the process.
@@ -182,7 +186,11 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
     options = {**IPOPT_OPTIONS, **(WARM_OPTIONS if shape.warm else {})}
     solver = ca.nlpsol("pieces", "ipopt", {"x": x, "p": p, "f": objective, "g": g}, options)
     points_fn = ca.Function("points", [x, p], [ca.vertcat(*stacked)])
-    return CompiledSolver(shape, solver, points_fn, int(g.shape[0]), time.perf_counter() - began)
+    rows = int(g.shape[0])
+    derivatives = NlpDerivatives(solver, x.shape[0], p.shape[0], rows)
+    return CompiledSolver(
+        shape, solver, points_fn, rows, time.perf_counter() - began, derivatives=derivatives
+    )
 
 
 class _Hodograph:

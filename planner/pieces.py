@@ -39,7 +39,7 @@ from planner.nlp import (
     piece_points,
     slots_for,
 )
-from planner.optimal import SolverCache, solve
+from planner.optimal import SolverCache
 from planner.phases import Drive, Phases
 from planner.problem import Problem
 from planner.result import (
@@ -54,7 +54,7 @@ from planner.result import (
 from planner.windows import DiscWindows, disc_windows
 
 if TYPE_CHECKING:
-    from planner.planning import Budget
+    from planner.planning import Budget, SolverChain
 
 FloatArray = NDArray[np.float64]
 
@@ -323,14 +323,23 @@ class _Line:
 
 
 def plan_pieces(
-    problem: Problem, route: FloatArray, cache: SolverCache, budget: Budget
+    problem: Problem,
+    route: FloatArray,
+    cache: SolverCache,
+    budget: Budget,
+    chain: SolverChain | None = None,
 ) -> Plan | None:
     """The best plan of pieces along ``route`` (K, 2) within the budget (see the module
-    docstring); None if the budget allows no solve."""
+    docstring); None if the budget allows no solve. ``chain`` solves each NLP (the
+    interior point, then Ipopt, by default)."""
+    if chain is None:
+        from planner.planning import SolverChain  # planning imports this module
+
+        chain = SolverChain()
     line = start_line(problem, route)
     best: Plan | None = None
     while budget.allows_solve() and line.refinements <= MAX_REFINEMENTS:
-        solved, params = _solve(problem, line, cache, budget)
+        solved, params = _solve(problem, line, cache, budget, chain)
         plan, points = judge(problem, solved, params, budget, line)
         if best is None or _rank(plan) < _rank(best):
             best = plan
@@ -365,7 +374,7 @@ def start_line(problem: Problem, route: FloatArray) -> _Line:
 
 
 def _solve(
-    problem: Problem, line: _Line, cache: SolverCache, budget: Budget
+    problem: Problem, line: _Line, cache: SolverCache, budget: Budget, chain: SolverChain
 ) -> tuple[SolveResult, FloatArray]:
     params = parameters(problem, line.shape, line)
     lbx, ubx = bounds(problem, line.shape, line.route, line.guess_durations)
@@ -376,7 +385,7 @@ def _solve(
             budget.build_ms += 1e3 * compiled.build_time
         lbg, ubg = _row_bounds(problem, shape, line.slots, compiled.constraint_count)
         nlp = Nlp(compiled, params, lbx, ubx, lbg, ubg)
-        solved = solve(nlp, np.clip(line.x, lbx, ubx), line.warm)
+        solved = chain.solve(nlp, np.clip(line.x, lbx, ubx), line.warm)
     budget.charge(solved)
     return solved, params
 

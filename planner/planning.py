@@ -320,7 +320,8 @@ class Budget:
 @dataclass(frozen=True)
 class SolverChain:
     """Which solvers try an NLP, in order: Newton (no discs or limits), the interior-point method,
-    then Ipopt on whatever they leave.
+    then Ipopt on whatever they leave. Plans of pieces have no Newton: the interior point
+    solves them with the CasADi build's derivatives (:mod:`planner.derivatives`).
 
     Attributes
     ----------
@@ -339,8 +340,10 @@ class SolverChain:
         """The first converged solve of the chain, or Ipopt's; its ``iterations`` count
         those of the solvers that did not converge before it."""
         spent = 0
-        if self.fast_paths and nlp.compiled.newton is not None:
-            if nlp.shape.slots == 0 and not any(nlp.shape.limits) and self.newton_first:
+        numpy_model = nlp.compiled.newton is not None
+        if self.fast_paths and (numpy_model or nlp.compiled.derivatives is not None):
+            unconstrained = nlp.shape.slots == 0 and not any(nlp.shape.limits)
+            if numpy_model and unconstrained and self.newton_first:
                 solved = newton.solve(nlp, x0)
                 if solved.converged:
                     return solved
@@ -489,7 +492,7 @@ def _plan_drives(
     in_pieces = len(problem.obstacles) >= pieces.PIECES_FIRST and pieces.wanted_first(
         problem, routes.first()
     )
-    best = _in_pieces(problem, routes.first(), None, budget, cache) if in_pieces else None
+    best = _in_pieces(problem, routes.first(), None, budget, cache, chain) if in_pieces else None
     for guess_index, start in enumerate(_starting_points(problem, base, warm_start, routes)):
         if (best is not None and best.status == "optimal") or not budget.allows_solve():
             break
@@ -498,7 +501,7 @@ def _plan_drives(
     assert best is not None and best.solver is not None
     if best.status not in ("optimal", "feasible") and not in_pieces and problem.obstacles:
         single = best
-        best = _in_pieces(problem, routes.first(), best, budget, cache)
+        best = _in_pieces(problem, routes.first(), best, budget, cache, chain)
         best = _cheaper_slowed(problem, single, best)
     assert best is not None
     if best.status not in ("optimal", "feasible"):
@@ -522,6 +525,7 @@ def _in_pieces(
     best: Plan | None,
     budget: Budget,
     cache: SolverCache,
+    chain: SolverChain,
 ) -> Plan | None:
     """The better of ``best`` and a plan of pieces along the shortest ``route``
     (:mod:`planner.pieces`), with ``max_attempts`` more solves in the budget; ``best``
@@ -529,7 +533,7 @@ def _in_pieces(
     if route is None:
         return best
     budget.max_solves += problem.options.max_attempts
-    made = pieces.plan_pieces(problem, route, cache, budget)
+    made = pieces.plan_pieces(problem, route, cache, budget, chain)
     if made is None:
         return best
     if best is None or _RANK[made.status] < _RANK[best.status]:

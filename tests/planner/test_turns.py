@@ -176,17 +176,20 @@ def test_turns_at_both_ends_are_safe_but_not_claimed_optimal() -> None:
 
 
 def test_each_drive_is_planned_cold_so_a_loop_is_not_carried_over() -> None:
-    """The goal 1 cm ahead, to be reached facing back: one drive loops round (3.16); the
-    plan drives the centimetre and turns in place, as a cold start of that drive finds."""
+    """The goal 1 cm ahead, to be reached facing back: one drive loops round; the plan
+    drives the centimetre and turns in place, as a cold start of that drive finds, within
+    0.5% of that path's least cost (``2 |dtheta| sqrt(w_omega w_T)`` for the turn and
+    ``2 L sqrt(w_T)`` for the straight centimetre, as in
+    :func:`benchmarks.ompl_peer.cost_lower_bound`)."""
     problem = Problem.from_dict(
         {"start": {"x": 0, "y": 0, "theta": 0}, "goal": {"x": 0.01, "y": 0, "theta": 3.0}}
     )
     made = plan(problem)
     assert isinstance(made.phases.items[-1], Turn)
-    assert made.cost < 0.65 * _without_turns(problem).cost
+    assert made.cost < 0.9 * _without_turns(problem).cost
     w = problem.weights
-    turn = made.phases.items[-1]
-    assert made.cost > 2 * abs(turn.theta[-1] - turn.theta[0]) * math.sqrt(w.omega * w.time)
+    bound = 2 * 3.0 * math.sqrt(w.omega * w.time) + 2 * 0.01 * math.sqrt(w.time)
+    assert made.cost == pytest.approx(bound, rel=5e-3)
 
 
 def test_a_deadline_cuts_the_search_and_says_so() -> None:

@@ -1,0 +1,129 @@
+"""The CasADi build's derivatives as numpy arrays (planner.derivatives), and the interior
+point on the NLPs that use them (plans of pieces)."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from benchmarks.scenes import long_field
+from planner import Problem, guess, interior, optimal, pieces
+from planner.nlp import Nlp
+from planner.planning import SolverChain
+from planner.result import INTERIOR_CONVERGED
+
+
+@functools.cache
+def _pieces_nlp(length: float = 20.0, discs: int = 20, seed: int = 1) -> tuple[Nlp, np.ndarray]:
+    """The first NLP of a plan of pieces on a long field as the planner poses it, and its
+    start."""
+    problem = Problem.from_dict(long_field(length, discs, seed))
+    route = next(guess.iter_routes(problem))
+    line = pieces.start_line(problem, route)
+    compiled = optimal.build(line.shape)
+    params = pieces.parameters(problem, line.shape, line)
+    lbx, ubx = pieces.bounds(problem, line.shape, line.route, line.guess_durations)
+    lbg, ubg = pieces._row_bounds(problem, line.shape, line.slots, compiled.constraint_count)
+    return Nlp(compiled, params, lbx, ubx, lbg, ubg), np.clip(line.x, lbx, ubx)
+
+
+def _symbolic(nlp: Nlp) -> tuple[ca.Function, int]:
+    """f, g, their derivatives and the Lagrangian's Hessian, built here from the solver's
+    own expressions with CasADi's jacobian and hessian: an independent path to the same
+    numbers."""
+    solver = nlp.compiled.solver
+    size, rows = nlp.lbx.size, nlp.constraint_count
+    x = ca.SX.sym("x", size)
+    p = ca.SX.sym("p", nlp.params.size)
+    lam = ca.SX.sym("lam", rows)
+    f = solver.get_function("nlp_f")(x, p)
+    g = solver.get_function("nlp_g")(x, p)
+    hess, _ = ca.hessian(f + ca.dot(lam, g), x)
+    outputs = [f, ca.gradient(f, x), g, ca.jacobian(g, x), hess]
+    return ca.Function("reference", [x, p, lam], [ca.densify(o) for o in outputs]), rows
+
+
+def test_derivatives_are_casadis_own_on_random_points() -> None:
+    nlp, x0 = _pieces_nlp()
+    derivatives = nlp.compiled.derivatives
+    assert derivatives is not None
+    derivatives.bind(nlp.params)
+    reference, rows = _symbolic(nlp)
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        x = x0 + 0.05 * rng.normal(size=x0.size) * np.maximum(1.0, np.abs(x0))
+        lam = rng.normal(size=rows)
+        f, grad, g, jac, hess = (np.asarray(v, dtype=float) for v in reference(x, nlp.params, lam))
+        assert derivatives.objective(x) == pytest.approx(f.item(), rel=1e-12)
+        value, gradient = derivatives.gradient(x)
+        assert value == pytest.approx(f.item(), rel=1e-12)
+        np.testing.assert_allclose(gradient, grad.ravel(), rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(derivatives.rows(x), g.ravel(), rtol=1e-12, atol=1e-12)
+        values, jacobian = derivatives.jacobian(x)
+        np.testing.assert_allclose(values, g.ravel(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(jacobian, jac, rtol=1e-10, atol=1e-10)
+        lagrangian = derivatives.lagrangian_hessian(x, lam)
+        np.testing.assert_allclose(lagrangian, lagrangian.T, atol=0.0)
+        np.testing.assert_allclose(lagrangian, hess, rtol=1e-9, atol=1e-9 * np.abs(hess).max())
+
+
+def test_interior_point_on_pieces_meets_kkt_and_matches_ipopt() -> None:
+    """From the same start the numpy interior point and Ipopt end at the same optimum of
+    this pieces' NLP (on others they can end in neighbouring local optima, 0.1-0.4% apart);
+    at the interior point's, every row holds and the Lagrangian's gradient vanishes with
+    multipliers of the right sign and complementary to their rows."""
+    nlp, x0 = _pieces_nlp(seed=0)
+    ours = interior.solve(nlp, x0)
+    assert ours.status == INTERIOR_CONVERGED and ours.converged
+    ipopt = optimal.solve(nlp, x0)
+    assert ipopt.converged
+    assert ours.f == pytest.approx(ipopt.f, rel=1e-7)
+    np.testing.assert_allclose(ours.x, ipopt.x, rtol=1e-4, atol=1e-4)
+    derivatives = nlp.compiled.derivatives
+    assert derivatives is not None
+    derivatives.bind(nlp.params)
+    g, jac = derivatives.jacobian(ours.x)
+    assert nlp.lbg is not None and nlp.ubg is not None
+    assert np.all(g >= nlp.lbg - 1e-8) and np.all(g <= nlp.ubg + 1e-8)
+    assert np.all(ours.x >= nlp.lbx - 1e-10) and np.all(ours.x <= nlp.ubx + 1e-10)
+    _, grad = derivatives.gradient(ours.x)
+    lam_g, lam_x = ours.multipliers.constraints, ours.multipliers.bounds
+    # CasADi's sign: grad f + J^T lam_g + lam_x = 0, lam_g <= 0 on a row at its lower bound.
+    residual = grad + jac.T @ lam_g + lam_x
+    assert np.abs(residual).max() < 1e-6 * max(1.0, np.abs(grad).max())
+    free_rows = ~np.isfinite(nlp.lbg) & ~np.isfinite(nlp.ubg)
+    assert np.all(lam_g[free_rows] == 0.0)
+    lower_only = np.isfinite(nlp.lbg) & ~np.isfinite(nlp.ubg)
+    assert np.all(lam_g[lower_only] <= 1e-12)
+    slack = g[lower_only] - nlp.lbg[lower_only]
+    assert np.abs(slack * lam_g[lower_only]).max() < 1e-6
+
+
+def test_warm_start_from_its_own_optimum_converges_at_once() -> None:
+    """Its multipliers, passed back with a warm shape (Ipopt's sign), restart the barrier
+    small: a few iterations to the same optimum."""
+    nlp, x0 = _pieces_nlp()
+    cold = interior.solve(nlp, x0)
+    warm = interior.solve(nlp, cold.x, cold.multipliers)
+    assert warm.converged and warm.f == pytest.approx(cold.f, rel=1e-9)
+    assert warm.iterations < cold.iterations / 2
+
+
+def test_equality_rows_are_left_to_ipopt() -> None:
+    """A fixed final time makes T_f = sum T_k an equality row, which has no interior: the
+    interior point does not start, and the planner's chain hands the NLP to Ipopt."""
+    nlp, x0 = _pieces_nlp()
+    assert nlp.lbg is not None and nlp.ubg is not None
+    lbg, ubg = nlp.lbg.copy(), nlp.ubg.copy()
+    lbg[-1] = ubg[-1] = 1.2 * x0[: nlp.shape.pieces].sum()  # the last row is T_f
+    pinned = replace(nlp, lbg=lbg, ubg=ubg)
+    solved = interior.solve(pinned, x0)
+    assert (solved.status, solved.iterations, solved.converged) == ("equality", 0, False)
+    chained = SolverChain().solve(pinned, x0, None)
+    assert chained.converged and chained.status == "Solve_Succeeded"
+    total = chained.x[: nlp.shape.pieces].sum()
+    assert total == pytest.approx(lbg[-1], rel=1e-8)
