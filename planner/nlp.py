@@ -396,13 +396,16 @@ def control_points(shape: SolverShape, decision: Any, p: Any) -> list[Any]:
 def piece_points(shape: SolverShape, decision: Any, p: Any) -> list[list[Any]]:
     """Control points of every piece (:class:`PieceLayout`): K lists of n + 1 2-vectors.
 
-    Works on numpy arrays and on CasADi symbols alike. The plan's ends are built in as in
-    :func:`control_points`, each in its end piece's own duration.
+    Works on numpy arrays and on CasADi symbols alike; a numpy ``decision`` may also hold one
+    decision vector per column, as in :func:`control_points`. The plan's ends are built in
+    as in :func:`control_points`, each in its end piece's own duration.
     """
     layout, params = shape.piecewise, shape.parameters
     n = shape.degree
     start, goal = params.get(p, "start"), params.get(p, "goal")
     e_start, e_goal = params.get(p, "e_start"), params.get(p, "e_goal")
+    if isinstance(decision, np.ndarray) and decision.ndim == 2:  # one x per column
+        start, goal, e_start, e_goal = (v[:, None] for v in (start, goal, e_start, e_goal))
     pieces: list[list[Any]] = []
     for k in layout.durations:
         duration = decision[k]

@@ -66,6 +66,8 @@ PIECE_COUNTS: tuple[int, ...] = (2, 3, 4, 5, 6, 8, 10, 12, 16)
 DISCS_PER_PIECE = 3
 #: Discs near the route from which pieces are tried before one curve.
 PIECES_FIRST = 10
+#: Discs near the route from which pieces are tried right after the curve's fast paths.
+PIECES_EARLY = 7
 #: Samples per disc and piece, limit samples and Gauss intervals per piece.
 PIECE_DISC_SAMPLES, PIECE_LIMIT_SAMPLES, PIECE_QUADRATURE = 8, 12, 8
 #: A piece is given the discs within twice their radius or this share of its length.
@@ -127,11 +129,22 @@ def piece_count(problem: Problem, route: FloatArray) -> int:
     return next((k for k in PIECE_COUNTS if k >= wanted), PIECE_COUNTS[-1])
 
 
-def wanted_first(problem: Problem, route: FloatArray | None) -> bool:
-    """Whether the route passes so many discs (:data:`PIECES_FIRST`) that pieces are tried
-    before one curve: a degree-11 curve rarely bends round more (docs/tuning.md). False
-    where there is no route."""
-    return route is not None and near_discs(problem, route) >= PIECES_FIRST
+def order(problem: Problem, route: FloatArray | None) -> str:
+    """When pieces are tried, from the discs the route passes (:func:`near_discs`):
+
+    - ``pieces_first`` from :data:`PIECES_FIRST` discs: a degree-11 curve rarely bends round
+      more (docs/tuning.md);
+    - ``quick_curve_first`` from :data:`PIECES_EARLY`: one curve from the route with the fast
+      paths only, then pieces, and only then the curve's other guesses and Ipopt, whose
+      solves there run to their iteration cap;
+    - ``curve_first`` otherwise, and where there is no route: pieces only if no curve is safe.
+    """
+    if route is None or len(problem.obstacles) < PIECES_EARLY:
+        return "curve_first"
+    near = near_discs(problem, route)
+    if near >= PIECES_FIRST:
+        return "pieces_first"
+    return "quick_curve_first" if near >= PIECES_EARLY else "curve_first"
 
 
 def _discs(problem: Problem) -> tuple[FloatArray, FloatArray]:
@@ -180,13 +193,12 @@ def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: flo
     p = problem_vector(problem)
     base = np.zeros(layout.size)
     base[list(layout.durations)] = final_time / shape.pieces
-    columns = [_curves(shape, base, p, basis)]
-    for k in range(shape.pieces, layout.size):
-        unit = base.copy()
-        unit[k] = 1.0
-        columns.append(_curves(shape, unit, p, basis) - columns[0])
-    offset = columns[0]
-    matrix = np.stack(columns[1:], axis=-1).reshape(-1, layout.size - shape.pieces)
+    # The curves at base and at base plus each unit vector past the durations, in one go.
+    steps = np.tile(base[:, None], (1, 1 + layout.size - shape.pieces))
+    steps[shape.pieces :, 1:] += np.eye(layout.size - shape.pieces)
+    curves = _curves(shape, steps, p, basis)  # (K, samples, 2, columns)
+    offset = curves[..., 0]
+    matrix = (curves[..., 1:] - offset[..., None]).reshape(-1, layout.size - shape.pieces)
     x = base.copy()
     x[shape.pieces :], *_ = np.linalg.lstsq(matrix, (target - offset).ravel(), rcond=None)
     for k in layout.mu:
@@ -195,9 +207,12 @@ def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: flo
 
 
 def _curves(shape: SolverShape, x: FloatArray, p: FloatArray, basis: FloatArray) -> FloatArray:
-    """Every piece sampled on the fit grid, shape (K, samples, 2)."""
+    """Every piece sampled on the fit grid for each column of ``x`` (size, columns): shape
+    (K, samples, 2, columns)."""
     pieces = piece_points(shape, x, p)
-    return np.stack([basis @ np.stack(np.broadcast_arrays(*pts)) for pts in pieces])
+    return np.stack(
+        [np.einsum("sn,ndc->sdc", basis, np.stack(np.broadcast_arrays(*pts))) for pts in pieces]
+    )
 
 
 def mu_floor(problem: Problem, shape: SolverShape, route: FloatArray) -> float:

@@ -317,6 +317,10 @@ class Budget:
         self.iterations += solved.iterations
 
 
+#: The status of a solve the fast paths did not finish where Ipopt was not to be tried.
+FAST_PATHS_ONLY = "Fast_Paths_Only"
+
+
 @dataclass(frozen=True)
 class SolverChain:
     """Which solvers try an NLP, in order: Newton (no discs or limits), the interior-point method,
@@ -335,13 +339,22 @@ class SolverChain:
 
     fast_paths: bool = True
     newton_first: bool = True
+    #: Whether Ipopt takes what the fast paths leave; without it such a solve ends
+    #: unconverged (status ``fast_paths_only``), for a quick look before another plan.
+    ipopt: bool = True
 
     def solve(self, nlp: Nlp, x0: FloatArray, warm: Multipliers | None) -> SolveResult:
         """The first converged solve of the chain, or Ipopt's; its ``iterations`` count
         those of the solvers that did not converge before it."""
         spent = 0
+        solved = SolveResult(
+            x0, math.nan, Multipliers(np.zeros_like(x0), np.zeros(0)), 0, FAST_PATHS_ONLY, False
+        )
         numpy_model = nlp.compiled.newton is not None
-        if self.fast_paths and (numpy_model or nlp.compiled.derivatives is not None):
+        # Pieces with limits stay with Ipopt: from the pieces' guess, far from meeting the
+        # limits, the interior point's line search stalls without a restoration phase.
+        by_derivatives = nlp.compiled.derivatives is not None and not any(nlp.shape.limits)
+        if self.fast_paths and (numpy_model or by_derivatives):
             unconstrained = nlp.shape.slots == 0 and not any(nlp.shape.limits)
             if numpy_model and unconstrained and self.newton_first:
                 solved = newton.solve(nlp, x0)
@@ -352,6 +365,8 @@ class SolverChain:
             if solved.converged:
                 return replace(solved, iterations=spent + solved.iterations)
             spent += solved.iterations
+        if not self.ipopt:
+            return replace(solved, status=FAST_PATHS_ONLY, iterations=spent)
         solved = optimal.solve(nlp, x0, warm)
         return replace(solved, iterations=spent + solved.iterations)
 
@@ -488,11 +503,18 @@ def _plan_drives(
     chain = SolverChain(fast_paths, newton_first=not guess.turns_at_rest(problem))
     if routes is None:
         routes = _routes_for(problem, fast_paths)
-    # Only a scene of many discs can have PIECES_FIRST of them near its route.
-    in_pieces = len(problem.obstacles) >= pieces.PIECES_FIRST and pieces.wanted_first(
-        problem, routes.first()
-    )
-    best = _in_pieces(problem, routes.first(), None, budget, cache, chain) if in_pieces else None
+    order = pieces.order(problem, routes.first())
+    in_pieces = order != "curve_first"
+    best = None
+    if order == "pieces_first":
+        best = _in_pieces(problem, routes.first(), None, budget, cache, chain)
+    elif order == "quick_curve_first":  # the curve's fast paths, then pieces
+        quick = replace(chain, ipopt=False)
+        start = next(_starting_points(problem, base, warm_start, routes))
+        attempt = _attempt_from(problem, base, start, *bounds)
+        best = _follow(problem, attempt, 0, bounds, budget, cache, quick, None)
+        if best.status != "optimal":
+            best = _in_pieces(problem, routes.first(), best, budget, cache, chain)
     for guess_index, start in enumerate(_starting_points(problem, base, warm_start, routes)):
         if (best is not None and best.status == "optimal") or not budget.allows_solve():
             break

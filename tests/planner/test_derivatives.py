@@ -103,6 +103,33 @@ def test_interior_point_on_pieces_meets_kkt_and_matches_ipopt() -> None:
     assert np.abs(slack * lam_g[lower_only]).max() < 1e-6
 
 
+def test_an_upper_bound_row_holds_with_ipopts_multiplier() -> None:
+    """A time window that ends before the free optimum's T_f: the row T_f = sum T_k ends on
+    its upper bound, with a positive multiplier (CasADi's sign) close to Ipopt's, and the
+    Lagrangian's gradient vanishes."""
+    nlp, x0 = _pieces_nlp(seed=0)
+    pieces_count = nlp.shape.pieces
+    free_time = interior.solve(nlp, x0).x[:pieces_count].sum()
+    assert nlp.ubg is not None
+    ubg = nlp.ubg.copy()
+    ubg[-1] = 0.9 * free_time
+    capped = replace(nlp, ubg=ubg)
+    ours, ipopt = interior.solve(capped, x0), optimal.solve(capped, x0)
+    assert ours.converged and ipopt.converged
+    assert ours.x[:pieces_count].sum() == pytest.approx(ubg[-1], rel=1e-7)
+    lam_row, ipopt_row = ours.multipliers.constraints[-1], ipopt.multipliers.constraints[-1]
+    assert lam_row > 0.0 and lam_row == pytest.approx(ipopt_row, rel=0.05)
+    derivatives = capped.compiled.derivatives
+    assert derivatives is not None
+    derivatives.bind(capped.params)
+    _, jac = derivatives.jacobian(ours.x)
+    _, grad = derivatives.gradient(ours.x)
+    residual = grad + jac.T @ ours.multipliers.constraints + ours.multipliers.bounds
+    assert np.abs(residual).max() < 1e-6 * max(1.0, np.abs(grad).max())
+    warm = interior.solve(capped, ours.x, ours.multipliers)  # an upper row's warm start
+    assert warm.converged and warm.f == pytest.approx(ours.f, rel=1e-9)
+
+
 def test_warm_start_from_its_own_optimum_converges_at_once() -> None:
     """Its multipliers, passed back with a warm shape (Ipopt's sign), restart the barrier
     small: a few iterations to the same optimum."""

@@ -164,5 +164,40 @@ def test_near_discs_counts_discs_closer_than_their_radius() -> None:
     route = np.array([[0.0, 0.0], [10.0, 0.0]])
     assert pieces.near_discs(problem, route) == 2
     assert pieces.piece_count(problem, route) == 2
-    assert not pieces.wanted_first(problem, route)
-    assert not pieces.wanted_first(problem, None)
+    assert pieces.order(problem, route) == "curve_first"
+    assert pieces.order(problem, None) == "curve_first"
+
+
+@pytest.mark.parametrize(
+    ("near", "expected"),
+    [(6, "curve_first"), (7, "quick_curve_first"), (9, "quick_curve_first"), (10, "pieces_first")],
+)
+def test_the_discs_near_the_route_set_when_pieces_are_tried(near: int, expected: str) -> None:
+    """``near`` discs 0.3 m from a straight 40 m route (within their inflated radius 0.6 m),
+    and three far off it."""
+    near_ones = [{"x": 2.0 + 4.0 * i, "y": 0.9, "radius": 0.5} for i in range(near)]
+    far_ones = [{"x": 5.0 * i, "y": 8.0, "radius": 0.5} for i in range(3)]
+    problem = Problem.from_dict(
+        {
+            "start": {"x": 0, "y": 0},
+            "goal": {"x": 40, "y": 0},
+            "obstacles": near_ones + far_ones,
+            "robot_radius": 0.1,
+        }
+    )
+    route = np.array([[0.0, 0.0], [40.0, 0.0]])
+    assert pieces.near_discs(problem, route) == near
+    assert pieces.order(problem, route) == expected
+
+
+@pytest.mark.slow
+def test_a_curve_that_fails_its_fast_paths_gives_way_to_pieces_at_once() -> None:
+    """A 20 m field whose route passes 9 discs: one curve from the route, with the fast paths
+    only, crosses a disc it cannot be refined off; pieces follow at once and are optimal,
+    in three solves where trying the curve's other guesses with Ipopt took seven."""
+    problem = Problem.from_dict(long_field(20.0, 20, 3))
+    assert pieces.order(problem, next(guess.iter_routes(problem))) == "quick_curve_first"
+    made = plan(problem)
+    assert made.status == "optimal" and made.options["pieces"] >= 2
+    assert made.solver.solves <= 3
+    assert made.assessment.certified_lower_bound >= 0.0

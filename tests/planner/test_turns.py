@@ -175,9 +175,9 @@ def test_turns_at_both_ends_are_safe_but_not_claimed_optimal() -> None:
     assert made.cost < _without_turns(problem).cost
 
 
-def test_each_drive_is_planned_cold_so_a_loop_is_not_carried_over() -> None:
+def test_a_goal_just_ahead_facing_back_is_a_short_drive_and_a_turn() -> None:
     """The goal 1 cm ahead, to be reached facing back: one drive loops round; the plan
-    drives the centimetre and turns in place, as a cold start of that drive finds, within
+    drives the centimetre and turns in place (its drive planned cold), within
     0.5% of that path's least cost (``2 |dtheta| sqrt(w_omega w_T)`` for the turn and
     ``2 L sqrt(w_T)`` for the straight centimetre, as in
     :func:`benchmarks.ompl_peer.cost_lower_bound`)."""
