@@ -347,9 +347,7 @@ class SolverChain:
         """The first converged solve of the chain, or Ipopt's; its ``iterations`` count
         those of the solvers that did not converge before it."""
         spent = 0
-        solved = SolveResult(
-            x0, math.nan, Multipliers(np.zeros_like(x0), np.zeros(0)), 0, FAST_PATHS_ONLY, False
-        )
+        solved: SolveResult | None = None
         numpy_model = nlp.compiled.newton is not None
         # Pieces with limits stay with Ipopt: from the pieces' guess, far from meeting the
         # limits, the interior point's line search stalls without a restoration phase.
@@ -366,7 +364,9 @@ class SolverChain:
                 return replace(solved, iterations=spent + solved.iterations)
             spent += solved.iterations
         if not self.ipopt:
-            return replace(solved, status=FAST_PATHS_ONLY, iterations=spent)
+            x = x0 if solved is None else solved.x
+            nothing = Multipliers(np.zeros_like(x), np.zeros(0))
+            return SolveResult(x, math.nan, nothing, spent, FAST_PATHS_ONLY, False)
         solved = optimal.solve(nlp, x0, warm)
         return replace(solved, iterations=spent + solved.iterations)
 
