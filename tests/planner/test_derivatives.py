@@ -16,6 +16,9 @@ from planner.nlp import Nlp
 from planner.planning import SolverChain
 from planner.result import INTERIOR_CONVERGED
 
+#: Each module run builds a plan of pieces' NLP (about a second) and a reference Hessian.
+pytestmark = pytest.mark.slow
+
 
 @functools.cache
 def _pieces_nlp(length: float = 20.0, discs: int = 20, seed: int = 1) -> tuple[Nlp, np.ndarray]:
