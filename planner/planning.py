@@ -61,6 +61,7 @@ from planner.result import (
     solver_status,
 )
 from planner.seed import plan_seed
+from planner.threads import single_blas_thread
 from planner.windows import DiscWindows, place_windows, widen
 
 FloatArray = NDArray[np.float64]
@@ -109,11 +110,12 @@ def plan(
     Plan
         Its ``status`` says whether every constraint was proven; see :mod:`planner.result`.
     """
-    if problem.method == "cubic":
-        return plan_cubic(problem)
-    if problem.method == "seed":
-        return plan_seed(problem)
-    return plan_optimal(problem, warm_start=warm_start, cache=cache, deadline_s=deadline_s)
+    with single_blas_thread():  # small systems: BLAS threads only wait for a core
+        if problem.method == "cubic":
+            return plan_cubic(problem)
+        if problem.method == "seed":
+            return plan_seed(problem)
+        return plan_optimal(problem, warm_start=warm_start, cache=cache, deadline_s=deadline_s)
 
 
 def shape_of(problem: Problem) -> SolverShape:
