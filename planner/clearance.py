@@ -12,6 +12,7 @@ gives a certificate that holds for every t in [0, T], not only at samples:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from functools import lru_cache
 
@@ -181,3 +182,35 @@ def sampled_clearance(
     dx, dy = x[None, :] - c[:, 0:1], y[None, :] - c[:, 1:2]
     # The smallest distance is the root of the smallest square: one sqrt per disc.
     return np.sqrt((dx * dx + dy * dy).min(axis=1)) - np.asarray(radii, dtype=float)
+
+
+def least_sampled_clearance(
+    x: FloatArray,
+    y: FloatArray,
+    centres: Sequence[Sequence[float]] | FloatArray,
+    radii: Sequence[float] | FloatArray,
+    stride: int = 16,
+) -> float:
+    """The smallest clearance over all samples and discs, m: ``sampled_clearance(...).min()``
+    to the last digit, at a fraction of its cost where there are many discs.
+
+    Every ``stride``-th sample is measured first. Each sample lies within h of the nearest
+    of those (h measured), so a disc whose coarse clearance exceeds the coarse minimum by
+    more than h cannot hold the minimum, and only the others are measured on every sample.
+    """
+    c = np.asarray(centres, dtype=float).reshape(-1, 2)
+    r = np.asarray(radii, dtype=float)
+    count = x.size
+    if c.shape[0] == 0:
+        return math.inf
+    if count <= 2 * stride:
+        return float(sampled_clearance(x, y, c, r).min())
+    coarse_index = np.arange(0, count, stride)
+    coarse = sampled_clearance(x[coarse_index], y[coarse_index], c, r)
+    # Each sample's distance to the nearest coarse sample on either side.
+    before = (np.arange(count) // stride) * stride
+    after = np.minimum(before + stride, coarse_index[-1])
+    reach = np.minimum(np.hypot(x - x[before], y - y[before]), np.hypot(x - x[after], y - y[after]))
+    h = float(reach.max())
+    kept = coarse - h <= coarse.min()
+    return float(sampled_clearance(x, y, c[kept], r[kept]).min())

@@ -366,7 +366,7 @@ def _disc_clearances(
     if problem.obstacles:
         centres = [(d.x, d.y) for d in problem.obstacles]
         radii = problem.inflated_radii
-        min_sampled = float(clearance.sampled_clearance(traj.x, traj.y, centres, radii).min())
+        min_sampled = clearance.least_sampled_clearance(traj.x, traj.y, centres, radii)
         # Discs proven clear of the sampled minimum (plus 1 cm) need no tighter bound.
         per_disc = clearance.certified_clearance(
             curve.bezier_points(),
@@ -805,7 +805,7 @@ def _phase_clearances(
         return None, None, np.zeros(0)
     centres = problem.disc_centres
     radii = np.asarray(problem.inflated_radii, dtype=float)
-    min_sampled = float(clearance.sampled_clearance(traj.x, traj.y, centres, radii).min())
+    min_sampled = clearance.least_sampled_clearance(traj.x, traj.y, centres, radii)
     per_disc = np.full(radii.size, np.inf)
     for phase in phases.items:
         if isinstance(phase, Turn):
