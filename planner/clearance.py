@@ -212,5 +212,7 @@ def least_sampled_clearance(
     after = np.minimum(before + stride, coarse_index[-1])
     reach = np.minimum(np.hypot(x - x[before], y - y[before]), np.hypot(x - x[after], y - y[after]))
     h = float(reach.max())
+    if not math.isfinite(h):  # a sample that is not a number: measure every sample
+        return float(sampled_clearance(x, y, c, r).min())
     kept = coarse - h <= coarse.min()
     return float(sampled_clearance(x, y, c[kept], r[kept]).min())

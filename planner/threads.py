@@ -8,8 +8,12 @@ figures. :func:`single_blas_thread` limits BLAS to one thread for the body throu
 threadpoolctl, and restores the setting afterwards.
 
 OpenBLAS has one thread pool per process, so threadpoolctl lets one Python thread at a time
-set it: a call in another thread while one is running leaves the setting alone, and plans
-with whatever the first call set until that call ends.
+set it. Here the first planning call sets the limit and its end restores the setting; a call
+in another thread meanwhile changes nothing (it plans under the first call's limit while
+that lasts), so overlapping calls can never leave the process at one thread.
+
+CasADi's Ipopt links its own copy of OpenBLAS, which threadpoolctl does not recognise; its
+threads are left as they are (``OPENBLAS_NUM_THREADS=1`` in the environment limits both).
 """
 
 from __future__ import annotations
@@ -17,24 +21,38 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 from threadpoolctl import ThreadpoolController
 
 _lock = threading.Lock()
 _controller: ThreadpoolController | None = None
-
-
-def _blas() -> ThreadpoolController:
-    """The process's thread-pool controller, made once (it inspects the loaded libraries)."""
-    global _controller
-    with _lock:
-        if _controller is None:
-            _controller = ThreadpoolController()
-        return _controller
+#: The thread whose call holds the limit, how deep its calls are nested, and the limiter.
+_owner: threading.Thread | None = None
+_depth = 0
+_limiter: Any = None
 
 
 @contextmanager
 def single_blas_thread() -> Iterator[None]:
-    """Run the body with BLAS limited to one thread."""
-    with _blas().limit(limits=1, user_api="blas"):
+    """Run the body with BLAS limited to one thread (see the module docstring)."""
+    global _controller, _owner, _depth, _limiter
+    me = threading.current_thread()
+    with _lock:
+        mine = _owner is None or _owner is me
+        if mine:
+            if _depth == 0:
+                if _controller is None:  # inspects the loaded libraries: once
+                    _controller = ThreadpoolController()
+                _limiter = _controller.limit(limits=1, user_api="blas")
+                _limiter.__enter__()  # threadpoolctl's own count of who controls BLAS
+            _owner, _depth = me, _depth + 1
+    try:
         yield
+    finally:
+        if mine:
+            with _lock:
+                _depth -= 1
+                if _depth == 0:
+                    _limiter.__exit__(None, None, None)
+                    _owner = _limiter = None

@@ -25,3 +25,12 @@ def test_least_sampled_clearance_is_the_brute_force_minimum(seed: int) -> None:
     got = clearance.least_sampled_clearance(x, y, centres, radii)
     assert got == pytest.approx(float(brute), abs=1e-12)
     assert got == float(clearance.sampled_clearance(x, y, centres, radii).min())
+
+
+def test_a_sample_that_is_not_a_number_gives_the_brute_force_answer() -> None:
+    x, y = np.linspace(0.0, 10.0, 500), np.zeros(500)
+    x[123] = np.nan
+    centres, radii = np.array([[5.0, 1.0], [2.0, -1.0]]), np.array([0.5, 0.2])
+    brute = clearance.sampled_clearance(x, y, centres, radii).min()
+    got = clearance.least_sampled_clearance(x, y, centres, radii)
+    assert np.isnan(brute) and np.isnan(got)  # as before: the assessment sees the NaN

@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 
 import pytest
-from threadpoolctl import threadpool_info, threadpool_limits
+from threadpoolctl import threadpool_info
 
 from planner import Problem, planning
 from planner.threads import single_blas_thread
@@ -17,11 +17,13 @@ def _blas_threads() -> set[int]:
 
 @pytest.fixture
 def two_blas_threads():  # type: ignore[no-untyped-def]
-    """BLAS at two threads for the test (whatever the machine's default), restored after."""
-    if not _blas_threads():
-        pytest.skip("numpy is linked to no BLAS that threadpoolctl knows")
-    with threadpool_limits(limits=2, user_api="blas"):
-        yield
+    """BLAS at its default of several threads (one a core), as a planning process has it.
+    Set by no one, so that no thread holds threadpoolctl's control of OpenBLAS."""
+    default = _blas_threads()
+    if not default or min(default) < 2:
+        pytest.skip("BLAS runs one thread here: nothing for the limit to change")
+    yield
+    assert _blas_threads() == default
 
 
 @pytest.mark.usefixtures("two_blas_threads")
@@ -31,7 +33,7 @@ def test_nested_calls_share_one_limit_and_the_outermost_restores_it() -> None:
         with single_blas_thread():
             assert _blas_threads() == {1}
         assert _blas_threads() == {1}  # the inner exit leaves the outer's limit
-    assert _blas_threads() == {2}
+    assert min(_blas_threads()) >= 2
 
 
 @pytest.mark.usefixtures("two_blas_threads")
@@ -50,7 +52,32 @@ def test_a_second_thread_neither_fails_nor_lifts_the_first_threads_limit() -> No
         other.join(10.0)
         assert seen == [{1}]
         assert _blas_threads() == {1}
-    assert _blas_threads() == {2}
+    assert min(_blas_threads()) >= 2
+
+
+@pytest.mark.usefixtures("two_blas_threads")
+def test_a_call_that_outlasts_the_first_leaves_the_setting_as_it_was() -> None:
+    """A second thread's call that begins inside the first and ends after it changes
+    nothing: the process is back at its own setting once both have ended."""
+    inside, release = threading.Event(), threading.Event()
+
+    def second() -> None:
+        with single_blas_thread():
+            inside.set()
+            release.wait(10.0)
+
+    def first() -> None:
+        with single_blas_thread():
+            other.start()
+            assert inside.wait(10.0)
+
+    other = threading.Thread(target=second)
+    leader = threading.Thread(target=first)
+    leader.start()
+    leader.join(10.0)
+    release.set()
+    other.join(10.0)
+    assert min(_blas_threads()) >= 2
 
 
 @pytest.mark.usefixtures("two_blas_threads")
@@ -68,4 +95,4 @@ def test_plan_runs_with_one_blas_thread(monkeypatch: pytest.MonkeyPatch) -> None
     )
     made = planning.plan(problem)
     assert made.method == "cubic" and seen == [{1}]
-    assert _blas_threads() == {2}
+    assert min(_blas_threads()) >= 2
