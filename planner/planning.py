@@ -271,6 +271,8 @@ class _Attempt:
     deficit: float = math.inf  # the smallest total clearance deficit of its solves so far, m
     #: Each tightened limit's last (scale, excess over its bound) pair, for the secant step.
     limit_excess: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: Whether the line stopped at a solve its chain could not finish (no Ipopt in it).
+    unfinished: bool = False
 
 
 @dataclass
@@ -506,33 +508,31 @@ def _plan_drives(
     if routes is None:
         routes = _routes_for(problem, fast_paths)
     order = pieces.order(problem, routes.first())
-    in_pieces = order != "curve_first"
-    best = None
+    best, curve, skip_first = None, None, False
     if order == "pieces_first":
         best = _in_pieces(problem, routes.first(), None, budget, cache, chain)
-    elif order == "quick_curve_first":  # the curve's fast paths, then pieces
-        quick = replace(chain, ipopt=False)
-        start = next(_starting_points(problem, base, warm_start, routes))
-        attempt = _attempt_from(problem, base, start, *bounds)
-        best = _follow(problem, attempt, 0, bounds, budget, cache, quick, None)
-        if best.status != "optimal":
-            best = _in_pieces(problem, routes.first(), best, budget, cache, chain)
+    elif order == "quick_curve_first":
+        best, curve, skip_first = _quick_curve_then_pieces(
+            problem, base, warm_start, routes, budget, cache, chain
+        )
     for guess_index, start in enumerate(_starting_points(problem, base, warm_start, routes)):
+        if guess_index == 0 and skip_first:
+            continue
         if (best is not None and best.status == "optimal") or not budget.allows_solve():
             break
         attempt = _attempt_from(problem, base, start, *bounds)
-        best = _follow(problem, attempt, guess_index, bounds, budget, cache, chain, best)
-    assert best is not None and best.solver is not None
-    if best.status not in ("optimal", "feasible") and not in_pieces and problem.obstacles:
-        single = best
+        made = _follow(problem, attempt, guess_index, bounds, budget, cache, chain)
+        curve, best = _better(curve, made), _better(best, made)
+    if order == "curve_first" and problem.obstacles and not _safe(best):
         best = _in_pieces(problem, routes.first(), best, budget, cache, chain)
-        best = _cheaper_slowed(problem, single, best)
+    best = _cheaper_slowed(problem, curve, best)
     assert best is not None
     if best.status not in ("optimal", "feasible"):
         best = fallback.rescue(problem, best)  # a safe plan, or best with the reason
     if budget.cut:
         best.status = "timeout"  # the caller's deadline stopped the search before a proof
     # Report the work of the whole call, whichever attempt won.
+    assert best.solver is not None
     best.solver = replace(
         best.solver,
         iterations=budget.iterations,
@@ -567,10 +567,16 @@ def _in_pieces(
     return made if safe and made.status == best.status and made.cost < best.cost else best
 
 
-def _cheaper_slowed(problem: Problem, single: Plan, best: Plan | None) -> Plan | None:
+def _cheaper_slowed(problem: Problem, single: Plan | None, best: Plan | None) -> Plan | None:
     """``best`` (a plan of pieces), or the one curve ``single`` slowed until its limits hold
     where that is safe and cheaper: pieces can end in a dearer local optimum."""
-    if best is None or best is single or problem.start.v != 0.0 or problem.goal.v != 0.0:
+    if (
+        single is None
+        or best is None
+        or best is single
+        or problem.start.v != 0.0
+        or problem.goal.v != 0.0
+    ):
         return best
     slowed = fallback.slowed(problem, single)
     return slowed if slowed is not None and slowed.cost < best.cost else best
@@ -584,10 +590,11 @@ def _follow(
     budget: Budget,
     cache: SolverCache,
     chain: SolverChain,
-    best: Plan | None,
-) -> Plan:
+) -> Plan | None:
     """Solve, judge and refine from one starting point until it is proven or stuck; the
-    best plan so far, this line's included."""
+    line's best plan, or None where no solve ran or finished (a chain without Ipopt whose
+    fast paths did not converge sets ``attempt.unfinished`` and ends the line)."""
+    best: Plan | None = None
     while budget.allows_solve():
         shape = replace(attempt.shape, warm=attempt.warm is not None)
         params = _parameters(
@@ -597,18 +604,52 @@ def _follow(
             if compiled.leases == 1:  # built for this call
                 budget.build_ms += 1e3 * compiled.build_time
             solved = chain.solve(Nlp(compiled, params, *bounds), attempt.x0, attempt.warm)
+        if solved.status == FAST_PATHS_ONLY:  # left for Ipopt, which this chain does not run
+            if solved.iterations:
+                budget.charge(solved)
+            attempt.unfinished = True
+            break
         budget.charge(solved)
         judged = _judge(problem, shape, solved)
         candidate = _candidate(problem, attempt, guess_index, shape, solved, judged, budget)
-        if best is None or (_RANK[candidate.status], candidate.cost) < (
-            _RANK[best.status],
-            best.cost,
-        ):
-            best = candidate
+        best = _better(best, candidate)
         if not _refine(problem, attempt, solved, judged):
             break
-    assert best is not None
     return best
+
+
+def _better(first: Plan | None, second: Plan | None) -> Plan | None:
+    """The better of two plans by status, then cost; the first where they tie."""
+    if first is None or second is None:
+        return second if first is None else first
+    ahead = (_RANK[second.status], second.cost) < (_RANK[first.status], first.cost)
+    return second if ahead else first
+
+
+def _safe(made: Plan | None) -> bool:
+    return made is not None and made.status in ("optimal", "feasible")
+
+
+def _quick_curve_then_pieces(
+    problem: Problem,
+    base: SolverShape,
+    warm_start: Plan | None,
+    routes: _Routes,
+    budget: Budget,
+    cache: SolverCache,
+    chain: SolverChain,
+) -> tuple[Plan | None, Plan | None, bool]:
+    """One curve from the first starting point with the fast paths only, then pieces unless
+    it is optimal (:func:`planner.pieces.order`): the best plan, the curve's plan, and
+    whether the curve's line finished (so that the main loop need not solve it again)."""
+    bounds = _bounds(problem, base)
+    start = next(_starting_points(problem, base, warm_start, routes))
+    attempt = _attempt_from(problem, base, start, *bounds)
+    curve = _follow(problem, attempt, 0, bounds, budget, cache, replace(chain, ipopt=False))
+    best = curve
+    if best is None or best.status != "optimal":
+        best = _in_pieces(problem, routes.first(), best, budget, cache, chain)
+    return best, curve, not attempt.unfinished
 
 
 @dataclass(frozen=True)

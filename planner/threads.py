@@ -12,8 +12,9 @@ set it. Here the first planning call sets the limit and its end restores the set
 in another thread meanwhile changes nothing (it plans under the first call's limit while
 that lasts), so overlapping calls can never leave the process at one thread.
 
-CasADi's Ipopt links its own copy of OpenBLAS, which threadpoolctl does not recognise; its
-threads are left as they are (``OPENBLAS_NUM_THREADS=1`` in the environment limits both).
+CasADi's Ipopt links its own copy of OpenBLAS (MUMPS's BLAS) under a name threadpoolctl
+does not know, so it is registered here under that name and limited alike; it is loaded
+with Ipopt's plugin, before the first limit is set.
 """
 
 from __future__ import annotations
@@ -23,7 +24,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from threadpoolctl import ThreadpoolController
+import casadi
+import threadpoolctl
+from threadpoolctl import OpenBLASController, ThreadpoolController
 
 _lock = threading.Lock()
 _controller: ThreadpoolController | None = None
@@ -31,6 +34,21 @@ _controller: ThreadpoolController | None = None
 _owner: threading.Thread | None = None
 _depth = 0
 _limiter: Any = None
+
+
+class _CasadiOpenBLAS(OpenBLASController):  # type: ignore[misc]
+    """The OpenBLAS that CasADi ships for Ipopt, under its own file name."""
+
+    filename_prefixes = ("libcasadi-tp-openblas",)
+
+
+threadpoolctl.register(_CasadiOpenBLAS)
+
+
+def _make_controller() -> ThreadpoolController:
+    """A controller of every BLAS loaded, Ipopt's included (inspecting them takes 0.4 ms)."""
+    casadi.has_nlpsol("ipopt")  # loads Ipopt's plugin, and its BLAS with it
+    return ThreadpoolController()
 
 
 @contextmanager
@@ -42,8 +60,8 @@ def single_blas_thread() -> Iterator[None]:
         mine = _owner is None or _owner is me
         if mine:
             if _depth == 0:
-                if _controller is None:  # inspects the loaded libraries: once
-                    _controller = ThreadpoolController()
+                if _controller is None:
+                    _controller = _make_controller()
                 _limiter = _controller.limit(limits=1, user_api="blas")
                 _limiter.__enter__()  # threadpoolctl's own count of who controls BLAS
             _owner, _depth = me, _depth + 1

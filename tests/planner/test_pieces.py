@@ -201,3 +201,38 @@ def test_a_curve_that_fails_its_fast_paths_gives_way_to_pieces_at_once() -> None
     assert made.status == "optimal" and made.options["pieces"] >= 2
     assert made.solver.solves <= 3
     assert made.assessment.certified_lower_bound >= 0.0
+
+
+@pytest.mark.slow
+def test_a_quick_curve_left_unfinished_is_solved_again_with_ipopt(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Where the curve's fast paths stop short and pieces give nothing, the route's curve is
+    solved again from the start with Ipopt in the chain; the quick look's empty solves are
+    not charged."""
+    from planner import planning
+
+    problem = Problem.from_dict(long_field(20.0, 20, 3))
+    calls: list[tuple[int, bool]] = []
+    real = planning._follow
+
+    def spy(problem, attempt, guess_index, bounds, budget, cache, chain):  # type: ignore[no-untyped-def]
+        calls.append((guess_index, chain.ipopt))
+        return real(problem, attempt, guess_index, bounds, budget, cache, chain)
+
+    monkeypatch.setattr(planning, "_follow", spy)
+    monkeypatch.setattr(planning.pieces, "plan_pieces", lambda *args, **kwargs: None)
+    made = plan(problem)
+    assert calls[:2] == [(0, False), (0, True)]
+    assert made.solver.return_status != planning.FAST_PATHS_ONLY
+
+
+@pytest.mark.slow
+def test_a_quick_curve_that_is_optimal_is_the_plan_in_one_solve() -> None:
+    """A 20 m field whose route passes 9 discs, where the curve's fast paths find the
+    optimum: no pieces, no Ipopt, one solve."""
+    problem = Problem.from_dict(long_field(20.0, 20, 5))
+    assert pieces.order(problem, next(guess.iter_routes(problem))) == "quick_curve_first"
+    made = plan(problem)
+    assert made.status == "optimal" and "pieces" not in made.options
+    assert made.solver.solves == 1 and made.solver.return_status == "Interior_Point_Converged"

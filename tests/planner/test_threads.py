@@ -26,6 +26,15 @@ def two_blas_threads():  # type: ignore[no-untyped-def]
     assert _blas_threads() == default
 
 
+def test_ipopts_own_openblas_is_limited_too() -> None:
+    """CasADi's Ipopt links its own OpenBLAS (MUMPS's BLAS): it is found and limited with
+    numpy's."""
+    with single_blas_thread():
+        inside = {i["prefix"]: i["num_threads"] for i in threadpool_info()}
+    assert "libcasadi-tp-openblas" in inside
+    assert set(inside.values()) == {1}
+
+
 @pytest.mark.usefixtures("two_blas_threads")
 def test_nested_calls_share_one_limit_and_the_outermost_restores_it() -> None:
     with single_blas_thread():
