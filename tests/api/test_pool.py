@@ -38,6 +38,7 @@ SLOW = Problem.from_dict(
 )
 
 
+@pytest.mark.slow
 def test_large_answers_under_uvloop_leave_every_worker_alive():
     # uvloop makes the fds it watches non-blocking; a half-read answer used to be taken for
     # a dead worker (a 500 for the request, and a replacement process).
@@ -89,6 +90,7 @@ def _head_of_queue(pool: SolverPool):
     return pool._idle._queue[0]
 
 
+@pytest.mark.slow
 def test_a_job_on_a_worker_that_dies_is_retried_once_on_a_live_one():
     # The job is in the worker's pipe when it dies (SIGSTOP holds it there, then SIGKILL):
     # what a request sent just after a solver process died meets.
@@ -115,6 +117,7 @@ def test_a_job_on_a_worker_that_dies_is_retried_once_on_a_live_one():
     assert (replaced, method, samples) == (1, "cubic", 10001)
 
 
+@pytest.mark.slow
 def test_a_job_whose_retry_dies_too_is_worker_lost_not_job_failed():
     async def main() -> tuple[str, int]:
         pool = SolverPool(2, 8, (0,))

@@ -48,6 +48,7 @@ def _seed_cost(a4: float, t: float) -> float:
     return independent_effort(curve, 0.1) + 1.0 * t
 
 
+@pytest.mark.slow
 def test_seed_optimum_is_a_minimum_of_the_independent_cost(seed_problem_dict):
     result = plan(Problem.from_dict({**seed_problem_dict, "method": "seed"}))
     a4, t = result.options["a4"], result.final_time

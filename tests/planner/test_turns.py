@@ -126,6 +126,7 @@ def test_fixed_final_time_is_kept(final_time: float) -> None:
     assert made.cost < _without_turns(problem).cost
 
 
+@pytest.mark.slow
 def test_without_a_time_weight_the_turn_takes_its_share_of_the_longest_time() -> None:
     """w_T = 0: the plan runs to the upper final-time bound, and the price of time is the
     effort over the time, not zero (a zero price would make the turn infinitely long)."""
@@ -175,6 +176,7 @@ def test_turns_at_both_ends_are_safe_but_not_claimed_optimal() -> None:
     assert made.cost < _without_turns(problem).cost
 
 
+@pytest.mark.slow
 def test_a_goal_just_ahead_facing_back_is_a_short_drive_and_a_turn() -> None:
     """The goal 1 cm ahead, to be reached facing back: one drive loops round; the plan
     drives the centimetre and turns in place (its drive planned cold), within

@@ -295,6 +295,7 @@ def test_bench_run_timeout_is_the_request_deadline(tmp_path: Path) -> None:
     assert "timeout_s" not in record["problem"]  # a deadline is not part of the problem
 
 
+@pytest.mark.slow
 def test_bench_run_timeout_needs_the_service_and_a_sane_value(tmp_path: Path) -> None:
     suite = tmp_path / "suite.jsonl"
     write_suite(suite, generate(["seed"])[:1])

@@ -60,6 +60,7 @@ def test_plan_from_flags_is_the_library_plan(plan_json: dict) -> None:
     assert (traj["x"][-1], traj["y"][-1]) == pytest.approx((5, 5), abs=1e-9)
 
 
+@pytest.mark.slow
 def test_python_m_uniplan_and_stdin_give_the_same_plan(plan_json: dict) -> None:
     problem = {
         "start": {"x": 0, "y": 0, "theta": 0},
@@ -189,6 +190,7 @@ def test_rollout_prints_metrics_and_writes_the_run(tmp_path: Path, plan_json: di
     assert table[-1, 1:3] == pytest.approx((5.0, 5.0), abs=1e-3)
 
 
+@pytest.mark.slow
 def test_rollout_errors_name_the_field(tmp_path: Path, plan_json: dict) -> None:
     plan_file = tmp_path / "plan.json"
     plan_file.write_text(json.dumps(plan_json))
@@ -236,6 +238,7 @@ def test_serve_answers_on_the_given_port_and_opens_the_page(tmp_path: Path) -> N
         server.wait(timeout=30)
 
 
+@pytest.mark.slow
 def test_bench_generate_is_reproducible(tmp_path: Path) -> None:
     first, second, other = (tmp_path / n for n in ("a.jsonl", "b.jsonl", "c.jsonl"))
     for path, seed in ((first, "3"), (second, "3"), (other, "4")):
@@ -334,6 +337,7 @@ def test_negative_values_need_no_equals_sign_and_theta_defaults_to_zero() -> Non
     assert plan["clearance"]["certified_lower_bound"] >= 0
 
 
+@pytest.mark.slow
 def test_limit_and_weight_flags_reach_the_problem(tmp_path: Path) -> None:
     source = tmp_path / "p.json"
     source.write_text(json.dumps({"start": {"x": 0, "y": 0}, "goal": {"x": 4, "y": 1}}))
