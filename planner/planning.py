@@ -344,7 +344,7 @@ class SolverChain:
     fast_paths: bool = True
     newton_first: bool = True
     #: Whether Ipopt takes what the fast paths leave; without it such a solve ends
-    #: unconverged (status ``fast_paths_only``), for a quick look before another plan.
+    #: unconverged (status :data:`FAST_PATHS_ONLY`), for a quick look before another plan.
     ipopt: bool = True
 
     def solve(self, nlp: Nlp, x0: FloatArray, warm: Multipliers | None) -> SolveResult:
@@ -513,7 +513,7 @@ def _plan_drives(
         best = _in_pieces(problem, routes.first(), None, budget, cache, chain)
     elif order == "quick_curve_first":
         best, curve, skip_first = _quick_curve_then_pieces(
-            problem, base, warm_start, routes, budget, cache, chain
+            problem, base, bounds, warm_start, routes, budget, cache, chain
         )
     for guess_index, start in enumerate(_starting_points(problem, base, warm_start, routes)):
         if guess_index == 0 and skip_first:
@@ -633,6 +633,7 @@ def _safe(made: Plan | None) -> bool:
 def _quick_curve_then_pieces(
     problem: Problem,
     base: SolverShape,
+    bounds: tuple[FloatArray, FloatArray],
     warm_start: Plan | None,
     routes: _Routes,
     budget: Budget,
@@ -642,7 +643,6 @@ def _quick_curve_then_pieces(
     """One curve from the first starting point with the fast paths only, then pieces unless
     it is optimal (:func:`planner.pieces.order`): the best plan, the curve's plan, and
     whether the curve's line finished (so that the main loop need not solve it again)."""
-    bounds = _bounds(problem, base)
     start = next(_starting_points(problem, base, warm_start, routes))
     attempt = _attempt_from(problem, base, start, *bounds)
     curve = _follow(problem, attempt, 0, bounds, budget, cache, replace(chain, ipopt=False))
