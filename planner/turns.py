@@ -48,7 +48,7 @@ TURN_FROM = math.radians(90.0)
 #: The turn angle's search stops at a step below this, rad.
 ANGLE_TOLERANCE = math.radians(2.0)
 #: Parabolic steps of the turn angle's search after its first three angles.
-PARABOLIC_STEPS = 3
+PARABOLIC_STEPS = 4
 #: A plan of turns must cost this fraction less than the plan without, or it is not worth the
 #: stop it makes.
 MIN_SAVING = 1e-4

@@ -114,6 +114,28 @@ def test_rate_limited_turn_meets_the_limit_everywhere() -> None:
     assert made.assessment.limit_ratios["omega_max"] <= 1.0
 
 
+@pytest.mark.slow
+def test_rate_limited_turn_around_settles_on_a_stationary_angle() -> None:
+    """Under the turn-rate limit the bracket's far end (the turn onto the leg) is steep, and
+    the search approaches the best angle from one side: it must still settle, on an angle
+    that is stationary. Drives planned on their own a tenth of a radian either side of it
+    cost no less than the plan, beyond the saving a turn must make; the plan without turns
+    costs more."""
+    problem = Problem.from_dict({**TURN_AROUND, "limits": {"omega_max": 1.0}})
+    made = plan(problem)
+    assert made.status == "optimal"
+    angle = made.options["turns_in_place"][0]
+    for step in (-0.1, 0.1):
+        turned = angle + step
+        sub = turns._drive_problem(problem, turned, 0.0, abs(turned) / 1.0)
+        drive = _without_turns(sub)
+        assert drive.status == "optimal"
+        # The turn at the rate limit costs w_omega turned^2 / d + w_T d with d = |turned|.
+        neighbour = drive.cost + (0.1 + 1.0) * abs(turned)
+        assert neighbour >= made.cost * (1.0 - turns.MIN_SAVING)
+    assert _without_turns(problem).cost > made.cost
+
+
 @pytest.mark.parametrize("final_time", [3.0, 5.0])
 def test_fixed_final_time_is_kept(final_time: float) -> None:
     problem = Problem.from_dict({**TURN_AROUND, "final_time": final_time})
