@@ -35,6 +35,7 @@ import numpy as np
 
 from planner import routes
 from planner.curve import BezierCurve
+from planner.limits import stretch_factor
 from planner.polyline import least_duration, polyline_phases
 from planner.problem import Pose, Problem
 from planner.result import (
@@ -200,11 +201,7 @@ def slowed(problem: Problem, best: Plan) -> Plan | None:
         return None
     if any(not v.constraint.startswith("limits.") for v in a.violations):
         return None
-    # Stretch alpha: v, omega and the wheel speeds fall as 1/alpha, dv/dt as 1/alpha^2.
-    needed = [
-        math.sqrt(ratio) if name == "a_max" else ratio for name, ratio in a.limit_ratios.items()
-    ]
-    alpha = max(needed) * (1 + STRETCH_SLACK)
+    alpha = stretch_factor(a.limit_ratios) * (1 + STRETCH_SLACK)
     final_time = curve.final_time * alpha
     lo, hi = (
         (problem.final_time, problem.final_time)

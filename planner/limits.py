@@ -11,15 +11,17 @@ W is regular where the piece is at rest. With :math:`N = |W|^2`,
           |v \\pm \\omega b / 2| \\le v + \\frac{b}{2} |\\omega|.
 
 Their Bernstein coefficients bound each polynomial on an interval (convex hull), so each
-quantity has an upper bound there; halving the intervals (de Casteljau) tightens the bounds
-quadratically. A branch and bound refines the intervals whose bound exceeds the largest
-value seen (at interval ends, where the polynomials' values are exact) until the two agree
-to a tolerance: the result is a peak proven for every t, not only at samples.
+quantity has an upper bound there. The ratios are bounded as one polynomial against a level
+(:func:`_level_bound`), so that splitting the intervals (de Casteljau) tightens the bounds
+quadratically, as it does a single polynomial's. A branch and bound refines the intervals
+whose bound exceeds the largest value seen (at interval ends, where the polynomials' values
+are exact) until the two agree to a tolerance: the result is a peak proven for every t, not
+only at samples.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -36,8 +38,11 @@ FloatArray = NDArray[np.float64]
 #: Peaks are refined until the proven bound is within this of the largest value seen
 #: (relative, with an absolute floor of the same size in the quantity's units).
 TOLERANCE = 1e-7
-#: Halvings of [0, 1] at most, and intervals at most at one depth.
-MAX_DEPTH, MAX_PIECES = 40, 4096
+#: Each refinement splits an interval that may hold the peak into this many equal parts:
+#: three halvings in one step, whose cost is mostly numpy's per-call overhead.
+SPLIT = 8
+#: Refinements at most (8^14 = 2^42 parts of [0, 1]), and intervals at most at one depth.
+MAX_DEPTH, MAX_PIECES = 14, 4096
 
 
 def _elevate(c: FloatArray, degree: int) -> FloatArray:
@@ -130,12 +135,11 @@ def certified_peak(polynomials: list[FloatArray], upper: Bound, value: Bound) ->
         bounds = upper(pieces)
         open_ = bounds > seen + TOLERANCE * max(1.0, abs(seen))
         settled = max(settled, float(np.max(bounds[~open_], initial=-np.inf)))
-        if not np.any(open_) or int(open_.sum()) > MAX_PIECES:
+        if not np.any(open_) or int(open_.sum()) * SPLIT > MAX_PIECES:
             break
-        halves = [_halves(p[open_]) for p in pieces]
-        pieces = [np.concatenate(h) for h in halves]
-        # The middle of each split interval is an end of its halves: its exact value.
-        seen = max(seen, float(np.max(value([h[0][:, -1] for h in halves]))))
+        pieces = [_parts(p[open_]) for p in pieces]
+        # The ends of the parts are points of the curve: their exact values.
+        seen = max(seen, float(np.max(value([p[:, -1] for p in pieces]))))
     else:
         bounds = upper(pieces)
         open_ = np.ones(bounds.size, dtype=bool)
@@ -143,10 +147,26 @@ def certified_peak(polynomials: list[FloatArray], upper: Bound, value: Bound) ->
     return max(seen, settled, remaining)
 
 
-def _halves(coefficients: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Each row's polynomial on [0, 1/2] and on [1/2, 1], re-parametrised to [0, 1]."""
-    left, right = bezier.split_matrices(coefficients.shape[1] - 1, 0.5)
-    return coefficients @ left.T, coefficients @ right.T
+def _parts(coefficients: FloatArray) -> FloatArray:
+    """Each row's polynomial on the :data:`SPLIT` equal parts of [0, 1], each re-parametrised
+    to [0, 1]: shape (rows * SPLIT, degree + 1), the parts of a row in order."""
+    degree = coefficients.shape[1] - 1
+    return (coefficients @ _part_matrix(degree, SPLIT).T).reshape(-1, degree + 1)
+
+
+@lru_cache(maxsize=64)
+def _part_matrix(degree: int, parts: int) -> FloatArray:
+    """Rows ``k (n + 1)`` to ``(k + 1)(n + 1)`` map Bernstein coefficients on [0, 1] to those
+    on [k / parts, (k + 1) / parts] (de Casteljau: split at the part's end, then the left
+    piece at the part's start)."""
+    blocks = []
+    for k in range(parts):
+        start, end = k / parts, (k + 1) / parts
+        left = bezier.split_matrices(degree, end)[0]
+        blocks.append(bezier.split_matrices(degree, start / end)[1] @ left if k else left)
+    matrix = np.vstack(blocks)
+    matrix.setflags(write=False)
+    return matrix
 
 
 def _positive_floor(norm2: FloatArray) -> FloatArray:
@@ -169,39 +189,127 @@ def speed_peak(poly: PiecePolynomials) -> float:
     )
 
 
+def _level_bound(numerator: FloatArray, norm2: FloatArray, level: FloatArray) -> FloatArray:
+    """An upper bound of numerator / N on each interval, exact to second order in its width.
+
+    For any level :math:`\\lambda`, :math:`p / N = \\lambda + (p - \\lambda N) / N`, and
+    :math:`p - \\lambda N \\le M`, its largest Bernstein coefficient; so the ratio is at most
+    :math:`\\lambda + M / N_{lo}` where :math:`M \\ge 0` and :math:`\\lambda + M / N_{hi}`
+    where M < 0 (:math:`N_{lo}, N_{hi}` N's extreme coefficients; infinite unless
+    :math:`N_{lo} > 0`). With
+    :math:`\\lambda` the ratio's value at the interval's start, M and the change of N are
+    both of the order of the width h, so the bound is within :math:`O(h^2)` of the peak: the
+    bound of separate extremes, :math:`\\max p / \\min N`, is only within O(h) where p and N
+    peak apart.
+
+    Parameters
+    ----------
+    numerator, norm2 : ndarray, shape (intervals, degree + 1)
+        Bernstein coefficients of p and N on each interval, in the same degree.
+    level : ndarray, shape (intervals,)
+        :math:`\\lambda` on each interval.
+    """
+    excess = (numerator - level[:, None] * norm2).max(axis=1)
+    low = norm2.min(axis=1)
+    divisor = np.where(excess >= 0.0, low, norm2.max(axis=1))
+    return level + _ratio(excess, np.where(low > 0.0, divisor, 0.0))
+
+
+def _finite(values: FloatArray) -> FloatArray:
+    return np.where(np.isfinite(values), values, 0.0)
+
+
 def turn_rate_peak(poly: PiecePolynomials) -> float:
     """Proven max of :math:`|C| / N` (|omega| times T), rad."""
-    return certified_peak(
-        [poly.cross, poly.norm2],
-        lambda p: _ratio(np.abs(p[0]).max(axis=1), _positive_floor(p[1])),
-        lambda v: _ratio(np.abs(v[0]), v[1]),
-    )
+    cross = _elevate(poly.cross, poly.norm2.size - 1)
+
+    def upper(p: list[FloatArray]) -> FloatArray:
+        cross_, norm2 = p
+        level = _finite(_ratio(np.abs(cross_[:, 0]), norm2[:, 0]))
+        by_level = np.maximum(
+            _level_bound(cross_, norm2, level), _level_bound(-cross_, norm2, level)
+        )
+        apart = _ratio(np.abs(cross_).max(axis=1), _positive_floor(norm2))
+        return np.minimum(by_level, apart)
+
+    return certified_peak([cross, poly.norm2], upper, lambda v: _ratio(np.abs(v[0]), v[1]))
 
 
 def accel_peak(poly: PiecePolynomials) -> float:
-    """Proven max of :math:`|D| / \\sqrt{N}` (|dv/dt| times T^2), m."""
+    """Proven max of :math:`|D| / \\sqrt{N}` (|dv/dt| times T^2), m, as the square root of
+    the peak of the polynomial ratio :math:`D^2 / N`."""
+    accel2 = bezier.product(poly.accel, poly.accel)
+    degree = max(accel2.size, poly.norm2.size) - 1
+    accel2, norm2 = _elevate(accel2, degree), _elevate(poly.norm2, degree)
+
+    def upper(p: list[FloatArray]) -> FloatArray:
+        accel2_, norm2_ = p
+        level = _finite(_ratio(np.maximum(accel2_[:, 0], 0.0), norm2_[:, 0]))
+        by_level = _level_bound(accel2_, norm2_, level)
+        apart = _ratio(accel2_.max(axis=1), _positive_floor(norm2_))
+        return np.sqrt(np.maximum(np.minimum(by_level, apart), 0.0))
+
     return certified_peak(
-        [poly.accel, poly.norm2],
-        lambda p: _ratio(np.abs(p[0]).max(axis=1), np.sqrt(_positive_floor(p[1]))),
-        lambda v: _ratio(np.abs(v[0]), np.sqrt(np.maximum(v[1], 0.0))),
+        [accel2, norm2], upper, lambda v: np.sqrt(np.maximum(_ratio(v[0], v[1]), 0.0))
     )
 
 
 def wheel_peak(poly: PiecePolynomials, half_track: float) -> float:
-    """Proven max of :math:`s|W| + (b/2)|C|/N` (v + (b/2)|omega|, times T), m."""
-    return certified_peak(
-        [poly.speed2, poly.cross, poly.norm2],
-        lambda p: (
-            np.sqrt(np.maximum(p[0].max(axis=1), 0.0))
-            + half_track * _ratio(np.abs(p[1]).max(axis=1), _positive_floor(p[2]))
-        ),
-        lambda v: np.sqrt(np.maximum(v[0], 0.0)) + half_track * _ratio(np.abs(v[1]), v[2]),
-    )
+    """Proven max of :math:`s|W| + (b/2)|C|/N` (v + (b/2)|omega|, times T), m.
+
+    Besides the sum of the two terms' separate bounds, each interval takes the tangent bound
+    of the square root, :math:`\\sqrt{S} \\le S / (2\\alpha) + \\alpha / 2` for any
+    :math:`\\alpha > 0` (:math:`S = s^2 N`), with :math:`\\alpha = \\sqrt{S}` at the
+    interval's start, which makes the whole quantity one ratio over N
+    (:func:`_level_bound`):
+
+    .. math:: v T + \\frac{b}{2}|\\omega| T \\le \\lambda + \\max_\\pm
+              \\frac{S N / (2\\alpha) + (\\alpha / 2 - \\lambda) N \\pm (b/2) C}{N}.
+    """
+    speed_norm = bezier.product(poly.speed2, poly.norm2)
+    degree = speed_norm.size - 1
+    speed2, cross, norm2 = (_elevate(c, degree) for c in (poly.speed2, poly.cross, poly.norm2))
+
+    def value(v: list[FloatArray]) -> FloatArray:
+        return np.sqrt(np.maximum(v[0], 0.0)) + half_track * _ratio(np.abs(v[1]), v[2])
+
+    def upper(p: list[FloatArray]) -> FloatArray:
+        speed2_, cross_, norm2_, speed_norm_ = p
+        apart = np.sqrt(np.maximum(speed2_.max(axis=1), 0.0)) + half_track * _ratio(
+            np.abs(cross_).max(axis=1), _positive_floor(norm2_)
+        )
+        alpha = np.sqrt(np.maximum(speed2_[:, 0], 0.0))
+        level = _finite(value([c[:, 0] for c in p]))
+        safe_alpha = np.where(alpha > 0.0, alpha, 1.0)
+        tangent = speed_norm_ / (2.0 * safe_alpha[:, None]) + (0.5 * safe_alpha)[:, None] * norm2_
+        by_level = np.maximum(
+            _level_bound(tangent + half_track * cross_, norm2_, level),
+            _level_bound(tangent - half_track * cross_, norm2_, level),
+        )
+        return np.minimum(np.where(alpha > 0.0, by_level, np.inf), apart)
+
+    return certified_peak([speed2, cross, norm2, speed_norm], upper, value)
 
 
 #: Each limit's name, and how its peak scales with a drive piece's duration T: v, omega and
 #: the wheel speeds as 1/T, dv/dt as 1/T^2.
 _POWERS = {"v_max": 1, "omega_max": 1, "a_max": 2, "wheel_speed_max": 1}
+
+
+def stretch_factor(ratios: Mapping[str, float]) -> float:
+    """The least uniform stretch of time that brings each limit's peak to its bound.
+
+    Stretching a drive's time by :math:`\\alpha` divides v, omega and the wheel speeds by
+    :math:`\\alpha` and dv/dt by :math:`\\alpha^2`, so :math:`\\alpha` is the largest of
+    the peak-over-bound ratios (their square root for ``a_max``); below 1 where every limit
+    holds with room.
+
+    Parameters
+    ----------
+    ratios : mapping of str to float
+        Peak over bound of each limit, by its name (:data:`_POWERS`' keys).
+    """
+    return max((ratio ** (1.0 / _POWERS[name]) for name, ratio in ratios.items()), default=0.0)
 
 
 def certified_peaks(limits: Limits, phases: Phases) -> dict[str, float]:

@@ -37,6 +37,7 @@ from numpy.typing import NDArray
 from planner import bezier, fallback, guess, interior, newton, optimal, pieces, turns
 from planner.cubic import plan_cubic
 from planner.curve import BezierCurve
+from planner.limits import certified_peaks, stretch_factor
 from planner.nlp import (
     Multipliers,
     Nlp,
@@ -48,7 +49,8 @@ from planner.nlp import (
     slots_for,
 )
 from planner.optimal import DEFAULT_CACHE, SolverCache
-from planner.problem import Problem, turns_in_place_only
+from planner.phases import Phases
+from planner.problem import Limits, Problem, turns_in_place_only
 from planner.result import (
     CONVERGED,
     STATUS_RANK,
@@ -201,10 +203,38 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
     The arc-length fraction follows the end speeds: u = 3 tau^2 - 2 tau^3 from rest to rest,
     u = tau^2 or 1 - (1 - tau)^2 with one rest end, u = tau with none.
     """
+    length = guess.path_length(polyline)
+    final_time = guess.guess_time(problem, length)
+    x = _fit_at(problem, shape, polyline, final_time)
+    along = _path_limits(problem.limits)
+    if along is None:
+        return x
+    # Slow the guess until its speed and dv/dt meet their limits: the optimum slows down
+    # under them too. Not for the turn rate: the guess's turns follow the route's corners,
+    # and the optimum meets that limit by turning wider rather than by slowing everywhere.
+    curve = BezierCurve(_points_of(problem, shape, x), final_time)
+    peaks = certified_peaks(along, Phases.of(curve))
+    stretch = stretch_factor({k: peak / getattr(along, k) for k, peak in peaks.items()})
+    slower = min(final_time * stretch, problem.time_window[1])
+    return _fit_at(problem, shape, polyline, slower) if slower > final_time else x
+
+
+def _path_limits(limits: Limits) -> Limits | None:
+    """The limits on the speed along the path, v_max (or the wheel speed, which v cannot
+    exceed) and a_max; None where neither is set."""
+    speeds = [s for s in (limits.v_max, limits.wheel_speed_max) if s is not None]
+    if not speeds and limits.a_max is None:
+        return None
+    return Limits(v_max=min(speeds) if speeds else None, a_max=limits.a_max)
+
+
+def _fit_at(
+    problem: Problem, shape: SolverShape, polyline: FloatArray, final_time: float
+) -> FloatArray:
+    """:func:`_fit` with the final time given, s."""
     _, _, e_start, e_goal = _ends(problem)
     n = shape.degree
     length = guess.path_length(polyline)
-    final_time = guess.guess_time(problem, length)
     tau, u = _fit_grid(n, shape.rest_start, shape.rest_end)
     target = guess.smooth_path(polyline, e_start, e_goal, u)
     size = shape.decision.size

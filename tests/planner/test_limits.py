@@ -6,17 +6,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner import Problem, plan
+from planner import Problem, bezier, guess, plan
 from planner.curve import BezierCurve, sample_normalised
 from planner.limits import (
     PiecePolynomials,
+    _level_bound,
     accel_peak,
     certified_peaks,
     speed_peak,
+    stretch_factor,
     turn_rate_peak,
     wheel_peak,
 )
 from planner.phases import Phases, Turn
+from planner.planning import _fit, _points_of, shape_of
 from planner.problem import Limits
 
 TAU = np.linspace(0.0, 1.0, 400_001)
@@ -49,6 +52,90 @@ def test_certified_peaks_bound_the_sampled_ones_tightly(curve):
         assert proven >= sampled * (1 - 1e-12)
         # Dense sampling misses the true peak by at most a little: the bound is tight.
         assert proven <= sampled * (1 + 1e-4) + 1e-9
+
+
+def test_the_level_bound_of_a_ratio_closes_quadratically_with_the_interval():
+    """Where a ratio p / N rises with N, on an interval of width h the level bound exceeds
+    the ratio's largest value by O(h^2), the bound of separate extremes (max p / min N) by
+    O(h): where a quantity rides its limit along a stretch, every interval there stays open
+    until its gap is below the tolerance, so the order decides how many there are."""
+    numerator = np.array([1.0, 2.0, 3.0])  # 1 + 2 tau
+    norm2 = np.array([1.0, 1.5, 2.0])  # 1 + tau
+    gaps = {}
+    for width in (1 / 16, 1 / 256):
+        a, b = 0.5 - width / 2, 0.5 + width / 2
+        largest = (1 + 2 * b) / (1 + b)  # the ratio rises: its largest value is at b
+        on = [_restricted(c, a, b) for c in (numerator, norm2)]
+        level = np.array([on[0][0] / on[1][0]])
+        by_level = _level_bound(on[0][None], on[1][None], level)[0]
+        apart = on[0].max() / on[1].min()
+        assert by_level >= largest * (1 - 1e-12) and apart >= largest * (1 - 1e-12)
+        gaps[width] = (by_level - largest, apart - largest)
+    # 16 times narrower: the level bound's gap shrinks 256-fold, the other about 16-fold.
+    assert gaps[1 / 16][0] / gaps[1 / 256][0] == pytest.approx(256, rel=0.1)
+    assert gaps[1 / 16][1] / gaps[1 / 256][1] == pytest.approx(16, rel=0.1)
+
+
+def _values(c: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    return bezier.basis_matrix(c.size - 1, tau) @ c
+
+
+def _restricted(c: np.ndarray, a: float, b: float) -> np.ndarray:
+    """Bernstein coefficients of the polynomial on [a, b], re-parametrised to [0, 1]."""
+    left = bezier.split_matrices(c.size - 1, b)[0] @ c
+    return bezier.split_matrices(c.size - 1, a / b)[1] @ left
+
+
+def test_the_stretch_that_meets_every_limit():
+    assert stretch_factor({"v_max": 2.0, "a_max": 9.0, "omega_max": 0.5}) == pytest.approx(3.0)
+    assert stretch_factor({"wheel_speed_max": 1.25}) == pytest.approx(1.25)
+    assert stretch_factor({"v_max": 0.5}) == pytest.approx(0.5)  # room to spare
+    assert stretch_factor({}) == 0.0
+
+
+GUESS_SCENE = {
+    "start": {"x": 0, "y": 0, "theta": 0},
+    "goal": {"x": 8, "y": 3, "theta": 0},
+    "obstacles": [{"x": 4, "y": 1.5, "radius": 0.8}],
+}
+
+
+def _first_guesses(limits: dict) -> tuple[float, float, BezierCurve]:
+    """The first guess's final time without limits and with them, and the latter's curve."""
+    free = Problem.from_dict(GUESS_SCENE)
+    bound = Problem.from_dict({**GUESS_SCENE, "limits": limits})
+    shape = shape_of(bound)
+    route = next(iter(guess.iter_routes(bound)))
+    x_free, x_bound = _fit(free, shape_of(free), route), _fit(bound, shape, route)
+    curve = BezierCurve(_points_of(bound, shape, x_bound), float(x_bound[0]))
+    return float(x_free[0]), float(x_bound[0]), curve
+
+
+@pytest.mark.parametrize(
+    ("limits", "along"),
+    [
+        ({"v_max": 0.8}, Limits(v_max=0.8)),
+        ({"a_max": 0.5}, Limits(a_max=0.5)),
+        # v cannot exceed the wheel speed bound: the guess is slowed to it.
+        ({"wheel_speed_max": 0.7, "track_width": 0.3}, Limits(v_max=0.7)),
+        ({"v_max": 0.8, "a_max": 0.05}, Limits(v_max=0.8, a_max=0.05)),
+    ],
+)
+def test_the_first_guess_is_slowed_until_its_speed_meets_the_limits(limits, along):
+    free_time, bound_time, curve = _first_guesses(limits)
+    ratios = {
+        name: peak / getattr(along, name)
+        for name, peak in certified_peaks(along, Phases.of(curve)).items()
+    }
+    # The free guess breaks the limit; the slowed one meets the tightest, exactly.
+    assert bound_time > free_time
+    assert max(ratios.values()) == pytest.approx(1.0, rel=1e-6)
+
+
+def test_the_first_guess_is_not_slowed_for_the_turn_rate():
+    free_time, bound_time, curve = _first_guesses({"omega_max": 0.1})
+    assert certified_peaks(Limits(omega_max=0.1), Phases.of(curve))["omega_max"] > 0.1
+    assert bound_time == free_time
 
 
 @pytest.mark.slow
