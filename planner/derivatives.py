@@ -1,16 +1,34 @@
-"""The CasADi build's own derivatives of an NLP, evaluated into numpy arrays.
+"""The derivatives of a plan of pieces' NLP as numpy arrays, for the interior point.
 
 Ipopt's CasADi interface compiles the NLP's objective f, its rows g, the gradient of f,
 the Jacobian of g and the Hessian of the Lagrangian
 :math:`\\nabla^2_{xx} (\\sigma_f f + \\lambda^T g)` as SX functions. The interior-point
-fast path (:mod:`planner.interior`) uses the same functions where the NLP has no numpy
-encoding of its own (plans of pieces, :mod:`planner.pieces`): then both solvers see the same
-derivatives to the last digit, and a second encoding has nothing to drift from.
+fast path (:mod:`planner.interior`) solves plans of pieces (:mod:`planner.pieces`), which
+have no numpy encoding of their own, with Ipopt's f and gradient, with SX functions of the
+same expressions for the rows other than discs, and with numpy for the two parts that make
+up most of the SX Hessian's work: the discs' rows and the pieces' efforts.
 
 The functions are evaluated through CasADi's copy-free buffers, bound once to arrays
 owned here; a call copies x in, triggers the function and scatters its nonzeros into
 dense arrays. That costs microseconds, where an ordinary call of a CasADi function from
 Python costs about 15 us in argument conversion alone.
+
+**Discs and efforts in numpy.** Most rows of a plan of pieces are disc clearances,
+:math:`a (|M_j P(x) - o_j|^2 - R_j^2) + 1 - a` at each slot's sample j (M_j its Bernstein
+row, P the pieces' control points, a the slot's 0/1 flag). Both they and the efforts
+:math:`E_k / T_k` are functions of P(x), whose first and second derivatives come from a
+small CasADi function (the points are affine in x but for the duration terms at the
+joins). By the chain rule, with :math:`d_j = M_j P(x) - o_j`,
+
+.. math::
+    \\nabla g_j = 2 a\\, d_j^T M_j P_x, \\quad
+    \\sum_j \\lambda_j \\nabla^2 g_j = 2 \\sum_j \\lambda_j a\\, (M_j P_x)^T (M_j P_x)
+    + \\nabla^2_{xx} \\Big( \\sum_m w_m \\cdot P_m(x) \\Big), \\quad
+    w_m = 2 \\sum_j \\lambda_j a\\, M_{jm} d_j,
+
+and each effort's Hessian is :math:`P_x^T \\nabla^2_P E_k\\, P_x` plus the same
+curvature term with :math:`w_m = \\nabla_{P_m} E_k` (one curve's formulas,
+:mod:`planner.newton`). A test holds the whole to CasADi's own derivatives of the NLP.
 
 An instance belongs to one compiled solver and, like it, serves one caller at a time
 (:class:`planner.optimal.SolverCache` lends both together).
@@ -22,6 +40,10 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from planner import bezier, quadrature
+from planner.newton import turn_node_terms
+from planner.nlp import GAUSS_ORDER, SolverShape, hodograph_matrix
 
 FloatArray = NDArray[np.float64]
 
@@ -52,40 +74,79 @@ def _dense_index(sparsity: Any, transpose: bool = False) -> NDArray[np.intp]:
     return rows * sparsity.size2() + columns
 
 
-class NlpDerivatives:
-    """f, g and their derivatives of one compiled Ipopt solver, as numpy arrays.
+class PieceDerivatives:
+    """f, g and their derivatives of a plan of pieces' NLP, its disc rows in numpy (module
+    docstring), as dense arrays.
 
     Parameters
     ----------
     solver : casadi.Function
-        The ``nlpsol`` of the NLP.
+        The ``nlpsol`` of the NLP (for f and its gradient).
     size : int
         Length of the decision vector x.
     parameter_size : int
         Length of the parameter vector p.
-    constraint_count : int
-        Rows of g.
+    functions : dict of str to casadi.Function
+        ``rest``: (x, p) -> the rows that are not discs; ``rest_jacobian``: (x, p) -> those
+        rows and their Jacobian; ``rest_hessian``: (x, p, lam) -> the upper triangle of
+        :math:`\\nabla^2 (\\lambda^T g_{rest})`; ``points``: (x, p) -> the control points
+        P, shape (K (n + 1), 2), and the Jacobian of vec(P) (column-major); and
+        ``points_hessian``: (x, p, w) -> the upper triangle of
+        :math:`\\nabla^2 \\sum_m w_m \\cdot P_m`.
+    disc_rows : ndarray of bool, shape (constraint_count,)
+        Which rows of g are disc rows, in slot order, ``disc_samples`` rows a slot.
+    shape : SolverShape
+        The plan of pieces' shape (:class:`planner.nlp.PieceLayout`).
     """
 
-    def __init__(self, solver: Any, size: int, parameter_size: int, constraint_count: int) -> None:
-        self.size, self.constraint_count = size, constraint_count
+    def __init__(
+        self,
+        solver: Any,
+        size: int,
+        parameter_size: int,
+        functions: dict[str, Any],
+        disc_rows: NDArray[np.bool_],
+        shape: SolverShape,
+    ) -> None:
+        self.size, self.constraint_count = size, disc_rows.size
         self._x, self._p = np.zeros(size), np.zeros(parameter_size)
-        self._sigma, self._lam = np.ones(1), np.zeros(constraint_count)
         plain = [self._x, self._p]
         self._f = _Evaluator(solver.get_function("nlp_f"), plain)
-        self._g = _Evaluator(solver.get_function("nlp_g"), plain)
         self._grad = _Evaluator(solver.get_function("nlp_grad_f"), plain)
-        jac = solver.get_function("nlp_jac_g")
-        self._jac = _Evaluator(jac, plain)
-        self._jac_index = _dense_index(jac.sparsity_out(1))
-        hess = solver.get_function("nlp_hess_l")
-        self._hess = _Evaluator(hess, [*plain, self._sigma, self._lam])
-        self._hess_index = _dense_index(hess.sparsity_out(0))  # the upper triangle
-        self._hess_mirror = _dense_index(hess.sparsity_out(0), transpose=True)
+        self._disc, self._rest = np.flatnonzero(disc_rows), np.flatnonzero(~disc_rows)
+        self._lam = np.zeros(self._rest.size)
+        self._rest_g = _Evaluator(functions["rest"], plain)
+        rest_jac = functions["rest_jacobian"]
+        self._rest_jac = _Evaluator(rest_jac, plain)
+        self._rest_jac_index = _dense_index(rest_jac.sparsity_out(1))
+        rest_hess = functions["rest_hessian"]
+        self._rest_hess = _Evaluator(rest_hess, [*plain, self._lam])
+        self._hess_index = _dense_index(rest_hess.sparsity_out(0))
+        self._hess_mirror = _dense_index(rest_hess.sparsity_out(0), transpose=True)
+        points = functions["points"]
+        self._points = _Evaluator(points, plain)
+        self._points_shape = (points.size1_out(0), points.size2_out(0))
+        self._points_jac_index = _dense_index(points.sparsity_out(1))
+        self._weights = np.zeros(self._points_shape[0] * self._points_shape[1])
+        points_hess = functions["points_hessian"]
+        self._points_hess = _Evaluator(points_hess, [*plain, self._weights])
+        self._points_hess_index = _dense_index(points_hess.sparsity_out(0))
+        self._points_hess_mirror = _dense_index(points_hess.sparsity_out(0), transpose=True)
+        self._shape = shape
+        self._efforts = _Efforts(shape)
+        self._w_omega = 0.0
+        self._samples = _DiscSamples.empty()
+        self._last: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
 
     def bind(self, params: FloatArray) -> None:
         """Set the parameter vector p of the following evaluations."""
         self._p[:] = params
+        self._last = None
+        shape = self._shape
+        self._samples = _DiscSamples.of(
+            shape.parameters, params, shape.degree, shape.slots, self._disc.size
+        )
+        self._w_omega = float(shape.parameters.get(params, "w_omega"))
 
     def objective(self, x: FloatArray) -> float:
         """f(x)."""
@@ -98,26 +159,212 @@ class NlpDerivatives:
         value, grad = self._grad()
         return float(value[0]), grad.copy()
 
+    def _control_points(self) -> tuple[FloatArray, FloatArray]:
+        """P at the bound x, shape (K (n + 1), 2), and the active disc samples' Jacobian
+        d(M_j P)/dx, shape (J, 2, size); the last x's are kept, as the interior point asks
+        for the Jacobian and then the Hessian at the same point."""
+        if self._last is not None and np.array_equal(self._last[0], self._x):
+            return self._last[1], self._last[2]
+        points, nonzeros = self._points()
+        count, dims = self._points_shape
+        jac = np.zeros(count * dims * self.size)
+        jac[self._points_jac_index] = nonzeros
+        # vec(P) is column-major: all x coordinates, then all y.
+        jac = jac.reshape(dims, count, self.size).transpose(1, 0, 2).reshape(count, -1)
+        sample_jac = (self._samples.basis @ jac).reshape(-1, dims, self.size)
+        points = points.reshape(dims, count).T
+        self._last = (self._x.copy(), points, sample_jac, jac.reshape(count, dims, self.size))
+        return points, sample_jac
+
+    def _point_jac(self) -> FloatArray:
+        """dP/dx at the last point of :meth:`_control_points`, shape (K (n + 1), 2, size)."""
+        assert self._last is not None
+        return self._last[3]
+
+    def _disc_values(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Every disc row's value, and the active samples' offsets d_j from their centres."""
+        s = self._samples
+        offsets = s.basis @ points - s.centres
+        values = np.ones(self._disc.size)
+        values[s.rows] = np.einsum("jd,jd->j", offsets, offsets) - s.radius2
+        return values, offsets
+
     def rows(self, x: FloatArray) -> FloatArray:
         """g(x), shape (constraint_count,)."""
         self._x[:] = x
-        return self._g()[0].copy()
+        g = np.empty(self.constraint_count)
+        g[self._rest] = self._rest_g()[0]
+        points, _ = self._control_points()
+        g[self._disc] = self._disc_values(points)[0]
+        return g
 
     def jacobian(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """g(x) and dg/dx, shape (constraint_count, size), dense."""
         self._x[:] = x
-        values, nonzeros = self._jac()
-        jac = np.zeros(self.constraint_count * self.size)
-        jac[self._jac_index] = nonzeros
-        return values.copy(), jac.reshape(self.constraint_count, self.size)
+        values, nonzeros = self._rest_jac()
+        rest = np.zeros(self._rest.size * self.size)
+        rest[self._rest_jac_index] = nonzeros
+        g = np.empty(self.constraint_count)
+        jac = np.zeros((self.constraint_count, self.size))
+        g[self._rest], jac[self._rest] = values, rest.reshape(self._rest.size, self.size)
+        points, sample_jac = self._control_points()
+        g[self._disc], offsets = self._disc_values(points)
+        jac[self._disc[self._samples.rows]] = 2.0 * (offsets[:, :, None] * sample_jac).sum(axis=1)
+        return g, jac
 
     def lagrangian_hessian(self, x: FloatArray, lam_g: FloatArray) -> FloatArray:
         """:math:`\\nabla^2_{xx} (f + \\lambda_g^T g)` at x, shape (size, size), dense and
         symmetric (CasADi's sign: ``lam_g`` as Ipopt's multipliers)."""
         self._x[:] = x
-        self._lam[:] = lam_g
-        (nonzeros,) = self._hess()
-        hess = np.zeros(self.size * self.size)
-        hess[self._hess_mirror] = nonzeros  # the lower triangle, diagonal included
-        hess[self._hess_index] = nonzeros
-        return hess.reshape(self.size, self.size)
+        self._lam[:] = lam_g[self._rest]
+        hess = _symmetric(self._rest_hess()[0], self._hess_index, self._hess_mirror, self.size)
+        s = self._samples
+        points, sample_jac = self._control_points()
+        _, offsets = self._disc_values(points)
+        lam = lam_g[self._disc[s.rows]]
+        flat = sample_jac.reshape(-1, self.size)
+        hess += 2.0 * (flat.T * np.repeat(lam, 2)) @ flat
+        # The points' own curvature, weighted by w_m = 2 sum_j lam_j M_jm d_j for the discs
+        # and by dE_k/dP_m / T_k for the efforts.
+        weights = 2.0 * s.basis.T @ (lam[:, None] * offsets)
+        weights += self._effort_hessian(x, points, hess)
+        self._weights[:] = weights.T.ravel()  # column-major, as vec(P)
+        hess += _symmetric(
+            self._points_hess()[0], self._points_hess_index, self._points_hess_mirror, self.size
+        )
+        return hess
+
+    def _effort_hessian(self, x: FloatArray, points: FloatArray, hess: FloatArray) -> FloatArray:
+        """Add the Hessian of :math:`\\sum_k E_k(P_k(x)) / T_k` to ``hess`` but for the
+        points' own curvature, and return that term's weights :math:`\\nabla_P E_k / T_k`
+        (shape of P). With :math:`g_k = \\nabla_x E_k` and :math:`e_k` the unit vector of
+        :math:`T_k`,
+
+        .. math:: \\nabla^2 \\frac{E_k}{T_k} = \\frac{\\nabla^2 E_k}{T_k}
+                  - \\frac{g_k e_k^T + e_k g_k^T}{T_k^2} + \\frac{2 E_k}{T_k^3} e_k e_k^T.
+        """
+        durations = x[: self._shape.pieces]  # the T_k lead the decision vector
+        values, grads, effort_hess, weights = self._efforts.derivatives(
+            points, self._point_jac(), durations, self._w_omega
+        )
+        pieces = durations.size
+        scaled = grads / durations[:, None] ** 2
+        effort_hess[:pieces, :] -= scaled
+        effort_hess[:, :pieces] -= scaled.T
+        effort_hess[np.arange(pieces), np.arange(pieces)] += 2.0 * values / durations**3
+        hess += effort_hess
+        return weights
+
+
+def _symmetric(
+    nonzeros: FloatArray, index: NDArray[np.intp], mirror: NDArray[np.intp], size: int
+) -> FloatArray:
+    """A dense symmetric matrix from the nonzeros of its upper triangle."""
+    out = np.zeros(size * size)
+    out[mirror] = nonzeros  # the lower triangle, diagonal included
+    out[index] = nonzeros
+    return out.reshape(size, size)
+
+
+class _DiscSamples:
+    """The active disc samples of one parameter vector: Bernstein rows on the stacked
+    control points, centres, squared radii, and their place among the disc rows."""
+
+    def __init__(
+        self, basis: FloatArray, centres: FloatArray, radius2: FloatArray, rows: NDArray[np.intp]
+    ) -> None:
+        self.basis, self.centres, self.radius2, self.rows = basis, centres, radius2, rows
+
+    @classmethod
+    def empty(cls) -> _DiscSamples:
+        return cls(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.intp))
+
+    @classmethod
+    def of(
+        cls, parameters: Any, params: FloatArray, degree: int, slots_per_piece: int, rows: int
+    ) -> _DiscSamples:
+        centres, radii, active, times = parameters.slot_table(params)
+        samples = times.shape[1]
+        slots = np.flatnonzero(active)
+        pieces = rows // (samples * slots_per_piece)
+        basis = np.zeros((slots.size * samples, pieces * (degree + 1)))
+        for k, slot in enumerate(slots):
+            piece = slot // slots_per_piece
+            columns = slice(piece * (degree + 1), (piece + 1) * (degree + 1))
+            basis[k * samples : (k + 1) * samples, columns] = bezier.basis_matrix(
+                degree, times[slot]
+            )
+        sample_rows = (slots[:, None] * samples + np.arange(samples)).ravel()
+        return cls(
+            basis,
+            np.repeat(centres[slots], samples, axis=0),
+            np.repeat(radii[slots] ** 2, samples),
+            sample_rows.astype(np.intp),
+        )
+
+
+class _Efforts:
+    """The pieces' efforts :math:`E_k = \\int |Z_k'|^2 d\\tau + w_\\omega \\int
+    \\Omega_k^2 d\\tau` as the build poses them (:func:`planner.optimal._effort`): an exact
+    quadratic form and the graded Gauss rule, each piece with its own rest ends
+    (:mod:`planner.newton`'s terms), all pieces in one block-diagonal basis."""
+
+    def __init__(self, shape: SolverShape) -> None:
+        n, pieces = shape.degree, shape.pieces
+        deriv = bezier.derivative_matrix(n)
+        self.speed_form = deriv.T @ bezier.gram_matrix(n - 1) @ deriv
+        nodes, weights = quadrature.gauss_rule(
+            shape.quadrature_intervals, GAUSS_ORDER, shape.quadrature_grading
+        )
+        tau = np.asarray(nodes)
+        self.nodes, self.pieces, self.count = tau.size, pieces, n + 1
+        self.weights = np.tile(np.asarray(weights), pieces)
+        # Rows of piece k: W then W' at its nodes, from its own control points.
+        self.basis = np.zeros((pieces * 2 * tau.size, pieces * (n + 1)))
+        for k in range(pieces):
+            rest = (k == 0 and shape.rest_start, k == pieces - 1 and shape.rest_end)
+            reduced = hodograph_matrix(n, *rest)
+            w_deg = reduced.shape[0] - 1
+            w_basis = bezier.basis_matrix(w_deg, tau) @ reduced
+            dw_basis = bezier.basis_matrix(w_deg - 1, tau) @ bezier.derivative_matrix(w_deg)
+            rows = slice(2 * k * tau.size, 2 * (k + 1) * tau.size)
+            columns = slice(k * (n + 1), (k + 1) * (n + 1))
+            self.basis[rows, columns] = np.vstack([w_basis, dw_basis @ reduced])
+
+    def derivatives(
+        self, points: FloatArray, point_jac: FloatArray, durations: FloatArray, w_omega: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Each E_k, shape (K,); their gradients in x, shape (K, size); the Hessian of
+        :math:`\\sum_k E_k / T_k` in x but for P's own curvature and for the terms in
+        :math:`\\nabla T_k`; and the weights :math:`\\nabla_P E_k / T_k` of P's curvature
+        (shape of P), from P (K (n + 1), 2), dP/dx (K (n + 1), 2, size) and the T_k (s)."""
+        pieces, nodes, count = self.pieces, self.nodes, self.count
+        size = point_jac.shape[2]
+        inverse = 1.0 / durations
+        by_piece = points.reshape(pieces, count, 2)
+        k_points = np.matmul(self.speed_form, by_piece)  # (K, n + 1, 2)
+        speed = np.einsum("kmd,kmd->k", by_piece, k_points)
+        u = (self.basis @ points).reshape(pieces, 2, nodes, 2).transpose(0, 2, 1, 3)
+        u = u.reshape(pieces * nodes, 4)
+        turn_weights = w_omega * self.weights
+        _, node_grad, node_hess = turn_node_terms(u, turn_weights)
+        ratio = (u[:, 0] * u[:, 3] - u[:, 1] * u[:, 2]) / (u[:, 0] ** 2 + u[:, 1] ** 2)
+        turn = (turn_weights * ratio * ratio).reshape(pieces, nodes).sum(axis=1)
+        flat_jac = point_jac.reshape(pieces * count, 2 * size)
+        du = (self.basis @ flat_jac).reshape(pieces, 2, nodes, 2, size).transpose(0, 2, 1, 3, 4)
+        du = np.ascontiguousarray(du).reshape(pieces * nodes, 4, size)
+        k_jac = np.matmul(self.speed_form, flat_jac.reshape(pieces, count, 2 * size))
+        grad = 2.0 * np.einsum(
+            "kmd,kmds->ks", k_points, point_jac.reshape(pieces, count, 2, size)
+        ) + np.einsum(
+            "kqc,kqcs->ks", node_grad.reshape(pieces, nodes, 4), du.reshape(pieces, nodes, 4, size)
+        )
+        scaled_k_jac = (k_jac * inverse[:, None, None]).reshape(2 * pieces * count, size)
+        hess = 2.0 * point_jac.reshape(2 * pieces * count, size).T @ scaled_k_jac
+        scaled_hess = node_hess * np.repeat(inverse, nodes)[:, None, None]
+        hess += du.reshape(-1, size).T @ (scaled_hess @ du).reshape(-1, size)
+        # dE/dP: 2 K P for the speed, and the nodes' gradients through [W; W'] = basis P.
+        node_points = node_grad.reshape(pieces, nodes, 2, 2).transpose(0, 2, 1, 3)
+        grad_points = 2.0 * k_points.reshape(-1, 2) + self.basis.T @ node_points.reshape(-1, 2)
+        weights = grad_points * np.repeat(inverse, count)[:, None]
+        return speed + turn, grad, hess, weights

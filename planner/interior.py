@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner import bezier
-from planner.derivatives import NlpDerivatives
+from planner.derivatives import PieceDerivatives
 from planner.limit_rows import LimitPoint, LimitRows, limit_rows
 from planner.newton import BoundObjective, positive_definite_shift
 from planner.nlp import Multipliers, Nlp, SolveResult, SolverShape
@@ -251,13 +251,13 @@ class _BoundRows:
 
 
 class _FunctionObjective:
-    """f from the CasADi build's functions (:class:`planner.derivatives.NlpDerivatives`).
+    """f from the CasADi build's functions (:class:`planner.derivatives.PieceDerivatives`).
 
     Its Hessian comes with the rows' (:meth:`_FunctionRows.system`, one evaluation of the
     Lagrangian's), so :meth:`derivatives` gives a zero matrix in its place.
     """
 
-    def __init__(self, derivatives: NlpDerivatives) -> None:
+    def __init__(self, derivatives: PieceDerivatives) -> None:
         self._derivatives = derivatives
         self._zero = np.zeros((derivatives.size, derivatives.size))
 
@@ -279,7 +279,7 @@ class _FunctionRows:
     the point of the last :meth:`jacobian`.
     """
 
-    def __init__(self, nlp: Nlp, derivatives: NlpDerivatives, free: _FreeVariables) -> None:
+    def __init__(self, nlp: Nlp, derivatives: PieceDerivatives, free: _FreeVariables) -> None:
         count = nlp.constraint_count
         lbg = np.zeros(count) if nlp.lbg is None else nlp.lbg
         ubg = np.full(count, np.inf) if nlp.ubg is None else nlp.ubg

@@ -177,7 +177,6 @@ class BoundObjective:
         self.u0_flat = self.u0.ravel()
         self.weights = model.node_weights
         self.turn_weights = self.w_omega * self.weights  # w_omega w_q
-        self.twice_turn_weights = 2.0 * self.turn_weights
         self.twice_speed_a = 2.0 * self.speed_a
 
     def value(self, x: FloatArray) -> float:
@@ -203,32 +202,7 @@ class BoundObjective:
         speed_ax = self.speed_a @ x
         speed = x @ (speed_ax + 2.0 * self.speed_b) + self.speed_0
         u = (self.u0_flat + self.jac_flat @ x).reshape(-1, 4)
-        wx, wy, dwx, dwy = u.T
-        # Per node g = c^2 / N^2 with c = u0 u3 - u1 u2, N = u0^2 + u1^2, and with
-        # dc = (u3, -u2, -u1, u0), dN = (2 u0, 2 u1, 0, 0):
-        #   dg = a dc + b dN, a = 2c/N^2, b = -2c^2/N^3,
-        #   d2g = [dc dN] M [dc dN]^T + a d2c + b d2N,
-        #   M = [[2/N^2, -4c/N^3], [-4c/N^3, 6c^2/N^4]].
-        # The turn term's Hessian is sum_q w_q J_q^T d2g_q J_q, with J_q = du_q/dx; here w_q
-        # carries w_omega, so these are the derivatives of w_omega Theta.
-        cross = wx * dwy - wy * dwx
-        inv = 1.0 / (wx * wx + wy * wy)
-        ratio = cross * inv  # c / N
-        nodes = ratio.size
-        coef = np.empty((nodes, 2))  # (w a, w b) per node
-        coef[:, 0] = self.twice_turn_weights * ratio * inv
-        coef[:, 1] = -coef[:, 0] * ratio
-        wa, wb = coef.T
-        turn = float(self.turn_weights @ (ratio * ratio))
-        du = np.empty((nodes, 2, 4))  # dc and dN per node
-        np.multiply(u[:, ::-1], _DC_SIGNS, out=du[:, 0])
-        np.multiply(u, _DN_SCALE, out=du[:, 1])
-        m = np.empty((nodes, 2, 2))
-        m[:, 0, 0] = self.twice_turn_weights * inv * inv
-        m[:, 0, 1] = m[:, 1, 0] = -2.0 * wa * inv
-        m[:, 1, 1] = -3.0 * wb * inv
-        node_hess = np.swapaxes(du, 1, 2) @ (m @ du) + (coef @ _D2C_D2N).reshape(nodes, 4, 4)
-        node_grad = np.einsum("qk,qkd->qd", coef, du)  # (Q, 4)
+        turn, node_grad, node_hess = turn_node_terms(u, self.turn_weights)
         # F = S + w_omega Theta; f = F / T + w_T T with T = x[0]:
         # grad f = grad F / T + (w_T - F / T^2) e0,
         # hess f = hess F / T - (grad F e0^T + e0 grad F^T) / T^2 + 2 F / T^3 e0 e0^T.
@@ -247,6 +221,55 @@ class BoundObjective:
         hess[:, 0] -= corner
         hess[0, 0] += 2.0 * big_f * inv_t**3
         return float(value), grad, hess
+
+
+def turn_node_terms(
+    u: FloatArray, turn_weights: FloatArray
+) -> tuple[float, FloatArray, FloatArray]:
+    """The turn term :math:`\\sum_q w_q g(u_q)`, :math:`g = c^2 / N^2`, and its derivatives
+    in each node's u.
+
+    Parameters
+    ----------
+    u : ndarray, shape (Q, 4)
+        (Wx, Wy, W'x, W'y) at each Gauss node, m.
+    turn_weights : ndarray, shape (Q,)
+        :math:`w_\\omega w_q`: the nodes' weights times the turn weight.
+
+    Returns
+    -------
+    turn : float
+    node_grad : ndarray, shape (Q, 4)
+        :math:`w_q \\nabla g(u_q)`.
+    node_hess : ndarray, shape (Q, 4, 4)
+        :math:`w_q \\nabla^2 g(u_q)`.
+    """
+    wx, wy, dwx, dwy = u.T
+    # Per node g = c^2 / N^2 with c = u0 u3 - u1 u2, N = u0^2 + u1^2, and with
+    # dc = (u3, -u2, -u1, u0), dN = (2 u0, 2 u1, 0, 0):
+    #   dg = a dc + b dN, a = 2c/N^2, b = -2c^2/N^3,
+    #   d2g = [dc dN] M [dc dN]^T + a d2c + b d2N,
+    #   M = [[2/N^2, -4c/N^3], [-4c/N^3, 6c^2/N^4]].
+    cross = wx * dwy - wy * dwx
+    inv = 1.0 / (wx * wx + wy * wy)
+    ratio = cross * inv  # c / N
+    nodes = ratio.size
+    twice = 2.0 * turn_weights
+    coef = np.empty((nodes, 2))  # (w a, w b) per node
+    coef[:, 0] = twice * ratio * inv
+    coef[:, 1] = -coef[:, 0] * ratio
+    wa, wb = coef.T
+    turn = float(turn_weights @ (ratio * ratio))
+    du = np.empty((nodes, 2, 4))  # dc and dN per node
+    np.multiply(u[:, ::-1], _DC_SIGNS, out=du[:, 0])
+    np.multiply(u, _DN_SCALE, out=du[:, 1])
+    m = np.empty((nodes, 2, 2))
+    m[:, 0, 0] = twice * inv * inv
+    m[:, 0, 1] = m[:, 1, 0] = -2.0 * wa * inv
+    m[:, 1, 1] = -3.0 * wb * inv
+    node_hess = np.swapaxes(du, 1, 2) @ (m @ du) + (coef @ _D2C_D2N).reshape(nodes, 4, 4)
+    node_grad = np.einsum("qk,qkd->qd", coef, du)
+    return turn, node_grad, node_hess
 
 
 #: dc = u[::-1] * _DC_SIGNS and dN = u * _DN_SCALE for u = (Wx, Wy, W'x, W'y).

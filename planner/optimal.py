@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner import bezier, quadrature
-from planner.derivatives import NlpDerivatives
+from planner.derivatives import PieceDerivatives
 from planner.newton import NewtonObjective, newton_objective
 from planner.nlp import (
     EDGE_TIMES,
@@ -108,7 +108,7 @@ class CompiledSolver:
     newton: NewtonObjective | None = None
     #: The build's own derivatives for :mod:`planner.interior` where there is no numpy
     #: model (plans of pieces).
-    derivatives: NlpDerivatives | None = None
+    derivatives: PieceDerivatives | None = None
 
 
 #: CasADi's symbolic core is not thread-safe: two threads building at once crash the process.
@@ -166,6 +166,7 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
     durations = [x[k] for k in shape.piecewise.durations]
     objective = params.get(p, "w_time") * sum(durations)
     constraints: list[Any] = []
+    is_disc: list[bool] = []  # of each entry of constraints
     stacked = []
     for k, pts in enumerate(piece_points(shape, x, p)):
         points = ca.horzcat(*pts).T  # (n + 1, 2)
@@ -174,23 +175,55 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
         curve = _Hodograph(shape, points, rest)
         speed_integral, turn_integral = _effort(shape, points, curve)
         objective += (speed_integral + params.get(p, "w_omega") * turn_integral) / durations[k]
-        constraints += _disc_rows(shape, p, points, range(k * shape.slots, (k + 1) * shape.slots))
-        constraints += _limit_rows(shape, durations[k], p, curve)
+        discs = _disc_rows(shape, p, points, range(k * shape.slots, (k + 1) * shape.slots))
+        others = _limit_rows(shape, durations[k], p, curve)
         if shape.speed_floor:  # |W(tau_j)| >= w_min T_k: the piece's speed ramps, never stops
             joins = (k > 0, k < shape.pieces - 1)
-            constraints.append(_piece_floor(shape, p, curve, durations[k], joins))
+            others.append(_piece_floor(shape, p, curve, durations[k], joins))
+        constraints += discs + others
+        is_disc += [True] * len(discs) + [False] * len(others)
     for before, after in itertools.pairwise(durations):  # T_{k+1} / T_k within [1/r, r]
         constraints += [after - before / PIECE_RATIO, PIECE_RATIO * before - after]
     constraints.append(sum(durations))
+    is_disc += [False] * (len(constraints) - len(is_disc))
     g = ca.vertcat(*constraints)
     options = {**IPOPT_OPTIONS, **(WARM_OPTIONS if shape.warm else {})}
     solver = ca.nlpsol("pieces", "ipopt", {"x": x, "p": p, "f": objective, "g": g}, options)
-    points_fn = ca.Function("points", [x, p], [ca.vertcat(*stacked)])
-    rows = int(g.shape[0])
-    derivatives = NlpDerivatives(solver, x.shape[0], p.shape[0], rows)
-    return CompiledSolver(
-        shape, solver, points_fn, rows, time.perf_counter() - began, derivatives=derivatives
+    all_points = ca.vertcat(*stacked)
+    points_fn = ca.Function("points", [x, p], [all_points])
+    disc_rows = np.concatenate(
+        [np.full(c.shape[0], d, dtype=bool) for c, d in zip(constraints, is_disc, strict=True)]
     )
+    others = [c for c, d in zip(constraints, is_disc, strict=True) if not d]
+    functions = _piece_functions(x, p, ca.vertcat(*others), all_points)
+    derivatives = PieceDerivatives(solver, x.shape[0], p.shape[0], functions, disc_rows, shape)
+    return CompiledSolver(
+        shape,
+        solver,
+        points_fn,
+        disc_rows.size,
+        time.perf_counter() - began,
+        derivatives=derivatives,
+    )
+
+
+def _piece_functions(x: Any, p: Any, others: Any, points: Any) -> dict[str, Any]:
+    """The CasADi functions of :class:`planner.derivatives.PieceDerivatives`: the rows other
+    than discs with their derivatives and their part of the Lagrangian's Hessian, and the
+    control points with their first and second derivatives."""
+    lam = ca.SX.sym("lam", others.shape[0])
+    weights = ca.SX.sym("w", points.shape[0] * points.shape[1])
+    hessian, _ = ca.hessian(ca.dot(lam, others), x)
+    point_hessian, _ = ca.hessian(ca.dot(weights, ca.vec(points)), x)
+    return {
+        "rest": ca.Function("rest", [x, p], [others]),
+        "rest_jacobian": ca.Function("rest_jacobian", [x, p], [others, ca.jacobian(others, x)]),
+        "rest_hessian": ca.Function("rest_hessian", [x, p, lam], [ca.triu(hessian)]),
+        "points": ca.Function(
+            "points", [x, p], [ca.densify(points), ca.jacobian(ca.vec(points), x)]
+        ),
+        "points_hessian": ca.Function("points_hessian", [x, p, weights], [ca.triu(point_hessian)]),
+    }
 
 
 class _Hodograph:

@@ -359,7 +359,7 @@ FAST_PATHS_ONLY = "Fast_Paths_Only"
 class SolverChain:
     """Which solvers try an NLP, in order: Newton (no discs or limits), the interior-point method,
     then Ipopt on whatever they leave. Plans of pieces have no Newton: the interior point
-    solves them with the CasADi build's derivatives (:mod:`planner.derivatives`).
+    solves them with the derivatives of :mod:`planner.derivatives`.
 
     Attributes
     ----------
