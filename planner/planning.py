@@ -379,7 +379,8 @@ class SolverChain:
 
     def solve(self, nlp: Nlp, x0: FloatArray, warm: Multipliers | None) -> SolveResult:
         """The first converged solve of the chain, or Ipopt's; its ``iterations`` count
-        those of the solvers that did not converge before it."""
+        those of the solvers that did not converge before it. A warm interior-point solve
+        of pieces that fails is tried once more cold before Ipopt."""
         spent = 0
         solved: SolveResult | None = None
         numpy_model = nlp.compiled.newton is not None
@@ -394,6 +395,12 @@ class SolverChain:
                     return solved
                 spent = solved.iterations
             solved = interior.solve(nlp, x0, warm)
+            if not solved.converged and by_derivatives and warm is not None:
+                # A warm start of pieces whose windows or margins moved can stall from the
+                # last optimum's small barrier; cold, the interior point often converges
+                # where Ipopt, on the whole SX Hessian, would take several times as long.
+                spent += solved.iterations
+                solved = interior.solve(nlp, x0, None)
             if solved.converged:
                 return replace(solved, iterations=spent + solved.iterations)
             spent += solved.iterations

@@ -157,3 +157,30 @@ def test_equality_rows_are_left_to_ipopt() -> None:
     assert chained.converged and chained.status == "Solve_Succeeded"
     total = chained.x[: nlp.shape.pieces].sum()
     assert total == pytest.approx(lbg[-1], rel=1e-8)
+
+
+def test_a_stalled_warm_solve_of_pieces_is_retried_cold_before_ipopt(monkeypatch) -> None:
+    """Where a warm start of pieces stalls (new windows or margins from the last optimum's
+    small barrier), the chain solves again cold with the interior point, and Ipopt takes
+    over only if that fails too."""
+    nlp, x0 = _pieces_nlp()
+    cold = interior.solve(nlp, x0)
+    real_solve = interior.solve
+    calls: list[bool] = []
+
+    def stalls_when_warm(nlp_, x, warm=None, **kwargs):
+        calls.append(warm is not None)
+        if warm is not None:
+            return replace(real_solve(nlp_, x, warm, max_iterations=2), converged=False)
+        return real_solve(nlp_, x, warm, **kwargs)
+
+    def no_ipopt(*args, **kwargs):
+        raise AssertionError("Ipopt ran where the cold interior point converges")
+
+    monkeypatch.setattr(interior, "solve", stalls_when_warm)
+    monkeypatch.setattr(optimal, "solve", no_ipopt)
+    chained = SolverChain().solve(nlp, x0, cold.multipliers)
+    assert calls == [True, False]
+    assert chained.status == INTERIOR_CONVERGED and chained.converged
+    assert chained.f == pytest.approx(cold.f, rel=1e-9)
+    assert chained.iterations == 2 + cold.iterations  # the stalled solve's count too
