@@ -75,8 +75,8 @@ def _dense_index(sparsity: Any, transpose: bool = False) -> NDArray[np.intp]:
 
 
 class PieceDerivatives:
-    """f, g and their derivatives of a plan of pieces' NLP, its disc rows in numpy (module
-    docstring), as dense arrays.
+    """f, g and their derivatives of a plan of pieces' NLP, as dense arrays: the disc rows
+    and the efforts' Hessian in numpy, the rest from CasADi (module docstring).
 
     Parameters
     ----------
@@ -135,7 +135,7 @@ class PieceDerivatives:
         self._shape = shape
         self._efforts = _Efforts(shape)
         self._w_omega = 0.0
-        self._samples = _DiscSamples.empty()
+        self._samples = _DiscSamples.empty(shape.pieces * (shape.degree + 1))
         self._last: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
 
     def bind(self, params: FloatArray) -> None:
@@ -143,9 +143,7 @@ class PieceDerivatives:
         self._p[:] = params
         self._last = None
         shape = self._shape
-        self._samples = _DiscSamples.of(
-            shape.parameters, params, shape.degree, shape.slots, self._disc.size
-        )
+        self._samples = _DiscSamples.of(shape, params)
         self._w_omega = float(shape.parameters.get(params, "w_omega"))
 
     def objective(self, x: FloatArray) -> float:
@@ -172,7 +170,7 @@ class PieceDerivatives:
         # vec(P) is column-major: all x coordinates, then all y.
         jac = jac.reshape(dims, count, self.size).transpose(1, 0, 2).reshape(count, -1)
         sample_jac = (self._samples.basis @ jac).reshape(-1, dims, self.size)
-        points = points.reshape(dims, count).T
+        points = points.reshape(dims, count).T.copy()  # not a view of CasADi's buffer
         self._last = (self._x.copy(), points, sample_jac, jac.reshape(count, dims, self.size))
         return points, sample_jac
 
@@ -276,17 +274,20 @@ class _DiscSamples:
         self.basis, self.centres, self.radius2, self.rows = basis, centres, radius2, rows
 
     @classmethod
-    def empty(cls) -> _DiscSamples:
-        return cls(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.intp))
+    def empty(cls, points: int) -> _DiscSamples:
+        """No active sample, on ``points`` stacked control points (before a bind)."""
+        return cls(np.zeros((0, points)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.intp))
 
     @classmethod
-    def of(
-        cls, parameters: Any, params: FloatArray, degree: int, slots_per_piece: int, rows: int
-    ) -> _DiscSamples:
+    def of(cls, shape: SolverShape, params: FloatArray) -> _DiscSamples:
+        """The active samples of parameter vector ``params`` of a plan of pieces' shape."""
+        parameters, degree, pieces = shape.parameters, shape.degree, shape.pieces
+        slots_per_piece = shape.slots
         centres, radii, active, times = parameters.slot_table(params)
+        if centres.shape[0] != pieces * slots_per_piece:
+            raise ValueError("the parameter layout's slots are not the pieces' slots")
         samples = times.shape[1]
         slots = np.flatnonzero(active)
-        pieces = rows // (samples * slots_per_piece)
         basis = np.zeros((slots.size * samples, pieces * (degree + 1)))
         for k, slot in enumerate(slots):
             piece = slot // slots_per_piece

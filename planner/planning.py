@@ -207,14 +207,18 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
     final_time = guess.guess_time(problem, length)
     x = _fit_at(problem, shape, polyline, final_time)
     along = _path_limits(problem.limits)
-    if along is None:
+    if along is None or problem.start.v != 0.0 or problem.goal.v != 0.0:
         return x
-    # Slow the guess until its speed and dv/dt meet their limits: the optimum slows down
-    # under them too. Not for the turn rate: the guess's turns follow the route's corners,
-    # and the optimum meets that limit by turning wider rather than by slowing everywhere.
+    # Stretch the guess's time once so that its speed and dv/dt meet their limits: the
+    # optimum slows down under them too. Exact from rest to rest, where the stretch scales
+    # the whole profile (a moving end keeps its speed). Not for the turn rate: the guess's
+    # turns follow the route's corners, and the optimum meets that limit by turning wider
+    # rather than by slowing everywhere.
     curve = BezierCurve(_points_of(problem, shape, x), final_time)
     peaks = certified_peaks(along, Phases.of(curve))
     stretch = stretch_factor({k: peak / getattr(along, k) for k, peak in peaks.items()})
+    if not math.isfinite(stretch):  # a guess with a cusp has no finite dv/dt: no guide
+        return x
     slower = min(final_time * stretch, problem.time_window[1])
     return _fit_at(problem, shape, polyline, slower) if slower > final_time else x
 
@@ -380,7 +384,9 @@ class SolverChain:
     def solve(self, nlp: Nlp, x0: FloatArray, warm: Multipliers | None) -> SolveResult:
         """The first converged solve of the chain, or Ipopt's; its ``iterations`` count
         those of the solvers that did not converge before it. A warm interior-point solve
-        of pieces that fails is tried once more cold before Ipopt."""
+        of pieces that fails is tried once more cold before Ipopt (up to twice the
+        interior point's iterations before Ipopt starts; the caller's deadline is checked
+        between chains, not inside one)."""
         spent = 0
         solved: SolveResult | None = None
         numpy_model = nlp.compiled.newton is not None

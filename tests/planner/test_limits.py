@@ -100,10 +100,10 @@ GUESS_SCENE = {
 }
 
 
-def _first_guesses(limits: dict) -> tuple[float, float, BezierCurve]:
+def _first_guesses(limits: dict, scene: dict = GUESS_SCENE) -> tuple[float, float, BezierCurve]:
     """The first guess's final time without limits and with them, and the latter's curve."""
-    free = Problem.from_dict(GUESS_SCENE)
-    bound = Problem.from_dict({**GUESS_SCENE, "limits": limits})
+    free = Problem.from_dict(scene)
+    bound = Problem.from_dict({**scene, "limits": limits})
     shape = shape_of(bound)
     route = next(iter(guess.iter_routes(bound)))
     x_free, x_bound = _fit(free, shape_of(free), route), _fit(bound, shape, route)
@@ -135,6 +135,16 @@ def test_the_first_guess_is_slowed_until_its_speed_meets_the_limits(limits, alon
 def test_the_first_guess_is_not_slowed_for_the_turn_rate():
     free_time, bound_time, curve = _first_guesses({"omega_max": 0.1})
     assert certified_peaks(Limits(omega_max=0.1), Phases.of(curve))["omega_max"] > 0.1
+    assert bound_time == free_time
+
+
+@pytest.mark.parametrize("v_start", [0.5, 1.2])
+def test_the_first_guess_is_not_slowed_with_a_moving_end(v_start):
+    """A moving end keeps its speed however long the trip: a uniform stretch no longer
+    scales the whole profile (at 1.2 m/s the start alone breaks v_max)."""
+    moving = {**GUESS_SCENE, "start": {**GUESS_SCENE["start"], "v": v_start}}
+    free_time, bound_time, curve = _first_guesses({"v_max": 0.8}, moving)
+    assert certified_peaks(Limits(v_max=0.8), Phases.of(curve))["v_max"] > 0.8
     assert bound_time == free_time
 
 
