@@ -201,7 +201,9 @@ def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArr
     """Decision vector whose curve follows a polyline, by least squares on the free points.
 
     The arc-length fraction follows the end speeds: u = 3 tau^2 - 2 tau^3 from rest to rest,
-    u = tau^2 or 1 - (1 - tau)^2 with one rest end, u = tau with none.
+    u = tau^2 or 1 - (1 - tau)^2 with one rest end, u = tau with none. From rest to rest
+    under a speed or dv/dt limit, the final time is stretched until the curve's proven
+    peaks meet them (:func:`_path_limits`).
     """
     length = guess.path_length(polyline)
     final_time = guess.guess_time(problem, length)
