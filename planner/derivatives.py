@@ -38,6 +38,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
@@ -80,14 +81,13 @@ class PieceDerivatives:
 
     Parameters
     ----------
-    solver : casadi.Function
-        The ``nlpsol`` of the NLP (for f and its gradient).
     size : int
         Length of the decision vector x.
     parameter_size : int
         Length of the parameter vector p.
     functions : dict of str to casadi.Function
-        ``rest``: (x, p) -> the rows that are not discs; ``rest_jacobian``: (x, p) -> those
+        ``objective``: (x, p) -> f; ``gradient``: (x, p) -> f and its gradient; ``rest``:
+        (x, p) -> the rows that are not discs; ``rest_jacobian``: (x, p) -> those
         rows and their Jacobian; ``rest_hessian``: (x, p, lam) -> the upper triangle of
         :math:`\\nabla^2 (\\lambda^T g_{rest})`; ``points``: (x, p) -> the control points
         P, shape (K (n + 1), 2), and the Jacobian of vec(P) (column-major); and
@@ -101,7 +101,6 @@ class PieceDerivatives:
 
     def __init__(
         self,
-        solver: Any,
         size: int,
         parameter_size: int,
         functions: dict[str, Any],
@@ -111,8 +110,8 @@ class PieceDerivatives:
         self.size, self.constraint_count = size, disc_rows.size
         self._x, self._p = np.zeros(size), np.zeros(parameter_size)
         plain = [self._x, self._p]
-        self._f = _Evaluator(solver.get_function("nlp_f"), plain)
-        self._grad = _Evaluator(solver.get_function("nlp_grad_f"), plain)
+        self._f = _Evaluator(functions["objective"], plain)
+        self._grad = _Evaluator(functions["gradient"], plain)
         self._disc, self._rest = np.flatnonzero(disc_rows), np.flatnonzero(~disc_rows)
         self._lam = np.zeros(self._rest.size)
         self._rest_g = _Evaluator(functions["rest"], plain)
@@ -137,6 +136,8 @@ class PieceDerivatives:
         self._w_omega = 0.0
         self._samples = _DiscSamples.empty(shape.pieces * (shape.degree + 1))
         self._last: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+        #: Ipopt's Hessian of the Lagrangian, kept here as long as the solver that calls it.
+        self.hessian_callback: HessianCallback | None = None
 
     def bind(self, params: FloatArray) -> None:
         """Set the parameter vector p of the following evaluations."""
@@ -210,9 +211,12 @@ class PieceDerivatives:
         jac[self._disc[self._samples.rows]] = 2.0 * (offsets[:, :, None] * sample_jac).sum(axis=1)
         return g, jac
 
-    def lagrangian_hessian(self, x: FloatArray, lam_g: FloatArray) -> FloatArray:
-        """:math:`\\nabla^2_{xx} (f + \\lambda_g^T g)` at x, shape (size, size), dense and
-        symmetric (CasADi's sign: ``lam_g`` as Ipopt's multipliers)."""
+    def lagrangian_hessian(
+        self, x: FloatArray, lam_g: FloatArray, objective_factor: float = 1.0
+    ) -> FloatArray:
+        """:math:`\\nabla^2_{xx} (\\sigma f + \\lambda_g^T g)` at x, shape (size, size),
+        dense and symmetric (CasADi's sign: ``lam_g`` as Ipopt's multipliers; sigma the
+        ``objective_factor``, 0 in Ipopt's restoration phase)."""
         self._x[:] = x
         self._lam[:] = lam_g[self._rest]
         hess = _symmetric(self._rest_hess()[0], self._hess_index, self._hess_mirror, self.size)
@@ -225,18 +229,20 @@ class PieceDerivatives:
         # The points' own curvature, weighted by w_m = 2 sum_j lam_j M_jm d_j for the discs
         # and by dE_k/dP_m / T_k for the efforts.
         weights = 2.0 * s.basis.T @ (lam[:, None] * offsets)
-        weights += self._effort_hessian(x, points, hess)
+        weights += self._effort_hessian(x, points, hess, objective_factor)
         self._weights[:] = weights.T.ravel()  # column-major, as vec(P)
         hess += _symmetric(
             self._points_hess()[0], self._points_hess_index, self._points_hess_mirror, self.size
         )
         return hess
 
-    def _effort_hessian(self, x: FloatArray, points: FloatArray, hess: FloatArray) -> FloatArray:
+    def _effort_hessian(
+        self, x: FloatArray, points: FloatArray, hess: FloatArray, factor: float
+    ) -> FloatArray:
         """Add the Hessian of :math:`\\sum_k E_k(P_k(x)) / T_k` to ``hess`` but for the
         points' own curvature, and return that term's weights :math:`\\nabla_P E_k / T_k`
-        (shape of P). With :math:`g_k = \\nabla_x E_k` and :math:`e_k` the unit vector of
-        :math:`T_k`,
+        (shape of P), all times ``factor``. With :math:`g_k = \\nabla_x E_k` and
+        :math:`e_k` the unit vector of :math:`T_k`,
 
         .. math:: \\nabla^2 \\frac{E_k}{T_k} = \\frac{\\nabla^2 E_k}{T_k}
                   - \\frac{g_k e_k^T + e_k g_k^T}{T_k^2} + \\frac{2 E_k}{T_k^3} e_k e_k^T.
@@ -250,8 +256,8 @@ class PieceDerivatives:
         effort_hess[:pieces, :] -= scaled
         effort_hess[:, :pieces] -= scaled.T
         effort_hess[np.arange(pieces), np.arange(pieces)] += 2.0 * values / durations**3
-        hess += effort_hess
-        return weights
+        hess += factor * effort_hess
+        return factor * weights
 
 
 def _symmetric(
@@ -369,3 +375,50 @@ class _Efforts:
         grad_points = 2.0 * k_points.reshape(-1, 2) + self.basis.T @ node_points.reshape(-1, 2)
         weights = grad_points * np.repeat(inverse, count)[:, None]
         return speed + turn, grad, hess, weights
+
+
+class HessianCallback(ca.Callback):
+    """:meth:`PieceDerivatives.lagrangian_hessian` as the CasADi function Ipopt calls for
+    the Hessian of the Lagrangian (``nlpsol``'s ``hess_lag``: x, p, sigma, lam_g -> its
+    upper triangle), so that Ipopt's iterations on pieces use the numpy Hessian too and the
+    build does not generate the whole SX Hessian. The owner keeps it alive as long as the
+    solver."""
+
+    def __init__(self, derivatives: PieceDerivatives, parameter_size: int) -> None:
+        ca.Callback.__init__(self)
+        self._derivatives = derivatives
+        self._sizes = (derivatives.size, parameter_size, 1, derivatives.constraint_count)
+        self._upper = np.triu_indices(derivatives.size)
+        self._sparsity = ca.Sparsity.upper(derivatives.size)
+        self.construct("pieces_hess_lag", {})
+
+    def get_n_in(self) -> int:
+        return 4
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ("x", "p", "lam_f", "lam_g")[i]
+
+    def get_name_out(self, i: int) -> str:
+        return "triu_hess_gamma_x_x"
+
+    def get_sparsity_in(self, i: int) -> Any:
+        return ca.Sparsity.dense(self._sizes[i], 1)
+
+    def get_sparsity_out(self, i: int) -> Any:
+        return self._sparsity
+
+    def eval(self, arg: list[Any]) -> list[Any]:
+        x, p, sigma, lam_g = (np.asarray(a, dtype=float).ravel() for a in arg)
+        d = self._derivatives
+        if not np.array_equal(d._p, p):  # the interior point may have bound others since
+            d.bind(p)
+        hess = d.lagrangian_hessian(x, lam_g, float(sigma[0]))
+        out = ca.DM(self._sparsity)
+        # Sparsity.upper is column-major: column j holds rows 0..j.
+        rows, columns = self._upper
+        order = np.lexsort((rows, columns))
+        out.nz[:] = hess[rows[order], columns[order]].tolist()
+        return [out]

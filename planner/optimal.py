@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planner import bezier, quadrature
-from planner.derivatives import PieceDerivatives
+from planner.derivatives import HessianCallback, PieceDerivatives
 from planner.newton import NewtonObjective, newton_objective
 from planner.nlp import (
     EDGE_TIMES,
@@ -187,16 +187,21 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
     constraints.append(sum(durations))
     is_disc += [False] * (len(constraints) - len(is_disc))
     g = ca.vertcat(*constraints)
-    options = {**IPOPT_OPTIONS, **(WARM_OPTIONS if shape.warm else {})}
-    solver = ca.nlpsol("pieces", "ipopt", {"x": x, "p": p, "f": objective, "g": g}, options)
     all_points = ca.vertcat(*stacked)
     points_fn = ca.Function("points", [x, p], [all_points])
     disc_rows = np.concatenate(
         [np.full(c.shape[0], d, dtype=bool) for c, d in zip(constraints, is_disc, strict=True)]
     )
     others = [c for c, d in zip(constraints, is_disc, strict=True) if not d]
-    functions = _piece_functions(x, p, ca.vertcat(*others), all_points)
-    derivatives = PieceDerivatives(solver, x.shape[0], p.shape[0], functions, disc_rows, shape)
+    functions = _piece_functions(x, p, objective, ca.vertcat(*others), all_points)
+    derivatives = PieceDerivatives(x.shape[0], p.shape[0], functions, disc_rows, shape)
+    derivatives.hessian_callback = HessianCallback(derivatives, p.shape[0])
+    options = {
+        **IPOPT_OPTIONS,
+        **(WARM_OPTIONS if shape.warm else {}),
+        "hess_lag": derivatives.hessian_callback,
+    }
+    solver = ca.nlpsol("pieces", "ipopt", {"x": x, "p": p, "f": objective, "g": g}, options)
     return CompiledSolver(
         shape,
         solver,
@@ -207,7 +212,7 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
     )
 
 
-def _piece_functions(x: Any, p: Any, others: Any, points: Any) -> dict[str, Any]:
+def _piece_functions(x: Any, p: Any, objective: Any, others: Any, points: Any) -> dict[str, Any]:
     """The CasADi functions of :class:`planner.derivatives.PieceDerivatives`: the rows other
     than discs with their derivatives and their part of the Lagrangian's Hessian, and the
     control points with their first and second derivatives."""
@@ -216,6 +221,8 @@ def _piece_functions(x: Any, p: Any, others: Any, points: Any) -> dict[str, Any]
     hessian, _ = ca.hessian(ca.dot(lam, others), x)
     point_hessian, _ = ca.hessian(ca.dot(weights, ca.vec(points)), x)
     return {
+        "objective": ca.Function("objective", [x, p], [objective]),
+        "gradient": ca.Function("gradient", [x, p], [objective, ca.gradient(objective, x)]),
         "rest": ca.Function("rest", [x, p], [others]),
         "rest_jacobian": ca.Function("rest_jacobian", [x, p], [others, ca.jacobian(others, x)]),
         "rest_hessian": ca.Function("rest_hessian", [x, p, lam], [ca.triu(hessian)]),

@@ -184,3 +184,28 @@ def test_a_stalled_warm_solve_of_pieces_is_retried_cold_before_ipopt(monkeypatch
     assert chained.status == INTERIOR_CONVERGED and chained.converged
     assert chained.f == pytest.approx(cold.f, rel=1e-9)
     assert chained.iterations == 2 + cold.iterations  # the stalled solve's count too
+
+
+def test_ipopts_hessian_callback_is_the_lagrangians_with_its_objective_factor() -> None:
+    """The function Ipopt calls for the Hessian (``hess_lag``) gives the upper triangle of
+    sigma * hess f + sum lam_g hess g, against CasADi's own, for sigma 1 and for sigma 0
+    (Ipopt's restoration phase), on parameters other than the ones last bound."""
+    nlp, x0 = _pieces_nlp()
+    derivatives = nlp.compiled.derivatives
+    assert derivatives is not None and derivatives.hessian_callback is not None
+    derivatives.bind(np.zeros_like(nlp.params))  # the callback must bind its own p
+    solver = nlp.compiled.solver
+    size, rows = nlp.lbx.size, nlp.constraint_count
+    x, p = ca.SX.sym("x", size), ca.SX.sym("p", nlp.params.size)
+    sigma, lam = ca.SX.sym("sigma"), ca.SX.sym("lam", rows)
+    f, g = solver.get_function("nlp_f")(x, p), solver.get_function("nlp_g")(x, p)
+    hess, _ = ca.hessian(sigma * f + ca.dot(lam, g), x)
+    reference = ca.Function("reference", [x, p, sigma, lam], [ca.densify(hess)])
+    rng = np.random.default_rng(3)
+    for factor in (1.0, 0.0):
+        point = x0 + 0.05 * rng.normal(size=x0.size) * np.maximum(1.0, np.abs(x0))
+        multipliers = rng.normal(size=rows)
+        expected = np.triu(np.asarray(reference(point, nlp.params, factor, multipliers)))
+        upper = derivatives.hessian_callback(point, nlp.params, factor, multipliers)
+        got = np.asarray(ca.densify(upper))
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
