@@ -6,7 +6,9 @@ the Jacobian of g and the Hessian of the Lagrangian
 fast path (:mod:`planner.interior`) solves plans of pieces (:mod:`planner.pieces`), which
 have no numpy encoding of their own, with Ipopt's f and gradient, with SX functions of the
 same expressions for the rows other than discs, and with numpy for the two parts that make
-up most of the SX Hessian's work: the discs' rows and the pieces' efforts.
+up most of the SX Hessian's work: the discs' rows and the pieces' efforts. Ipopt takes the
+same numpy Hessian (:class:`HessianCallback`), so the build generates no SX Hessian of the
+whole Lagrangian, which took half of it.
 
 The functions are evaluated through CasADi's copy-free buffers, bound once to arrays
 owned here; a call copies x in, triggers the function and scatters its nonzeros into
