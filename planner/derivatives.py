@@ -38,6 +38,7 @@ An instance belongs to one compiled solver and, like it, serves one caller at a 
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import casadi as ca
@@ -46,7 +47,7 @@ from numpy.typing import NDArray
 
 from planner import bezier, quadrature
 from planner.newton import turn_node_terms
-from planner.nlp import GAUSS_ORDER, SolverShape, hodograph_matrix
+from planner.nlp import GAUSS_ORDER, SolverShape, hodograph_bases
 
 FloatArray = NDArray[np.float64]
 
@@ -331,14 +332,15 @@ class _Efforts:
         # Rows of piece k: W then W' at its nodes, from its own control points.
         self.basis = np.zeros((pieces * 2 * tau.size, pieces * (n + 1)))
         for k in range(pieces):
-            rest = (k == 0 and shape.rest_start, k == pieces - 1 and shape.rest_end)
-            reduced = hodograph_matrix(n, *rest)
-            w_deg = reduced.shape[0] - 1
-            w_basis = bezier.basis_matrix(w_deg, tau) @ reduced
-            dw_basis = bezier.basis_matrix(w_deg - 1, tau) @ bezier.derivative_matrix(w_deg)
+            # One curve's W and W' bases, with this piece's own rest ends.
+            own = replace(
+                shape,
+                rest_start=k == 0 and shape.rest_start,
+                rest_end=k == pieces - 1 and shape.rest_end,
+            )
             rows = slice(2 * k * tau.size, 2 * (k + 1) * tau.size)
             columns = slice(k * (n + 1), (k + 1) * (n + 1))
-            self.basis[rows, columns] = np.vstack([w_basis, dw_basis @ reduced])
+            self.basis[rows, columns] = np.vstack(hodograph_bases(own, tau))
 
     def derivatives(
         self, points: FloatArray, point_jac: FloatArray, durations: FloatArray, w_omega: float
