@@ -223,3 +223,20 @@ def test_comparison_table_puts_their_cost_over_ours(monkeypatch):
     monkeypatch.setattr(ompl_peer, "ob", None)
     (line,) = ompl_peer.comparison_lines([("small", [problem], ours)])
     assert "OMPL: not installed" in line and "skipped" in line
+
+
+def test_ab_speed_reports_how_the_plans_moved():
+    """Old against new plans: a cost within 1e-6 relative is the same, others cheaper or
+    dearer by their relative change, and a changed status is listed."""
+    from benchmarks.ab_speed import _plan_lines
+
+    old = {"a": ("optimal", 10.0), "b": ("feasible", 10.0), "c": ("optimal", 10.0)}
+    new = {"a": ("optimal", 10.000001), "b": ("optimal", 9.9), "c": ("optimal", 10.5)}
+    lines = _plan_lines(old, new)
+    assert lines[0] == "plans: 1 at the same cost, 1 cheaper, 1 dearer"
+    assert "  cheaper: b -1.0000% (optimal)" in lines
+    assert "  dearer: c +5.0000% (optimal)" in lines
+    assert "  status: b: feasible -> optimal" in lines
+    assert _plan_lines({"a": ("optimal", 1.0)}, {"a": ("optimal", 1.0)})[-1] == (
+        "  no status moved"
+    )
