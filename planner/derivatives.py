@@ -138,12 +138,17 @@ class PieceDerivatives:
         self._efforts = _Efforts(shape)
         self._w_omega = 0.0
         self._samples = _DiscSamples.empty(shape.pieces * (shape.degree + 1))
-        self._last: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+        self._last: tuple[FloatArray, FloatArray, FloatArray | None, FloatArray] | None = None
+        self._bound = False
         #: Ipopt's Hessian of the Lagrangian, kept here as long as the solver that calls it.
         self.hessian_callback: HessianCallback | None = None
 
     def bind(self, params: FloatArray) -> None:
-        """Set the parameter vector p of the following evaluations."""
+        """Set the parameter vector p of the following evaluations (nothing to do where it
+        is the one bound already: Ipopt's Hessian calls bind on every call)."""
+        if self._bound and np.array_equal(self._p, params):
+            return
+        self._bound = True
         self._p[:] = params
         self._last = None
         shape = self._shape
@@ -161,27 +166,38 @@ class PieceDerivatives:
         value, grad = self._grad()
         return float(value[0]), grad.copy()
 
-    def _control_points(self) -> tuple[FloatArray, FloatArray]:
-        """P at the bound x, shape (K (n + 1), 2), and the active disc samples' Jacobian
-        d(M_j P)/dx, shape (J, 2, size); the last x's are kept, as the interior point asks
-        for the Jacobian and then the Hessian at the same point."""
+    def _control_points(self) -> FloatArray:
+        """P at the bound x, shape (K (n + 1), 2); it and dP/dx are kept for the last x, as
+        the interior point asks for the Jacobian and then the Hessian at the same point."""
         if self._last is not None and np.array_equal(self._last[0], self._x):
-            return self._last[1], self._last[2]
+            return self._last[1]
         points, nonzeros = self._points()
         count, dims = self._points_shape
         jac = np.zeros(count * dims * self.size)
         jac[self._points_jac_index] = nonzeros
         # vec(P) is column-major: all x coordinates, then all y.
-        jac = jac.reshape(dims, count, self.size).transpose(1, 0, 2).reshape(count, -1)
-        sample_jac = (self._samples.basis @ jac).reshape(-1, dims, self.size)
+        jac = jac.reshape(dims, count, self.size).transpose(1, 0, 2)
         points = points.reshape(dims, count).T.copy()  # not a view of CasADi's buffer
-        self._last = (self._x.copy(), points, sample_jac, jac.reshape(count, dims, self.size))
-        return points, sample_jac
+        self._last = (self._x.copy(), points, None, np.ascontiguousarray(jac))
+        return points
 
     def _point_jac(self) -> FloatArray:
         """dP/dx at the last point of :meth:`_control_points`, shape (K (n + 1), 2, size)."""
         assert self._last is not None
         return self._last[3]
+
+    def _sample_jac(self) -> FloatArray:
+        """d(M_j P)/dx of the active disc samples at the last point of
+        :meth:`_control_points`, shape (J, 2, size); computed only where asked for (the
+        rows alone, at a line search's trial points, need none)."""
+        assert self._last is not None
+        x, points, sample_jac, jac = self._last
+        if sample_jac is None:
+            count, dims = self._points_shape
+            flat = jac.reshape(count, dims * self.size)
+            sample_jac = (self._samples.basis @ flat).reshape(-1, dims, self.size)
+            self._last = (x, points, sample_jac, jac)
+        return sample_jac
 
     def _disc_values(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Every disc row's value, and the active samples' offsets d_j from their centres."""
@@ -196,8 +212,7 @@ class PieceDerivatives:
         self._x[:] = x
         g = np.empty(self.constraint_count)
         g[self._rest] = self._rest_g()[0]
-        points, _ = self._control_points()
-        g[self._disc] = self._disc_values(points)[0]
+        g[self._disc] = self._disc_values(self._control_points())[0]
         return g
 
     def jacobian(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -209,8 +224,8 @@ class PieceDerivatives:
         g = np.empty(self.constraint_count)
         jac = np.zeros((self.constraint_count, self.size))
         g[self._rest], jac[self._rest] = values, rest.reshape(self._rest.size, self.size)
-        points, sample_jac = self._control_points()
-        g[self._disc], offsets = self._disc_values(points)
+        g[self._disc], offsets = self._disc_values(self._control_points())
+        sample_jac = self._sample_jac()
         jac[self._disc[self._samples.rows]] = 2.0 * (offsets[:, :, None] * sample_jac).sum(axis=1)
         return g, jac
 
@@ -224,10 +239,10 @@ class PieceDerivatives:
         self._lam[:] = lam_g[self._rest]
         hess = _symmetric(self._rest_hess()[0], self._hess_index, self._hess_mirror, self.size)
         s = self._samples
-        points, sample_jac = self._control_points()
+        points = self._control_points()
         _, offsets = self._disc_values(points)
         lam = lam_g[self._disc[s.rows]]
-        flat = sample_jac.reshape(-1, self.size)
+        flat = self._sample_jac().reshape(-1, self.size)
         hess += 2.0 * (flat.T * np.repeat(lam, 2)) @ flat
         # The points' own curvature, weighted by w_m = 2 sum_j lam_j M_jm d_j for the discs
         # and by dE_k/dP_m / T_k for the efforts.
@@ -392,7 +407,9 @@ class HessianCallback(ca.Callback):
         ca.Callback.__init__(self)
         self._derivatives = derivatives
         self._sizes = (derivatives.size, parameter_size, 1, derivatives.constraint_count)
-        self._upper = np.triu_indices(derivatives.size)
+        # Sparsity.upper's nonzeros are column-major: column j holds rows 0..j.
+        columns, rows = np.tril_indices(derivatives.size)
+        self._nonzeros = (rows, columns)
         self._sparsity = ca.Sparsity.upper(derivatives.size)
         self.construct("pieces_hess_lag", {})
 
@@ -416,13 +433,6 @@ class HessianCallback(ca.Callback):
 
     def eval(self, arg: list[Any]) -> list[Any]:
         x, p, sigma, lam_g = (np.asarray(a, dtype=float).ravel() for a in arg)
-        d = self._derivatives
-        if not np.array_equal(d._p, p):  # the interior point may have bound others since
-            d.bind(p)
-        hess = d.lagrangian_hessian(x, lam_g, float(sigma[0]))
-        out = ca.DM(self._sparsity)
-        # Sparsity.upper is column-major: column j holds rows 0..j.
-        rows, columns = self._upper
-        order = np.lexsort((rows, columns))
-        out.nz[:] = hess[rows[order], columns[order]].tolist()
-        return [out]
+        self._derivatives.bind(p)  # the interior point may have bound others since
+        hess = self._derivatives.lagrangian_hessian(x, lam_g, float(sigma[0]))
+        return [ca.DM(self._sparsity, hess[self._nonzeros])]

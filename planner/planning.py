@@ -406,7 +406,7 @@ class SolverChain:
             if not solved.converged and by_derivatives and warm is not None:
                 # A warm start of pieces whose windows or margins moved can stall from the
                 # last optimum's small barrier; cold, the interior point often converges
-                # where Ipopt, on the whole SX Hessian, would take several times as long.
+                # where Ipopt would take several times as long.
                 spent += solved.iterations
                 solved = interior.solve(nlp, x0, None)
             if solved.converged:
