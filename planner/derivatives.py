@@ -116,6 +116,10 @@ class PieceDerivatives:
         self._f = _Evaluator(functions["objective"], plain)
         self._grad = _Evaluator(functions["gradient"], plain)
         self._disc, self._rest = np.flatnonzero(disc_rows), np.flatnonzero(~disc_rows)
+        #: Where each slot's disc rows lie in g, shape (K slots, disc_samples): the pieces'
+        #: blocks differ in length (a rest end has fewer floor rows), so only the build
+        #: knows.
+        self.slot_rows = self._disc.reshape(-1, shape.disc_samples)
         self._lam = np.zeros(self._rest.size)
         self._rest_g = _Evaluator(functions["rest"], plain)
         rest_jac = functions["rest_jacobian"]

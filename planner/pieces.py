@@ -398,7 +398,10 @@ def _solve(
     with cache.lease(shape) as compiled:
         if compiled.leases == 1:  # built for this call
             budget.build_ms += 1e3 * compiled.build_time
-        lbg, ubg = _row_bounds(problem, shape, line.slots, compiled.constraint_count)
+        assert compiled.derivatives is not None, "a plan of pieces is built with them"
+        lbg, ubg = _row_bounds(
+            problem, line.slots, compiled.constraint_count, compiled.derivatives.slot_rows
+        )
         nlp = Nlp(compiled, params, lbx, ubx, lbg, ubg)
         solved = chain.solve(nlp, np.clip(line.x, lbx, ubx), line.warm)
     budget.charge(solved)
@@ -406,17 +409,16 @@ def _solve(
 
 
 def _row_bounds(
-    problem: Problem, shape: SolverShape, slots: PieceSlots, rows: int
+    problem: Problem, slots: PieceSlots, rows: int, slot_rows: NDArray[np.intp]
 ) -> tuple[FloatArray, FloatArray]:
     """(lbg, ubg): every row g >= 0, but an unused slot's rows free (Ipopt then carries no
-    slack for them) and the last row, T_f = sum T_k, within the problem's time window. Each
-    piece's rows begin with its slots' disc rows (:func:`planner.optimal._build_pieces`)."""
+    slack for them) and the last row, T_f = sum T_k, within the problem's time window.
+    ``slot_rows`` (K slots, disc_samples) are the rows of each slot, piece by piece
+    (:attr:`planner.derivatives.PieceDerivatives.slot_rows`)."""
     lbg, ubg = np.zeros(rows), np.full(rows, np.inf)
-    # The pieces' rows, then two duration rows per join, then T_f.
-    per_piece = (rows - 1 - 2 * (shape.pieces - 1)) // shape.pieces
+    per_piece = slot_rows.shape[0] // len(slots.discs)
     for k, given in enumerate(slots.discs):
-        unused = k * per_piece + shape.disc_samples * len(given)
-        lbg[unused : k * per_piece + shape.disc_samples * shape.slots] = -np.inf
+        lbg[slot_rows[k * per_piece + len(given) : (k + 1) * per_piece]] = -np.inf
     lbg[-1], ubg[-1] = problem.time_window
     return lbg, ubg
 

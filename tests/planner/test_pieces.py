@@ -115,6 +115,41 @@ def test_plan_of_pieces_is_safe_and_its_cost_is_its_own(scene_key: str) -> None:
 
 
 @pytest.mark.slow
+def test_row_bounds_keep_every_given_discs_rows_and_free_the_rest() -> None:
+    """Each given disc's sample rows are bounded below by 0, and only the unused slots'
+    rows are free. The pieces' blocks of rows differ in length (a rest end has fewer floor
+    rows), so each disc's rows are found by value: its clearances computed here from the
+    piece's own points at its sample times."""
+    problem = Problem.from_dict(long_field(20.0, 40, 1))
+    line = pieces.start_line(problem, next(guess.iter_routes(problem)))
+    assert line.shape.pieces >= 4
+    compiled = build(line.shape)
+    assert compiled.derivatives is not None
+    params = pieces.parameters(problem, line.shape, line)
+    lbg, _ = pieces._row_bounds(
+        problem, line.slots, compiled.constraint_count, compiled.derivatives.slot_rows
+    )
+    g = np.asarray(compiled.solver.get_function("nlp_g")(line.x, params)).ravel()
+    centres, radii = problem.disc_centres, np.asarray(problem.inflated_radii)
+    samples, given = line.shape.disc_samples, 0
+    for k, points in enumerate(pieces.points_of(line.shape, line.x, params)):
+        for j, disc in enumerate(line.slots.discs[k]):
+            z = bezier.evaluate(points, line.slots.times[k][j])[0]
+            radius = radii[disc] + line.slots.margins[k][j]
+            expected = np.sum((z - centres[disc]) ** 2, axis=1) - radius**2
+            runs = [
+                i
+                for i in range(g.size - samples + 1)
+                if np.allclose(g[i : i + samples], expected, rtol=1e-10, atol=1e-10)
+            ]
+            assert len(runs) == 1, (k, j)
+            assert np.all(lbg[runs[0] : runs[0] + samples] == 0.0), (k, j)
+            given += 1
+    unused = line.shape.pieces * line.shape.slots - given
+    assert np.sum(np.isneginf(lbg)) == samples * unused
+
+
+@pytest.mark.slow
 def test_pieces_rescue_a_field_one_curve_cannot_follow() -> None:
     """A 30 m field of 64 discs where one curve finds no safe plan (the planner used to
     return the polyline fallback, stopping at each corner: cost 67.8): the plan is now of
