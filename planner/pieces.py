@@ -87,6 +87,8 @@ MARGIN_STEP = 3.0
 MIN_DURATION = 0.2
 #: Refinements of one route's solve, at most.
 MAX_REFINEMENTS = 6
+#: Lines of more pieces tried where the first stalls (:func:`plan_pieces`).
+ESCALATIONS = 2
 
 
 @dataclass
@@ -346,18 +348,67 @@ def plan_pieces(
 ) -> Plan | None:
     """The best plan of pieces along ``route`` (K, 2) within the budget (see the module
     docstring); None if the budget allows no solve. ``chain`` solves each NLP (the
-    interior point, then Ipopt, by default)."""
+    interior point, then Ipopt, by default).
+
+    A piece of degree :data:`PIECE_DEGREE` bends round a few discs at most; where one
+    cannot, its line stalls however its margins grow. So the line of
+    :func:`piece_count` pieces is first solved with the interior point alone, and where
+    that gives no optimal plan, lines of more pieces (:func:`more_pieces`) follow, each with
+    ``max_attempts`` solves more; only then does Ipopt take the first line's NLPs, whose
+    solves on a stalled line run for seconds.
+    """
     if chain is None:
         from planner.planning import SolverChain  # planning imports this module
 
         chain = SolverChain()
-    line = start_line(problem, route)
+    count = piece_count(problem, route)
+    lines: list[tuple[int, SolverChain]] = [(count, chain)]
+    # The interior point solves pieces only without limits (SolverChain.solve).
+    if chain.fast_paths and chain.ipopt and not any(problem.limits.active()):
+        quick = replace(chain, ipopt=False)
+        lines = [(k, quick) for k in (count, *more_pieces(count))] + lines
+    best: Plan | None = None
+    for index, (pieces, line_chain) in enumerate(lines):
+        if index > 0:  # the caller gave the first line its solves
+            budget.max_solves += problem.options.max_attempts
+        line = start_line(problem, route, pieces)
+        best = _better(best, _plan_line(problem, line, cache, budget, line_chain))
+        if best is not None and best.status == "optimal":
+            break
+    return best
+
+
+def more_pieces(count: int) -> tuple[int, ...]:
+    """The piece counts tried after ``count`` where its line stalls: each the first of
+    :data:`PIECE_COUNTS` from 1.5 times the one before (or the largest),
+    :data:`ESCALATIONS` of them at most."""
+    counts: list[int] = []
+    for _ in range(ESCALATIONS):
+        last = counts[-1] if counts else count
+        wanted = math.ceil(1.5 * last)
+        larger = next((k for k in PIECE_COUNTS if k >= wanted), PIECE_COUNTS[-1])
+        if larger <= last:
+            break
+        counts.append(larger)
+    return tuple(counts)
+
+
+def _better(best: Plan | None, made: Plan | None) -> Plan | None:
+    if made is None or (best is not None and _rank(best) <= _rank(made)):
+        return best
+    return made
+
+
+def _plan_line(
+    problem: Problem, line: _Line, cache: SolverCache, budget: Budget, chain: SolverChain
+) -> Plan | None:
+    """Solve, judge and refine one line until its plan is optimal, it stalls or the budget
+    ends; its best plan (None if no solve ran)."""
     best: Plan | None = None
     while budget.allows_solve() and line.refinements <= MAX_REFINEMENTS:
         solved, params = _solve(problem, line, cache, budget, chain)
         plan, points = judge(problem, solved, params, budget, line)
-        if best is None or _rank(plan) < _rank(best):
-            best = plan
+        best = _better(best, plan)
         if plan.status == "optimal":
             break
         line.refinements += 1
@@ -372,9 +423,11 @@ def plan_pieces(
     return best
 
 
-def start_line(problem: Problem, route: FloatArray) -> _Line:
-    """The fitted guess of a route, its piece count and its first slots."""
-    pieces = piece_count(problem, route)
+def start_line(problem: Problem, route: FloatArray, pieces: int | None = None) -> _Line:
+    """The fitted guess of a route in ``pieces`` pieces (:func:`piece_count` by default)
+    and its first slots."""
+    if pieces is None:
+        pieces = piece_count(problem, route)
     shape = piece_shape(problem, pieces, 1)
     length = guess.path_length(route)
     final_time = guess.guess_time(problem, length)

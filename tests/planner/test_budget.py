@@ -119,10 +119,10 @@ def test_a_deadline_the_search_does_not_reach_changes_nothing():
 
 
 def _slow_field() -> Problem:
-    """A 30 m field of 40 discs (a route confirmed by a grid search): six Ipopt solves and
-    about 600 iterations before the route fallback, seconds alone, more than 5 s loaded (the
-    old wall-time budget then cut it after fewer solves)."""
-    data = long_field(30.0, 40, seed=3)
+    """A 20 m field of 20 discs (a route confirmed by a grid search) whose plan takes four
+    solves: the line of three pieces stalls in the interior point, and one of five pieces
+    is refined twice. Under load each solve takes longer, never more of them."""
+    data = long_field(20.0, 20, seed=2)
     assert route_exists(data)
     return Problem.from_dict(data)
 
@@ -131,7 +131,7 @@ def _slow_field() -> Problem:
 def test_a_slow_plan_is_the_same_alone_and_beside_two_busy_processes():
     problem = _slow_field()
     alone = plan(problem)
-    assert alone.solver.solves == problem.options.max_attempts  # several Ipopt solves
+    assert alone.status == "optimal" and alone.solver.solves >= 3  # several solves
     with _busy_cores(2) as spinners:
         loaded = plan(problem)
         assert all(proc.poll() is None for proc in spinners)  # still loading the cores

@@ -10,6 +10,7 @@ import pytest
 
 from benchmarks.scenes import long_field
 from planner import Problem, bezier, guess, pieces, plan
+from planner import optimal as pieces_optimal
 from planner.nlp import PieceLayout, piece_points
 from planner.optimal import SolverCache, build
 from planner.phases import Drive
@@ -271,3 +272,33 @@ def test_a_quick_curve_that_is_optimal_is_the_plan_in_one_solve() -> None:
     made = plan(problem)
     assert made.status == "optimal" and "pieces" not in made.options
     assert made.solver.solves == 1 and made.solver.return_status == "Interior_Point_Converged"
+
+
+def test_more_pieces_grow_by_half_within_the_counts() -> None:
+    assert pieces.more_pieces(3) == (5, 8)
+    assert pieces.more_pieces(4) == (6, 10)
+    assert pieces.more_pieces(12) == (16,)
+    assert pieces.more_pieces(16) == ()
+
+
+@pytest.mark.slow
+def test_a_line_that_stalls_gives_way_to_more_pieces_before_ipopt(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A 20 m field whose route passes 7 discs: its line of three pieces cannot bend round
+    the twenty discs its middle piece is given and stalls in the interior point; five
+    pieces are optimal there, with Ipopt never run, and cheaper than the best single curve
+    the planner finds there (41.008)."""
+    problem = Problem.from_dict(long_field(20.0, 20, 2))
+    route = next(guess.iter_routes(problem))
+    assert pieces.piece_count(problem, route) == 3
+
+    def no_ipopt(*args: object, **kwargs: object) -> None:
+        raise AssertionError("Ipopt ran")
+
+    monkeypatch.setattr(pieces_optimal, "solve", no_ipopt)
+    made = pieces.plan_pieces(problem, route, SolverCache(), Budget(problem.options.max_attempts))
+    assert made is not None and made.status == "optimal"
+    assert made.options["pieces"] == 5
+    assert made.assessment.certified_lower_bound >= 0.0
+    assert made.cost < 41.0
