@@ -30,7 +30,11 @@ joins). By the chain rule, with :math:`d_j = M_j P(x) - o_j`,
 
 and each effort's Hessian is :math:`P_x^T \\nabla^2_P E_k\\, P_x` plus the same
 curvature term with :math:`w_m = \\nabla_{P_m} E_k` (one curve's formulas,
-:mod:`planner.newton`). A test holds the whole to CasADi's own derivatives of the NLP.
+:mod:`planner.newton`). Piece k's points depend on a few of x's entries only (its own
+coefficients, its joins' and the durations beside them, :class:`PieceColumns`), so these
+products, and the interior point's :math:`J^T \\Sigma J`
+(:meth:`PieceDerivatives.weighted_gram`), run piece by piece on those columns and are
+scattered into x's. A test holds the whole to CasADi's own derivatives of the NLP.
 
 An instance belongs to one compiled solver and, like it, serves one caller at a time
 (:class:`planner.optimal.SolverCache` lends both together).
@@ -38,6 +42,7 @@ An instance belongs to one compiled solver and, like it, serves one caller at a 
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 from typing import Any
 
@@ -132,7 +137,7 @@ class PieceDerivatives:
         points = functions["points"]
         self._points = _Evaluator(points, plain)
         self._points_shape = (points.size1_out(0), points.size2_out(0))
-        self._points_jac_index = _dense_index(points.sparsity_out(1))
+        self._columns = PieceColumns(points.sparsity_out(1), shape, size)
         self._weights = np.zeros(self._points_shape[0] * self._points_shape[1])
         points_hess = functions["points_hessian"]
         self._points_hess = _Evaluator(points_hess, [*plain, self._weights])
@@ -141,8 +146,11 @@ class PieceDerivatives:
         self._shape = shape
         self._efforts = _Efforts(shape)
         self._w_omega = 0.0
-        self._samples = _DiscSamples.empty(shape.pieces * (shape.degree + 1))
+        self._samples = _DiscSamples.empty(shape)
         self._last: tuple[FloatArray, FloatArray, FloatArray | None, FloatArray] | None = None
+        #: The rest rows' Jacobian (rest, size) and the disc rows' on their pieces' columns
+        #: (J, m) at the last :meth:`jacobian`, for :meth:`weighted_gram`.
+        self._gram_parts: tuple[FloatArray, FloatArray] | None = None
         self._bound = False
         #: Ipopt's Hessian of the Lagrangian, kept here as long as the solver that calls it.
         self.hessian_callback: HessianCallback | None = None
@@ -157,6 +165,7 @@ class PieceDerivatives:
         self._last = None
         shape = self._shape
         self._samples = _DiscSamples.of(shape, params)
+        self._gram_parts = None
         self._w_omega = float(shape.parameters.get(params, "w_omega"))
 
     def objective(self, x: FloatArray) -> float:
@@ -177,29 +186,30 @@ class PieceDerivatives:
             return self._last[1]
         points, nonzeros = self._points()
         count, dims = self._points_shape
-        jac = np.zeros(count * dims * self.size)
-        jac[self._points_jac_index] = nonzeros
+        jac = self._columns.local_jacobian(nonzeros)
         # vec(P) is column-major: all x coordinates, then all y.
-        jac = jac.reshape(dims, count, self.size).transpose(1, 0, 2)
         points = points.reshape(dims, count).T.copy()  # not a view of CasADi's buffer
-        self._last = (self._x.copy(), points, None, np.ascontiguousarray(jac))
+        self._last = (self._x.copy(), points, None, jac)
         return points
 
     def _point_jac(self) -> FloatArray:
-        """dP/dx at the last point of :meth:`_control_points`, shape (K (n + 1), 2, size)."""
+        """dP/dx at the last point of :meth:`_control_points` on each piece's columns,
+        shape (K, n + 1, 2, m)."""
         assert self._last is not None
         return self._last[3]
 
     def _sample_jac(self) -> FloatArray:
         """d(M_j P)/dx of the active disc samples at the last point of
-        :meth:`_control_points`, shape (J, 2, size); computed only where asked for (the
-        rows alone, at a line search's trial points, need none)."""
+        :meth:`_control_points` on their pieces' columns, shape (J, 2, m); computed only
+        where asked for (the rows alone, at a line search's trial points, need none)."""
         assert self._last is not None
         x, points, sample_jac, jac = self._last
         if sample_jac is None:
-            count, dims = self._points_shape
-            flat = jac.reshape(count, dims * self.size)
-            sample_jac = (self._samples.basis @ flat).reshape(-1, dims, self.size)
+            s, width = self._samples, self._columns.width
+            sample_jac = np.empty((s.piece.size, 2, width))
+            for k, begin, end in s.ranges:
+                by_point = jac[k].reshape(-1, 2 * width)
+                sample_jac[begin:end] = (s.local_basis[begin:end] @ by_point).reshape(-1, 2, width)
             self._last = (x, points, sample_jac, jac)
         return sample_jac
 
@@ -225,13 +235,32 @@ class PieceDerivatives:
         values, nonzeros = self._rest_jac()
         rest = np.zeros(self._rest.size * self.size)
         rest[self._rest_jac_index] = nonzeros
+        rest = rest.reshape(self._rest.size, self.size)
         g = np.empty(self.constraint_count)
-        jac = np.zeros((self.constraint_count, self.size))
-        g[self._rest], jac[self._rest] = values, rest.reshape(self._rest.size, self.size)
+        # One dummy column past x takes the padding of the pieces' columns.
+        jac = np.zeros((self.constraint_count, self.size + 1))
+        g[self._rest], jac[self._rest, : self.size] = values, rest
         g[self._disc], offsets = self._disc_values(self._control_points())
-        sample_jac = self._sample_jac()
-        jac[self._disc[self._samples.rows]] = 2.0 * (offsets[:, :, None] * sample_jac).sum(axis=1)
-        return g, jac
+        s = self._samples
+        local = 2.0 * np.einsum("jd,jdm->jm", offsets, self._sample_jac())
+        jac[self._disc[s.rows][:, None], self._columns.columns[s.piece]] = local
+        self._gram_parts = (rest, local)
+        return g, jac[:, : self.size]
+
+    def weighted_gram(self, weights: FloatArray) -> FloatArray:
+        """:math:`J^T \\mathrm{diag}(w) J` of g at the last :meth:`jacobian`'s point, shape
+        (size, size), from each piece's disc rows on its own columns and the other rows
+        dense; ``weights`` has one entry per row of g."""
+        assert self._gram_parts is not None, "weighted_gram follows a jacobian"
+        rest, local = self._gram_parts
+        gram = (rest.T * weights[self._rest]) @ rest
+        s = self._samples
+        row_weights = weights[self._disc[s.rows]]
+        blocks = np.zeros((self._shape.pieces, self._columns.width, self._columns.width))
+        for k, begin, end in s.ranges:
+            rows = local[begin:end]
+            blocks[k] = (rows.T * row_weights[begin:end]) @ rows
+        return gram + self._columns.scatter_blocks(blocks)
 
     def lagrangian_hessian(
         self, x: FloatArray, lam_g: FloatArray, objective_factor: float = 1.0
@@ -246,12 +275,18 @@ class PieceDerivatives:
         points = self._control_points()
         _, offsets = self._disc_values(points)
         lam = lam_g[self._disc[s.rows]]
-        flat = self._sample_jac().reshape(-1, self.size)
-        hess += 2.0 * (flat.T * np.repeat(lam, 2)) @ flat
+        sample_jac, width = self._sample_jac(), self._columns.width
+        # Each piece's block on its own columns: the discs' Gauss-Newton terms, then the
+        # efforts'.
+        blocks = np.zeros((self._shape.pieces, width, width))
+        for k, begin, end in s.ranges:
+            flat = sample_jac[begin:end].reshape(-1, width)
+            blocks[k] = 2.0 * (flat.T * np.repeat(lam[begin:end], 2)) @ flat
         # The points' own curvature, weighted by w_m = 2 sum_j lam_j M_jm d_j for the discs
         # and by dE_k/dP_m / T_k for the efforts.
         weights = 2.0 * s.basis.T @ (lam[:, None] * offsets)
-        weights += self._effort_hessian(x, points, hess, objective_factor)
+        weights += self._effort_hessian(x, points, hess, blocks, objective_factor)
+        hess += self._columns.scatter_blocks(blocks)
         self._weights[:] = weights.T.ravel()  # column-major, as vec(P)
         hess += _symmetric(
             self._points_hess()[0], self._points_hess_index, self._points_hess_mirror, self.size
@@ -259,26 +294,32 @@ class PieceDerivatives:
         return hess
 
     def _effort_hessian(
-        self, x: FloatArray, points: FloatArray, hess: FloatArray, factor: float
+        self,
+        x: FloatArray,
+        points: FloatArray,
+        hess: FloatArray,
+        blocks: FloatArray,
+        factor: float,
     ) -> FloatArray:
-        """Add the Hessian of :math:`\\sum_k E_k(P_k(x)) / T_k` to ``hess`` but for the
-        points' own curvature, and return that term's weights :math:`\\nabla_P E_k / T_k`
-        (shape of P), all times ``factor``. With :math:`g_k = \\nabla_x E_k` and
-        :math:`e_k` the unit vector of :math:`T_k`,
+        """Add the Hessian of :math:`\\sum_k E_k(P_k(x)) / T_k` but for the points' own
+        curvature to ``hess`` (the terms in the durations) and to ``blocks`` (each piece's
+        on its columns, shape (K, m, m)), and return that term's weights
+        :math:`\\nabla_P E_k / T_k` (shape of P), all times ``factor``. With
+        :math:`g_k = \\nabla_x E_k` and :math:`e_k` the unit vector of :math:`T_k`,
 
         .. math:: \\nabla^2 \\frac{E_k}{T_k} = \\frac{\\nabla^2 E_k}{T_k}
                   - \\frac{g_k e_k^T + e_k g_k^T}{T_k^2} + \\frac{2 E_k}{T_k^3} e_k e_k^T.
         """
         durations = x[: self._shape.pieces]  # the T_k lead the decision vector
-        values, grads, effort_hess, weights = self._efforts.derivatives(
+        values, grads, effort_blocks, weights = self._efforts.derivatives(
             points, self._point_jac(), durations, self._w_omega
         )
         pieces = durations.size
-        scaled = grads / durations[:, None] ** 2
-        effort_hess[:pieces, :] -= scaled
-        effort_hess[:, :pieces] -= scaled.T
-        effort_hess[np.arange(pieces), np.arange(pieces)] += 2.0 * values / durations**3
-        hess += factor * effort_hess
+        scaled = factor * self._columns.scatter_rows(grads, self.size) / durations[:, None] ** 2
+        hess[:pieces, :] -= scaled
+        hess[:, :pieces] -= scaled.T
+        hess[np.arange(pieces), np.arange(pieces)] += factor * 2.0 * values / durations**3
+        blocks += factor * effort_blocks
         return factor * weights
 
 
@@ -292,19 +333,93 @@ def _symmetric(
     return out.reshape(size, size)
 
 
+class PieceColumns:
+    """The variables each piece's control points depend on (its own, its joins' and the
+    durations beside them): a few of x's, so that the products of the Hessian and the
+    Jacobian run on each piece's columns and are scattered into x's.
+
+    Attributes
+    ----------
+    columns : ndarray of int, shape (K, m)
+        Piece k's columns of x, padded with ``size`` (a dummy column past x).
+    width : int
+        m, the most columns of a piece.
+    """
+
+    def __init__(self, sparsity: Any, shape: SolverShape, size: int) -> None:
+        count = shape.pieces * (shape.degree + 1)
+        rows, cols = (np.asarray(i, dtype=np.intp) for i in sparsity.get_triplet())
+        # Row r of vec(P) (column-major): point r % count, coordinate r // count.
+        point, dim = rows % count, rows // count
+        piece = point // (shape.degree + 1)
+        own = [np.unique(cols[piece == k]) for k in range(shape.pieces)]
+        self.width = max(len(c) for c in own)
+        self.columns = np.full((shape.pieces, self.width), size, dtype=np.intp)
+        position = np.zeros(rows.size, dtype=np.intp)
+        for k, c in enumerate(own):
+            self.columns[k, : c.size] = c
+            position[piece == k] = np.searchsorted(c, cols[piece == k])
+        self._size = size
+        self._pieces, self._points = shape.pieces, shape.degree + 1
+        self._nonzero_index = (point * 2 + dim) * self.width + position
+        stride = size + 1
+        self._block_index = (self.columns[:, :, None] * stride + self.columns[:, None, :]).ravel()
+
+    def local_jacobian(self, nonzeros: FloatArray) -> FloatArray:
+        """dP/dx from the points Jacobian's nonzeros, on each piece's columns: shape
+        (K, n + 1, 2, m)."""
+        local = np.zeros(self._pieces * self._points * 2 * self.width)
+        local[self._nonzero_index] = nonzeros
+        return local.reshape(self._pieces, self._points, 2, self.width)
+
+    def scatter_blocks(self, blocks: FloatArray) -> FloatArray:
+        """The sum of each piece's (m, m) block of ``blocks`` (K, m, m) placed on its
+        columns: shape (size, size)."""
+        stride = self._size + 1
+        summed = np.bincount(self._block_index, blocks.ravel(), minlength=stride * stride)
+        return summed.reshape(stride, stride)[: self._size, : self._size]
+
+    def scatter_rows(self, local: FloatArray, size: int) -> FloatArray:
+        """Each piece's row of ``local`` (K, m) on its columns: shape (K, size)."""
+        out = np.zeros((self._pieces, size + 1))
+        out[np.arange(self._pieces)[:, None], self.columns] = local
+        return out[:, :size]
+
+
 class _DiscSamples:
     """The active disc samples of one parameter vector: Bernstein rows on the stacked
-    control points, centres, squared radii, and their place among the disc rows."""
+    control points and on their own piece's, centres, squared radii, and their place among
+    the disc rows. The samples run piece by piece; ``ranges`` holds (piece, begin, end)
+    of each piece that has some."""
 
     def __init__(
-        self, basis: FloatArray, centres: FloatArray, radius2: FloatArray, rows: NDArray[np.intp]
+        self,
+        basis: FloatArray,
+        centres: FloatArray,
+        radius2: FloatArray,
+        rows: NDArray[np.intp],
+        piece: NDArray[np.intp],
+        degree: int,
     ) -> None:
         self.basis, self.centres, self.radius2, self.rows = basis, centres, radius2, rows
+        self.piece = piece
+        count = degree + 1
+        columns = piece[:, None] * count + np.arange(count)
+        self.local_basis = np.take_along_axis(basis, columns, axis=1)  # (J, n + 1)
+        changes = np.flatnonzero(np.diff(piece)) + 1
+        bounds = np.concatenate([[0], changes, [piece.size]]).astype(int)
+        self.ranges = [
+            (int(piece[b]), int(b), int(e)) for b, e in itertools.pairwise(bounds) if e > b
+        ]
 
     @classmethod
-    def empty(cls, points: int) -> _DiscSamples:
-        """No active sample, on ``points`` stacked control points (before a bind)."""
-        return cls(np.zeros((0, points)), np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=np.intp))
+    def empty(cls, shape: SolverShape) -> _DiscSamples:
+        """No active sample (before a bind)."""
+        points = shape.pieces * (shape.degree + 1)
+        nothing = np.zeros(0, dtype=np.intp)
+        return cls(
+            np.zeros((0, points)), np.zeros((0, 2)), np.zeros(0), nothing, nothing, shape.degree
+        )
 
     @classmethod
     def of(cls, shape: SolverShape, params: FloatArray) -> _DiscSamples:
@@ -329,6 +444,8 @@ class _DiscSamples:
             np.repeat(centres[slots], samples, axis=0),
             np.repeat(radii[slots] ** 2, samples),
             sample_rows.astype(np.intp),
+            np.repeat(slots // slots_per_piece, samples).astype(np.intp),
+            degree,
         )
 
 
@@ -336,7 +453,7 @@ class _Efforts:
     """The pieces' efforts :math:`E_k = \\int |Z_k'|^2 d\\tau + w_\\omega \\int
     \\Omega_k^2 d\\tau` as the build poses them (:func:`planner.optimal._effort`): an exact
     quadratic form and the graded Gauss rule, each piece with its own rest ends
-    (:mod:`planner.newton`'s terms), all pieces in one block-diagonal basis."""
+    (:mod:`planner.newton`'s terms), the pieces' W and W' bases stacked."""
 
     def __init__(self, shape: SolverShape) -> None:
         n, pieces = shape.degree, shape.pieces
@@ -348,55 +465,61 @@ class _Efforts:
         tau = np.asarray(nodes)
         self.nodes, self.pieces, self.count = tau.size, pieces, n + 1
         self.weights = np.tile(np.asarray(weights), pieces)
-        # Rows of piece k: W then W' at its nodes, from its own control points.
-        self.basis = np.zeros((pieces * 2 * tau.size, pieces * (n + 1)))
-        for k in range(pieces):
-            # One curve's W and W' bases, with this piece's own rest ends.
-            own = replace(
-                shape,
-                rest_start=k == 0 and shape.rest_start,
-                rest_end=k == pieces - 1 and shape.rest_end,
-            )
-            rows = slice(2 * k * tau.size, 2 * (k + 1) * tau.size)
-            columns = slice(k * (n + 1), (k + 1) * (n + 1))
-            self.basis[rows, columns] = np.vstack(hodograph_bases(own, tau))
+        # Piece k's rows: W then W' at its nodes, from its own control points, with its
+        # own rest ends.
+        self.bases = np.stack(
+            [
+                np.vstack(
+                    hodograph_bases(
+                        replace(
+                            shape,
+                            rest_start=k == 0 and shape.rest_start,
+                            rest_end=k == pieces - 1 and shape.rest_end,
+                        ),
+                        tau,
+                    )
+                )
+                for k in range(pieces)
+            ]
+        )  # (K, 2 nodes, n + 1)
 
     def derivatives(
         self, points: FloatArray, point_jac: FloatArray, durations: FloatArray, w_omega: float
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Each E_k, shape (K,); their gradients in x, shape (K, size); the Hessian of
-        :math:`\\sum_k E_k / T_k` in x but for P's own curvature and for the terms in
-        :math:`\\nabla T_k`; and the weights :math:`\\nabla_P E_k / T_k` of P's curvature
-        (shape of P), from P (K (n + 1), 2), dP/dx (K (n + 1), 2, size) and the T_k (s)."""
+        """Each E_k, shape (K,); their gradients on each piece's columns, shape (K, m); the
+        Hessian of :math:`E_k / T_k` on them but for P's own curvature and for the terms in
+        :math:`\\nabla T_k`, shape (K, m, m); and the weights :math:`\\nabla_P E_k / T_k` of
+        P's curvature (shape of P), from P (K (n + 1), 2), dP/dx on the pieces' columns
+        (K, n + 1, 2, m) and the T_k (s)."""
         pieces, nodes, count = self.pieces, self.nodes, self.count
-        size = point_jac.shape[2]
+        width = point_jac.shape[3]
         inverse = 1.0 / durations
         by_piece = points.reshape(pieces, count, 2)
         k_points = np.matmul(self.speed_form, by_piece)  # (K, n + 1, 2)
         speed = np.einsum("kmd,kmd->k", by_piece, k_points)
-        u = (self.basis @ points).reshape(pieces, 2, nodes, 2).transpose(0, 2, 1, 3)
+        u = np.matmul(self.bases, by_piece).reshape(pieces, 2, nodes, 2).transpose(0, 2, 1, 3)
         u = u.reshape(pieces * nodes, 4)
         turn_weights = w_omega * self.weights
         _, node_grad, node_hess = turn_node_terms(u, turn_weights)
         ratio = (u[:, 0] * u[:, 3] - u[:, 1] * u[:, 2]) / (u[:, 0] ** 2 + u[:, 1] ** 2)
         turn = (turn_weights * ratio * ratio).reshape(pieces, nodes).sum(axis=1)
-        flat_jac = point_jac.reshape(pieces * count, 2 * size)
-        du = (self.basis @ flat_jac).reshape(pieces, 2, nodes, 2, size).transpose(0, 2, 1, 3, 4)
-        du = np.ascontiguousarray(du).reshape(pieces * nodes, 4, size)
-        k_jac = np.matmul(self.speed_form, flat_jac.reshape(pieces, count, 2 * size))
-        grad = 2.0 * np.einsum(
-            "kmd,kmds->ks", k_points, point_jac.reshape(pieces, count, 2, size)
-        ) + np.einsum(
-            "kqc,kqcs->ks", node_grad.reshape(pieces, nodes, 4), du.reshape(pieces, nodes, 4, size)
+        by_point = point_jac.reshape(pieces, count, 2 * width)
+        du = np.matmul(self.bases, by_point).reshape(pieces, 2, nodes, 2, width)
+        du = np.ascontiguousarray(du.transpose(0, 2, 1, 3, 4)).reshape(pieces, nodes * 4, width)
+        k_jac = np.matmul(self.speed_form, by_point).reshape(pieces, 2 * count, width)
+        grad = 2.0 * np.einsum("kmd,kmdw->kw", k_points, point_jac) + np.einsum(
+            "kq,kqw->kw", node_grad.reshape(pieces, nodes * 4), du
         )
-        scaled_k_jac = (k_jac * inverse[:, None, None]).reshape(2 * pieces * count, size)
-        hess = 2.0 * point_jac.reshape(2 * pieces * count, size).T @ scaled_k_jac
+        stacked_jac = point_jac.reshape(pieces, 2 * count, width)
+        hess = 2.0 * np.matmul(stacked_jac.transpose(0, 2, 1), k_jac) * inverse[:, None, None]
         scaled_hess = node_hess * np.repeat(inverse, nodes)[:, None, None]
-        hess += du.reshape(-1, size).T @ (scaled_hess @ du).reshape(-1, size)
+        curved = np.matmul(scaled_hess, du.reshape(pieces * nodes, 4, width))
+        hess += np.matmul(du.transpose(0, 2, 1), curved.reshape(pieces, nodes * 4, width))
         # dE/dP: 2 K P for the speed, and the nodes' gradients through [W; W'] = basis P.
         node_points = node_grad.reshape(pieces, nodes, 2, 2).transpose(0, 2, 1, 3)
-        grad_points = 2.0 * k_points.reshape(-1, 2) + self.basis.T @ node_points.reshape(-1, 2)
-        weights = grad_points * np.repeat(inverse, count)[:, None]
+        node_points = node_points.reshape(pieces, 2 * nodes, 2)
+        grad_points = 2.0 * k_points + np.matmul(self.bases.transpose(0, 2, 1), node_points)
+        weights = grad_points.reshape(-1, 2) * np.repeat(inverse, count)[:, None]
         return speed + turn, grad, hess, weights
 
 

@@ -321,10 +321,17 @@ class _FunctionRows:
         last Jacobian's point: with :math:`c_i = \\pm (g_r - b)`, CasADi's multiplier of row
         r is :math:`-\\sum_i \\pm \\lambda_i`."""
         assert self._at is not None
-        lam_g = np.zeros(self.derivatives.constraint_count)
+        count = self.derivatives.constraint_count
+        lam_g = np.zeros(count)
         np.add.at(lam_g, self.nlp_rows, -self.row_signs * lam[: self.shaped])
-        hess = self.derivatives.lagrangian_hessian(self._at, lam_g)[self.free.block]
-        return hess + (self.jac.T * sigma) @ self.jac
+        hess = self.derivatives.lagrangian_hessian(self._at, lam_g)
+        # J^T Sigma J piece by piece: a row of g bounded on both sides counts twice, with
+        # signs that square away; each bound row adds its sigma to one diagonal entry.
+        row_sigma = np.bincount(self.nlp_rows, sigma[: self.shaped], minlength=count)
+        system = (hess + self.derivatives.weighted_gram(row_sigma))[self.free.block]
+        diagonal = np.bincount(self.bounds.index, sigma[self.shaped :], minlength=system.shape[0])
+        system[np.diag_indices_from(system)] += diagonal
+        return system
 
     def full_jacobian(self, x: FloatArray) -> FloatArray:
         """dc/dx of the rows that are not bounds, in every variable: (shaped, size)."""

@@ -72,6 +72,12 @@ def test_derivatives_are_casadis_own_on_random_points() -> None:
         values, jacobian = derivatives.jacobian(x)
         np.testing.assert_allclose(values, g.ravel(), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(jacobian, jac, rtol=1e-10, atol=1e-10)
+        # The interior point's J^T diag(w) J, assembled piece by piece, against CasADi's J.
+        weights = rng.uniform(0.0, 5.0, size=rows)
+        gram = (jac.T * weights) @ jac
+        np.testing.assert_allclose(
+            derivatives.weighted_gram(weights), gram, rtol=1e-9, atol=1e-9 * np.abs(gram).max()
+        )
         lagrangian = derivatives.lagrangian_hessian(x, lam)
         np.testing.assert_allclose(lagrangian, lagrangian.T, atol=0.0)
         np.testing.assert_allclose(lagrangian, hess, rtol=1e-9, atol=1e-9 * np.abs(hess).max())
