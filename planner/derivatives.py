@@ -4,9 +4,10 @@ Ipopt's CasADi interface compiles the NLP's objective f, its rows g, the gradien
 the Jacobian of g and the Hessian of the Lagrangian
 :math:`\\nabla^2_{xx} (\\sigma_f f + \\lambda^T g)` as SX functions. The interior-point
 fast path (:mod:`planner.interior`) solves plans of pieces (:mod:`planner.pieces`), which
-have no numpy encoding of their own, with Ipopt's f and gradient, with SX functions of the
-same expressions for the rows other than discs, and with numpy for the two parts that make
-up most of the SX Hessian's work: the discs' rows and the pieces' efforts. Ipopt takes the
+have no numpy encoding of their own, with SX functions of the build's expressions for the
+rows other than discs, and with numpy for the parts that make up most of the work: the
+discs' rows and the pieces' efforts, hence f (:math:`w_{time} \\sum_k T_k + \\sum_k E_k /
+T_k`), its gradient and most of the Hessian. Ipopt keeps its own f and gradient and takes the
 same numpy Hessian (:class:`HessianCallback`), so the build generates no SX Hessian of the
 whole Lagrangian, which took half of it.
 
@@ -84,8 +85,8 @@ def _dense_index(sparsity: Any, transpose: bool = False) -> NDArray[np.intp]:
 
 
 class PieceDerivatives:
-    """f, g and their derivatives of a plan of pieces' NLP, as dense arrays: the disc rows
-    and the efforts' Hessian in numpy, the rest from CasADi (module docstring).
+    """f, g and their derivatives of a plan of pieces' NLP, as dense arrays: f, the disc
+    rows and the efforts in numpy, the rest from CasADi (module docstring).
 
     Parameters
     ----------
@@ -94,8 +95,7 @@ class PieceDerivatives:
     parameter_size : int
         Length of the parameter vector p.
     functions : dict of str to casadi.Function
-        ``objective``: (x, p) -> f; ``gradient``: (x, p) -> f and its gradient; ``rest``:
-        (x, p) -> the rows that are not discs; ``rest_jacobian``: (x, p) -> those
+        ``rest``: (x, p) -> the rows that are not discs; ``rest_jacobian``: (x, p) -> those
         rows and their Jacobian; ``rest_hessian``: (x, p, lam) -> the upper triangle of
         :math:`\\nabla^2 (\\lambda^T g_{rest})`; ``points``: (x, p) -> the control points
         P, shape (K (n + 1), 2), and the Jacobian of vec(P) (column-major); and
@@ -118,8 +118,6 @@ class PieceDerivatives:
         self.size, self.constraint_count = size, disc_rows.size
         self._x, self._p = np.zeros(size), np.zeros(parameter_size)
         plain = [self._x, self._p]
-        self._f = _Evaluator(functions["objective"], plain)
-        self._grad = _Evaluator(functions["gradient"], plain)
         self._disc, self._rest = np.flatnonzero(disc_rows), np.flatnonzero(~disc_rows)
         #: Where each slot's disc rows lie in g, shape (K slots, disc_samples): the pieces'
         #: blocks differ in length (a rest end has fewer floor rows), so only the build
@@ -145,7 +143,9 @@ class PieceDerivatives:
         self._points_hess_mirror = _dense_index(points_hess.sparsity_out(0), transpose=True)
         self._shape = shape
         self._efforts = _Efforts(shape)
-        self._w_omega = 0.0
+        self._w_omega = self._w_time = 0.0
+        #: :meth:`_Efforts.derivatives` at the point of ``_last``, once asked for.
+        self._effort_terms: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
         self._samples = _DiscSamples.empty(shape)
         self._last: tuple[FloatArray, FloatArray, FloatArray | None, FloatArray] | None = None
         #: The rest rows' Jacobian (rest, size) and the disc rows' on their pieces' columns
@@ -167,17 +167,28 @@ class PieceDerivatives:
         self._samples = _DiscSamples.of(shape, params)
         self._gram_parts = None
         self._w_omega = float(shape.parameters.get(params, "w_omega"))
+        self._w_time = float(shape.parameters.get(params, "w_time"))
 
     def objective(self, x: FloatArray) -> float:
-        """f(x)."""
+        """f(x) = w_time sum_k T_k + sum_k E_k / T_k (:class:`_Efforts`)."""
         self._x[:] = x
-        return float(self._f()[0][0])
+        durations = x[: self._shape.pieces]  # the T_k lead the decision vector
+        efforts = self._efforts.values(self._control_points(), self._w_omega)
+        return float(self._w_time * durations.sum() + (efforts / durations).sum())
 
     def gradient(self, x: FloatArray) -> tuple[float, FloatArray]:
-        """f(x) and its gradient, shape (size,)."""
+        """f(x) and its gradient, shape (size,):
+
+        .. math:: \\nabla f = \\sum_k \\frac{\\nabla E_k}{T_k}
+                  + \\Big(w_{time} - \\frac{E_k}{T_k^2}\\Big) e_k.
+        """
         self._x[:] = x
-        value, grad = self._grad()
-        return float(value[0]), grad.copy()
+        self._control_points()
+        durations = x[: self._shape.pieces]
+        efforts, grads, _, _ = self._effort_derivatives()
+        grad = self._columns.scatter_sum(grads / durations[:, None])
+        grad[: durations.size] += self._w_time - efforts / durations**2
+        return float(self._w_time * durations.sum() + (efforts / durations).sum()), grad
 
     def _control_points(self) -> FloatArray:
         """P at the bound x, shape (K (n + 1), 2); it and dP/dx are kept for the last x, as
@@ -190,7 +201,19 @@ class PieceDerivatives:
         # vec(P) is column-major: all x coordinates, then all y.
         points = points.reshape(dims, count).T.copy()  # not a view of CasADi's buffer
         self._last = (self._x.copy(), points, None, jac)
+        self._effort_terms = None
         return points
+
+    def _effort_derivatives(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """:meth:`_Efforts.derivatives` at the last point of :meth:`_control_points` (the
+        gradient and the Hessian ask for them at the same point)."""
+        if self._effort_terms is None:
+            assert self._last is not None
+            x, points = self._last[0], self._last[1]
+            self._effort_terms = self._efforts.derivatives(
+                points, self._point_jac(), x[: self._shape.pieces], self._w_omega
+            )
+        return self._effort_terms
 
     def _point_jac(self) -> FloatArray:
         """dP/dx at the last point of :meth:`_control_points` on each piece's columns,
@@ -285,7 +308,7 @@ class PieceDerivatives:
         # The points' own curvature, weighted by w_m = 2 sum_j lam_j M_jm d_j for the discs
         # and by dE_k/dP_m / T_k for the efforts.
         weights = 2.0 * s.basis.T @ (lam[:, None] * offsets)
-        weights += self._effort_hessian(x, points, hess, blocks, objective_factor)
+        weights += self._effort_hessian(x, hess, blocks, objective_factor)
         hess += self._columns.scatter_blocks(blocks)
         self._weights[:] = weights.T.ravel()  # column-major, as vec(P)
         hess += _symmetric(
@@ -294,12 +317,7 @@ class PieceDerivatives:
         return hess
 
     def _effort_hessian(
-        self,
-        x: FloatArray,
-        points: FloatArray,
-        hess: FloatArray,
-        blocks: FloatArray,
-        factor: float,
+        self, x: FloatArray, hess: FloatArray, blocks: FloatArray, factor: float
     ) -> FloatArray:
         """Add the Hessian of :math:`\\sum_k E_k(P_k(x)) / T_k` but for the points' own
         curvature to ``hess`` (the terms in the durations) and to ``blocks`` (each piece's
@@ -311,9 +329,7 @@ class PieceDerivatives:
                   - \\frac{g_k e_k^T + e_k g_k^T}{T_k^2} + \\frac{2 E_k}{T_k^3} e_k e_k^T.
         """
         durations = x[: self._shape.pieces]  # the T_k lead the decision vector
-        values, grads, effort_blocks, weights = self._efforts.derivatives(
-            points, self._point_jac(), durations, self._w_omega
-        )
+        values, grads, effort_blocks, weights = self._effort_derivatives()
         pieces = durations.size
         scaled = factor * self._columns.scatter_rows(grads, self.size) / durations[:, None] ** 2
         hess[:pieces, :] -= scaled
@@ -378,6 +394,11 @@ class PieceColumns:
         stride = self._size + 1
         summed = np.bincount(self._block_index, blocks.ravel(), minlength=stride * stride)
         return summed.reshape(stride, stride)[: self._size, : self._size]
+
+    def scatter_sum(self, local: FloatArray) -> FloatArray:
+        """The sum of each piece's row of ``local`` (K, m) on its columns: shape (size,)."""
+        summed = np.bincount(self.columns.ravel(), local.ravel(), minlength=self._size + 1)
+        return summed[: self._size]
 
     def scatter_rows(self, local: FloatArray, size: int) -> FloatArray:
         """Each piece's row of ``local`` (K, m) on its columns: shape (K, size)."""
@@ -482,6 +503,18 @@ class _Efforts:
                 for k in range(pieces)
             ]
         )  # (K, 2 nodes, n + 1)
+
+    def values(self, points: FloatArray, w_omega: float) -> FloatArray:
+        """Each E_k, shape (K,), from P (K (n + 1), 2)."""
+        pieces, nodes = self.pieces, self.nodes
+        by_piece = points.reshape(pieces, self.count, 2)
+        speed = np.einsum("kmd,kmd->k", by_piece, np.matmul(self.speed_form, by_piece))
+        u = np.matmul(self.bases, by_piece)  # (K, 2 nodes, 2): W then W' at the nodes
+        w, dw = u[:, :nodes], u[:, nodes:]
+        # Omega = (W x W') / |W|^2 at each node.
+        ratio = (w[..., 0] * dw[..., 1] - w[..., 1] * dw[..., 0]) / (w**2).sum(axis=2)
+        turn = (w_omega * self.weights.reshape(pieces, nodes) * ratio**2).sum(axis=1)
+        return speed + turn
 
     def derivatives(
         self, points: FloatArray, point_jac: FloatArray, durations: FloatArray, w_omega: float

@@ -193,7 +193,7 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
         [np.full(c.shape[0], d, dtype=bool) for c, d in zip(constraints, is_disc, strict=True)]
     )
     others = [c for c, d in zip(constraints, is_disc, strict=True) if not d]
-    functions = _piece_functions(x, p, objective, ca.vertcat(*others), all_points)
+    functions = _piece_functions(x, p, ca.vertcat(*others), all_points)
     derivatives = PieceDerivatives(x.shape[0], p.shape[0], functions, disc_rows, shape)
     derivatives.hessian_callback = HessianCallback(derivatives, p.shape[0])
     options = {
@@ -212,7 +212,7 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
     )
 
 
-def _piece_functions(x: Any, p: Any, objective: Any, others: Any, points: Any) -> dict[str, Any]:
+def _piece_functions(x: Any, p: Any, others: Any, points: Any) -> dict[str, Any]:
     """The CasADi functions of :class:`planner.derivatives.PieceDerivatives`: the rows other
     than discs with their derivatives and their part of the Lagrangian's Hessian, and the
     control points with their first and second derivatives."""
@@ -221,8 +221,6 @@ def _piece_functions(x: Any, p: Any, objective: Any, others: Any, points: Any) -
     hessian, _ = ca.hessian(ca.dot(lam, others), x)
     point_hessian, _ = ca.hessian(ca.dot(weights, ca.vec(points)), x)
     return {
-        "objective": ca.Function("objective", [x, p], [objective]),
-        "gradient": ca.Function("gradient", [x, p], [objective, ca.gradient(objective, x)]),
         "rest": ca.Function("rest", [x, p], [others]),
         "rest_jacobian": ca.Function("rest_jacobian", [x, p], [others, ca.jacobian(others, x)]),
         "rest_hessian": ca.Function("rest_hessian", [x, p, lam], [ca.triu(hessian)]),
