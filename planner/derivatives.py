@@ -31,8 +31,8 @@ joins). By the chain rule, with :math:`d_j = M_j P(x) - o_j`,
 
 and each effort's Hessian is :math:`P_x^T \\nabla^2_P E_k\\, P_x` plus the same
 curvature term with :math:`w_m = \\nabla_{P_m} E_k` (one curve's formulas,
-:mod:`planner.newton`). Piece k's points depend on a few of x's entries only (its own
-coefficients, its joins' and the durations beside them, :class:`PieceColumns`), so these
+:mod:`planner.newton`). Piece k's points depend on a few of x's entries only (its
+duration and coefficients, its joins', and mu at a rest end: :class:`PieceColumns`), so these
 products, and the interior point's :math:`J^T \\Sigma J`
 (:meth:`PieceDerivatives.weighted_gram`), run piece by piece on those columns and are
 scattered into x's. A test holds the whole to CasADi's own derivatives of the NLP.
@@ -148,9 +148,9 @@ class PieceDerivatives:
         self._effort_terms: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
         self._samples = _DiscSamples.empty(shape)
         self._last: tuple[FloatArray, FloatArray, FloatArray | None, FloatArray] | None = None
-        #: The rest rows' Jacobian (rest, size) and the disc rows' on their pieces' columns
-        #: (J, m) at the last :meth:`jacobian`, for :meth:`weighted_gram`.
-        self._gram_parts: tuple[FloatArray, FloatArray] | None = None
+        #: The last :meth:`jacobian`'s x, its rest rows' Jacobian (rest, size) and its disc
+        #: rows' on their pieces' columns (J, m), for :meth:`weighted_gram`.
+        self._gram_parts: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self._bound = False
         #: Ipopt's Hessian of the Lagrangian, kept here as long as the solver that calls it.
         self.hessian_callback: HessianCallback | None = None
@@ -165,7 +165,7 @@ class PieceDerivatives:
         self._last = None
         shape = self._shape
         self._samples = _DiscSamples.of(shape, params)
-        self._gram_parts = None
+        self._gram_parts = self._effort_terms = None
         self._w_omega = float(shape.parameters.get(params, "w_omega"))
         self._w_time = float(shape.parameters.get(params, "w_time"))
 
@@ -267,15 +267,18 @@ class PieceDerivatives:
         s = self._samples
         local = 2.0 * np.einsum("jd,jdm->jm", offsets, self._sample_jac())
         jac[self._disc[s.rows][:, None], self._columns.columns[s.piece]] = local
-        self._gram_parts = (rest, local)
+        self._gram_parts = (self._x.copy(), rest, local)
         return g, jac[:, : self.size]
 
-    def weighted_gram(self, weights: FloatArray) -> FloatArray:
-        """:math:`J^T \\mathrm{diag}(w) J` of g at the last :meth:`jacobian`'s point, shape
-        (size, size), from each piece's disc rows on its own columns and the other rows
-        dense; ``weights`` has one entry per row of g."""
-        assert self._gram_parts is not None, "weighted_gram follows a jacobian"
-        rest, local = self._gram_parts
+    def weighted_gram(self, x: FloatArray, weights: FloatArray) -> FloatArray:
+        """:math:`J^T \\mathrm{diag}(w) J` of g at x, shape (size, size), from each piece's
+        disc rows on its own columns and the other rows dense; ``weights`` has one entry
+        per row of g. Cheap at the point of the last :meth:`jacobian`, whose parts it
+        reuses."""
+        if self._gram_parts is None or not np.array_equal(self._gram_parts[0], x):
+            self.jacobian(x)
+        assert self._gram_parts is not None
+        _, rest, local = self._gram_parts
         gram = (rest.T * weights[self._rest]) @ rest
         s = self._samples
         row_weights = weights[self._disc[s.rows]]
@@ -350,9 +353,9 @@ def _symmetric(
 
 
 class PieceColumns:
-    """The variables each piece's control points depend on (its own, its joins' and the
-    durations beside them): a few of x's, so that the products of the Hessian and the
-    Jacobian run on each piece's columns and are scattered into x's.
+    """The variables each piece's control points depend on (its duration and
+    coefficients, its joins', and mu at a rest end): a few of x's, so that the products of
+    the Hessian and the Jacobian run on each piece's columns and are scattered into x's.
 
     Attributes
     ----------
@@ -505,16 +508,27 @@ class _Efforts:
         )  # (K, 2 nodes, n + 1)
 
     def values(self, points: FloatArray, w_omega: float) -> FloatArray:
-        """Each E_k, shape (K,), from P (K (n + 1), 2)."""
-        pieces, nodes = self.pieces, self.nodes
-        by_piece = points.reshape(pieces, self.count, 2)
-        speed = np.einsum("kmd,kmd->k", by_piece, np.matmul(self.speed_form, by_piece))
-        u = np.matmul(self.bases, by_piece)  # (K, 2 nodes, 2): W then W' at the nodes
-        w, dw = u[:, :nodes], u[:, nodes:]
-        # Omega = (W x W') / |W|^2 at each node.
-        ratio = (w[..., 0] * dw[..., 1] - w[..., 1] * dw[..., 0]) / (w**2).sum(axis=2)
-        turn = (w_omega * self.weights.reshape(pieces, nodes) * ratio**2).sum(axis=1)
-        return speed + turn
+        """Each E_k, shape (K,), from P (K (n + 1), 2); to the last digit the values of
+        :meth:`derivatives` (the line search compares the two)."""
+        by_piece = points.reshape(self.pieces, self.count, 2)
+        speed, _ = self._speed(by_piece)
+        return speed + self._turn(self._nodes(by_piece), w_omega * self.weights)
+
+    def _speed(self, by_piece: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """:math:`\\int |Z_k'|^2 d\\tau = P_k^T K P_k` of each piece, and K P_k."""
+        k_points = np.matmul(self.speed_form, by_piece)  # (K, n + 1, 2)
+        return np.einsum("kmd,kmd->k", by_piece, k_points), k_points
+
+    def _nodes(self, by_piece: FloatArray) -> FloatArray:
+        """(Wx, Wy, W'x, W'y) at each piece's nodes, shape (K nodes, 4)."""
+        u = np.matmul(self.bases, by_piece).reshape(self.pieces, 2, self.nodes, 2)
+        return u.transpose(0, 2, 1, 3).reshape(self.pieces * self.nodes, 4)
+
+    def _turn(self, u: FloatArray, turn_weights: FloatArray) -> FloatArray:
+        """:math:`w_\\omega \\int \\Omega_k^2 d\\tau` of each piece, with
+        :math:`\\Omega = (W \\times W') / |W|^2` at the nodes."""
+        ratio = (u[:, 0] * u[:, 3] - u[:, 1] * u[:, 2]) / (u[:, 0] ** 2 + u[:, 1] ** 2)
+        return (turn_weights * ratio * ratio).reshape(self.pieces, self.nodes).sum(axis=1)
 
     def derivatives(
         self, points: FloatArray, point_jac: FloatArray, durations: FloatArray, w_omega: float
@@ -528,14 +542,11 @@ class _Efforts:
         width = point_jac.shape[3]
         inverse = 1.0 / durations
         by_piece = points.reshape(pieces, count, 2)
-        k_points = np.matmul(self.speed_form, by_piece)  # (K, n + 1, 2)
-        speed = np.einsum("kmd,kmd->k", by_piece, k_points)
-        u = np.matmul(self.bases, by_piece).reshape(pieces, 2, nodes, 2).transpose(0, 2, 1, 3)
-        u = u.reshape(pieces * nodes, 4)
+        speed, k_points = self._speed(by_piece)
+        u = self._nodes(by_piece)
         turn_weights = w_omega * self.weights
         _, node_grad, node_hess = turn_node_terms(u, turn_weights)
-        ratio = (u[:, 0] * u[:, 3] - u[:, 1] * u[:, 2]) / (u[:, 0] ** 2 + u[:, 1] ** 2)
-        turn = (turn_weights * ratio * ratio).reshape(pieces, nodes).sum(axis=1)
+        turn = self._turn(u, turn_weights)
         by_point = point_jac.reshape(pieces, count, 2 * width)
         du = np.matmul(self.bases, by_point).reshape(pieces, 2, nodes, 2, width)
         du = np.ascontiguousarray(du.transpose(0, 2, 1, 3, 4)).reshape(pieces, nodes * 4, width)

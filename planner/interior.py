@@ -251,7 +251,8 @@ class _BoundRows:
 
 
 class _FunctionObjective:
-    """f from the CasADi build's functions (:class:`planner.derivatives.PieceDerivatives`).
+    """f and its gradient of a plan of pieces, in numpy from the pieces' efforts
+    (:class:`planner.derivatives.PieceDerivatives`).
 
     Its Hessian comes with the rows' (:meth:`_FunctionRows.system`, one evaluation of the
     Lagrangian's), so :meth:`derivatives` gives a zero matrix in its place.
@@ -328,7 +329,7 @@ class _FunctionRows:
         # J^T Sigma J piece by piece: a row of g bounded on both sides counts twice, with
         # signs that square away; each bound row adds its sigma to one diagonal entry.
         row_sigma = np.bincount(self.nlp_rows, sigma[: self.shaped], minlength=count)
-        system = (hess + self.derivatives.weighted_gram(row_sigma))[self.free.block]
+        system = (hess + self.derivatives.weighted_gram(self._at, row_sigma))[self.free.block]
         diagonal = np.bincount(self.bounds.index, sigma[self.shaped :], minlength=system.shape[0])
         system[np.diag_indices_from(system)] += diagonal
         return system

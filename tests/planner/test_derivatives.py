@@ -21,10 +21,15 @@ pytestmark = pytest.mark.slow
 
 
 @functools.cache
-def _pieces_nlp(length: float = 20.0, discs: int = 20, seed: int = 1) -> tuple[Nlp, np.ndarray]:
+def _pieces_nlp(
+    length: float = 20.0, discs: int = 20, seed: int = 1, omega_weight: float | None = None
+) -> tuple[Nlp, np.ndarray]:
     """The first NLP of a plan of pieces on a long field as the planner poses it, and its
     start."""
-    problem = Problem.from_dict(long_field(length, discs, seed))
+    data = long_field(length, discs, seed)
+    if omega_weight is not None:
+        data["weights"] = {"omega": omega_weight}
+    problem = Problem.from_dict(data)
     route = next(guess.iter_routes(problem))
     line = pieces.start_line(problem, route)
     compiled = optimal.build(line.shape)
@@ -76,11 +81,50 @@ def test_derivatives_are_casadis_own_on_random_points() -> None:
         weights = rng.uniform(0.0, 5.0, size=rows)
         gram = (jac.T * weights) @ jac
         np.testing.assert_allclose(
-            derivatives.weighted_gram(weights), gram, rtol=1e-9, atol=1e-9 * np.abs(gram).max()
+            derivatives.weighted_gram(x, weights), gram, rtol=1e-9, atol=1e-9 * np.abs(gram).max()
         )
         lagrangian = derivatives.lagrangian_hessian(x, lam)
         np.testing.assert_allclose(lagrangian, lagrangian.T, atol=0.0)
         np.testing.assert_allclose(lagrangian, hess, rtol=1e-9, atol=1e-9 * np.abs(hess).max())
+
+
+def test_the_objective_alone_is_the_gradients_value_to_the_last_digit() -> None:
+    # The line search compares a trial point's f (objective) with the iterate's (gradient).
+    nlp, x0 = _pieces_nlp(omega_weight=10.0)
+    derivatives = nlp.compiled.derivatives
+    assert derivatives is not None
+    derivatives.bind(nlp.params)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        x = x0 + 0.05 * rng.normal(size=x0.size) * np.maximum(1.0, np.abs(x0))
+        assert derivatives.objective(x) == derivatives.gradient(x)[0]
+
+
+def test_the_interior_points_system_is_the_dense_formula_with_fixed_and_two_sided_rows() -> None:
+    nlp, x0 = _pieces_nlp()
+    lbg, ubg = nlp.lbg.copy(), nlp.ubg.copy()
+    lbg[-1], ubg[-1] = 0.5, 100.0  # T_f = sum T_k bounded on both sides: two rows
+    lbx, ubx = nlp.lbx.copy(), nlp.ubx.copy()
+    fixed = [nlp.lbx.size // 2, nlp.lbx.size - 3]
+    lbx[fixed] = ubx[fixed] = x0[fixed]
+    nlp = replace(nlp, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    derivatives = nlp.compiled.derivatives
+    assert derivatives is not None
+    derivatives.bind(nlp.params)
+    free = interior._FreeVariables(x0.copy(), lbx < ubx)
+    rows = interior._FunctionRows(nlp, derivatives, free)
+    assert rows.nlp_rows.size > np.unique(rows.nlp_rows).size  # a row counted twice
+    rng = np.random.default_rng(5)
+    y = free.of(x0) + 0.01 * rng.normal(size=free.index.size)
+    jac = rows.jacobian(y, None).copy()  # every row of c, bounds included
+    lam = rng.uniform(0.1, 2.0, size=rows.rows)
+    sigma = rng.uniform(0.1, 5.0, size=rows.rows)
+    lam_g = np.zeros(nlp.constraint_count)
+    np.add.at(lam_g, rows.nlp_rows, -rows.row_signs * lam[: rows.shaped])
+    x = free.full(y)
+    dense = derivatives.lagrangian_hessian(x, lam_g)[free.block] + (jac.T * sigma) @ jac
+    system = rows.system(lam, sigma)
+    np.testing.assert_allclose(system, dense, rtol=1e-12, atol=1e-12 * np.abs(dense).max())
 
 
 def test_interior_point_on_pieces_meets_kkt_and_matches_ipopt() -> None:
