@@ -4,10 +4,11 @@ Ipopt's CasADi interface compiles the NLP's objective f, its rows g, the gradien
 the Jacobian of g and the Hessian of the Lagrangian
 :math:`\\nabla^2_{xx} (\\sigma_f f + \\lambda^T g)` as SX functions. The interior-point
 fast path (:mod:`planner.interior`) solves plans of pieces (:mod:`planner.pieces`), which
-have no numpy encoding of their own, with SX functions of the build's expressions for the
-rows other than discs, and with numpy for the parts that make up most of the work: the
-discs' rows and the pieces' efforts, hence f (:math:`w_{time} \\sum_k T_k + \\sum_k E_k /
-T_k`), its gradient and most of the Hessian. Ipopt keeps its own f and gradient and takes the
+have no numpy encoding of their own, with numpy for the parts that make up most of the
+work: the discs' and the speed floors' rows and the pieces' efforts, hence f
+(:math:`w_{time} \\sum_k T_k + \\sum_k E_k / T_k`), its gradient and most of the
+Hessian; SX functions of the build's expressions give the other rows (limits, the
+durations' ratios and sum). Ipopt keeps its own f and gradient and takes the
 same numpy Hessian (:class:`HessianCallback`), so the build generates no SX Hessian of the
 whole Lagrangian, which took half of it.
 
@@ -16,9 +17,12 @@ owned here; a call copies x in, triggers the function and scatters its nonzeros 
 dense arrays. That costs microseconds, where an ordinary call of a CasADi function from
 Python costs about 15 us in argument conversion alone.
 
-**Discs and efforts in numpy.** Most rows of a plan of pieces are disc clearances,
-:math:`a (|M_j P(x) - o_j|^2 - R_j^2) + 1 - a` at each slot's sample j (M_j its Bernstein
-row, P the pieces' control points, a the slot's 0/1 flag). Both they and the efforts
+**Discs, floors and efforts in numpy.** Most rows of a plan of pieces are disc
+clearances, :math:`a (|M_j P(x) - o_j|^2 - R_j^2) + 1 - a` at each slot's sample j (M_j
+its Bernstein row, P the pieces' control points, a the slot's 0/1 flag); the speed
+floors :math:`|B_j P_k(x)|^2 - (w_{min} T_k)^2` (B_j the row of W, the hodograph with its
+rest factor taken out) have the same form with :math:`o_j = 0`, and a term in T_k alone
+(:class:`_PieceSamples` holds both). They and the efforts
 :math:`E_k / T_k` are functions of P(x), whose first and second derivatives come from a
 small CasADi function (the points are affine in x but for the duration terms at the
 joins). By the chain rule, with :math:`d_j = M_j P(x) - o_j`,
@@ -32,8 +36,8 @@ joins). By the chain rule, with :math:`d_j = M_j P(x) - o_j`,
 and each effort's Hessian is :math:`P_x^T \\nabla^2_P E_k\\, P_x` plus the same
 curvature term with :math:`w_m = \\nabla_{P_m} E_k` (one curve's formulas,
 :mod:`planner.newton`). Piece k's points depend on a few of x's entries only (its
-duration and coefficients, its joins', and mu at a rest end: :class:`PieceColumns`), so these
-products, and the interior point's :math:`J^T \\Sigma J`
+duration and coefficients, its joins', and mu at a rest end: :class:`PieceColumns`), so
+these products, and the interior point's :math:`J^T \\Sigma J`
 (:meth:`PieceDerivatives.weighted_gram`), run piece by piece on those columns and are
 scattered into x's. A test holds the whole to CasADi's own derivatives of the NLP.
 
@@ -43,7 +47,6 @@ An instance belongs to one compiled solver and, like it, serves one caller at a 
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import replace
 from typing import Any
 
@@ -53,7 +56,7 @@ from numpy.typing import NDArray
 
 from planner import bezier, quadrature
 from planner.newton import turn_node_terms
-from planner.nlp import GAUSS_ORDER, SolverShape, hodograph_bases
+from planner.nlp import GAUSS_ORDER, SolverShape, floor_times, hodograph_bases
 
 FloatArray = NDArray[np.float64]
 
@@ -86,7 +89,7 @@ def _dense_index(sparsity: Any, transpose: bool = False) -> NDArray[np.intp]:
 
 class PieceDerivatives:
     """f, g and their derivatives of a plan of pieces' NLP, as dense arrays: f, the disc
-    rows and the efforts in numpy, the rest from CasADi (module docstring).
+    and floor rows and the efforts in numpy, the rest from CasADi (module docstring).
 
     Parameters
     ----------
@@ -95,14 +98,17 @@ class PieceDerivatives:
     parameter_size : int
         Length of the parameter vector p.
     functions : dict of str to casadi.Function
-        ``rest``: (x, p) -> the rows that are not discs; ``rest_jacobian``: (x, p) -> those
-        rows and their Jacobian; ``rest_hessian``: (x, p, lam) -> the upper triangle of
-        :math:`\\nabla^2 (\\lambda^T g_{rest})`; ``points``: (x, p) -> the control points
-        P, shape (K (n + 1), 2), and the Jacobian of vec(P) (column-major); and
+        ``rest``: (x, p) -> the rows that are neither discs nor floors; ``rest_jacobian``:
+        (x, p) -> those rows and their Jacobian; ``rest_hessian``: (x, p, lam) -> the upper
+        triangle of :math:`\\nabla^2 (\\lambda^T g_{rest})`; ``points``: (x, p) -> the
+        control points P, shape (K (n + 1), 2), and the Jacobian of vec(P) (column-major); and
         ``points_hessian``: (x, p, w) -> the upper triangle of
         :math:`\\nabla^2 \\sum_m w_m \\cdot P_m`.
     disc_rows : ndarray of bool, shape (constraint_count,)
         Which rows of g are disc rows, in slot order, ``disc_samples`` rows a slot.
+    floor_rows : ndarray of bool, shape (constraint_count,)
+        Which rows of g are the speed floors', piece by piece, at
+        :func:`planner.nlp.floor_times`.
     shape : SolverShape
         The plan of pieces' shape (:class:`planner.nlp.PieceLayout`).
     """
@@ -113,12 +119,14 @@ class PieceDerivatives:
         parameter_size: int,
         functions: dict[str, Any],
         disc_rows: NDArray[np.bool_],
+        floor_rows: NDArray[np.bool_],
         shape: SolverShape,
     ) -> None:
         self.size, self.constraint_count = size, disc_rows.size
         self._x, self._p = np.zeros(size), np.zeros(parameter_size)
         plain = [self._x, self._p]
-        self._disc, self._rest = np.flatnonzero(disc_rows), np.flatnonzero(~disc_rows)
+        self._disc, self._floor = np.flatnonzero(disc_rows), np.flatnonzero(floor_rows)
+        self._rest = np.flatnonzero(~disc_rows & ~floor_rows)
         #: Where each slot's disc rows lie in g, shape (K slots, disc_samples): the pieces'
         #: blocks differ in length (a rest end has fewer floor rows), so only the build
         #: knows.
@@ -136,6 +144,10 @@ class PieceDerivatives:
         self._points = _Evaluator(points, plain)
         self._points_shape = (points.size1_out(0), points.size2_out(0))
         self._columns = PieceColumns(points.sparsity_out(1), shape, size)
+        self._floor_basis, self._floor_piece = _floor_bases(shape)
+        if self._floor_piece.size != self._floor.size:
+            raise ValueError("the build's floor rows are not the shape's floor times")
+        self._duration_column = self._columns.own_duration()
         self._weights = np.zeros(self._points_shape[0] * self._points_shape[1])
         points_hess = functions["points_hessian"]
         self._points_hess = _Evaluator(points_hess, [*plain, self._weights])
@@ -143,13 +155,17 @@ class PieceDerivatives:
         self._points_hess_mirror = _dense_index(points_hess.sparsity_out(0), transpose=True)
         self._shape = shape
         self._efforts = _Efforts(shape)
-        self._w_omega = self._w_time = 0.0
+        self._w_omega = self._w_time = self._w_min = 0.0
         #: :meth:`_Efforts.derivatives` at the point of ``_last``, once asked for.
         self._effort_terms: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
-        self._samples = _DiscSamples.empty(shape)
-        self._last: tuple[FloatArray, FloatArray, FloatArray | None, FloatArray] | None = None
-        #: The last :meth:`jacobian`'s x, its rest rows' Jacobian (rest, size) and its disc
-        #: rows' on their pieces' columns (J, m), for :meth:`weighted_gram`.
+        self._samples = self._piece_samples(None)
+        #: x, P and dP/dx on the pieces' columns at the last point of :meth:`_control_points`.
+        self._last: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        #: d(M_j P)/dx of the samples there (:meth:`_PieceSamples.point_jacobian`), once
+        #: asked for.
+        self._sample_jac_at: FloatArray | None = None
+        #: The last :meth:`jacobian`'s x, its rest rows' Jacobian (rest, size), and its
+        #: samples' rows on their pieces' columns (K, J_max, m), for :meth:`weighted_gram`.
         self._gram_parts: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self._bound = False
         #: Ipopt's Hessian of the Lagrangian, kept here as long as the solver that calls it.
@@ -164,10 +180,11 @@ class PieceDerivatives:
         self._p[:] = params
         self._last = None
         shape = self._shape
-        self._samples = _DiscSamples.of(shape, params)
+        self._samples = self._piece_samples(params)
         self._gram_parts = self._effort_terms = None
         self._w_omega = float(shape.parameters.get(params, "w_omega"))
         self._w_time = float(shape.parameters.get(params, "w_time"))
+        self._w_min = float(shape.parameters.get(params, "w_min")) if shape.speed_floor else 0.0
 
     def objective(self, x: FloatArray) -> float:
         """f(x) = w_time sum_k T_k + sum_k E_k / T_k (:class:`_Efforts`)."""
@@ -200,8 +217,8 @@ class PieceDerivatives:
         jac = self._columns.local_jacobian(nonzeros)
         # vec(P) is column-major: all x coordinates, then all y.
         points = points.reshape(dims, count).T.copy()  # not a view of CasADi's buffer
-        self._last = (self._x.copy(), points, None, jac)
-        self._effort_terms = None
+        self._last = (self._x.copy(), points, jac)
+        self._effort_terms = self._sample_jac_at = None
         return points
 
     def _effort_derivatives(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -219,29 +236,55 @@ class PieceDerivatives:
         """dP/dx at the last point of :meth:`_control_points` on each piece's columns,
         shape (K, n + 1, 2, m)."""
         assert self._last is not None
-        return self._last[3]
+        return self._last[2]
+
+    def _piece_samples(self, params: FloatArray | None) -> _PieceSamples:
+        """The floors' samples and the active disc samples of ``params`` (none before a
+        bind)."""
+        shape, floors = self._shape, self._floor.size
+        basis, piece, rows = self._floor_basis, self._floor_piece, self._floor
+        centres, constants = np.zeros((floors, 2)), np.zeros(floors)
+        if params is not None:
+            slot_centres, radii, active, times = shape.parameters.slot_table(params)
+            if slot_centres.shape[0] != shape.pieces * shape.slots:
+                raise ValueError("the parameter layout's slots are not the pieces' slots")
+            slots = np.flatnonzero(active)
+            samples = times.shape[1]
+            basis = np.vstack(
+                [basis, *(bezier.basis_matrix(shape.degree, times[k]) for k in slots)]
+            )
+            piece = np.concatenate([piece, np.repeat(slots // shape.slots, samples)])
+            rows = np.concatenate([rows, self.slot_rows[slots].ravel()])
+            centres = np.vstack([centres, np.repeat(slot_centres[slots], samples, axis=0)])
+            constants = np.concatenate([constants, np.repeat(radii[slots] ** 2, samples)])
+        floor = np.arange(rows.size) < floors
+        return _PieceSamples(
+            basis,
+            piece.astype(np.intp),
+            rows.astype(np.intp),
+            centres,
+            constants,
+            floor,
+            shape.pieces,
+        )
 
     def _sample_jac(self) -> FloatArray:
-        """d(M_j P)/dx of the active disc samples at the last point of
-        :meth:`_control_points` on their pieces' columns, shape (J, 2, m); computed only
-        where asked for (the rows alone, at a line search's trial points, need none)."""
-        assert self._last is not None
-        x, points, sample_jac, jac = self._last
-        if sample_jac is None:
-            s, width = self._samples, self._columns.width
-            sample_jac = np.empty((s.piece.size, 2, width))
-            for k, begin, end in s.ranges:
-                by_point = jac[k].reshape(-1, 2 * width)
-                sample_jac[begin:end] = (s.local_basis[begin:end] @ by_point).reshape(-1, 2, width)
-            self._last = (x, points, sample_jac, jac)
-        return sample_jac
+        """d(M_j P)/dx of the samples at the last point of :meth:`_control_points` on their
+        pieces' columns, padded (K, J_max, 2, m); computed only where asked for (the rows
+        alone, at a line search's trial points, need none)."""
+        if self._sample_jac_at is None:
+            self._sample_jac_at = self._samples.point_jacobian(self._point_jac())
+        return self._sample_jac_at
 
-    def _disc_values(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Every disc row's value, and the active samples' offsets d_j from their centres."""
+    def _sample_values(self, points: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The samples' rows :math:`|d_j|^2 - R_j^2` (discs, :math:`d_j = M_j P - o_j`) and
+        :math:`|W_j|^2 - (w_{min} T_k)^2` (floors, :math:`d_j = W_j`), shape (J,), and the
+        d_j padded, (K, J_max, 2)."""
         s = self._samples
-        offsets = s.basis @ points - s.centres
-        values = np.ones(self._disc.size)
-        values[s.rows] = np.einsum("jd,jd->j", offsets, offsets) - s.radius2
+        offsets = s.offsets(points)
+        flat = offsets.reshape(-1, 2)[s.slot]
+        values = np.einsum("jd,jd->j", flat, flat) - s.constants
+        values[s.floor] -= (self._w_min * x[s.piece[s.floor]]) ** 2
         return values, offsets
 
     def rows(self, x: FloatArray) -> FloatArray:
@@ -249,7 +292,8 @@ class PieceDerivatives:
         self._x[:] = x
         g = np.empty(self.constraint_count)
         g[self._rest] = self._rest_g()[0]
-        g[self._disc] = self._disc_values(self._control_points())[0]
+        g[self._disc] = 1.0  # an unused slot's row: a (...) + 1 - a with a = 0
+        g[self._samples.rows] = self._sample_values(self._control_points(), x)[0]
         return g
 
     def jacobian(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -263,29 +307,33 @@ class PieceDerivatives:
         # One dummy column past x takes the padding of the pieces' columns.
         jac = np.zeros((self.constraint_count, self.size + 1))
         g[self._rest], jac[self._rest, : self.size] = values, rest
-        g[self._disc], offsets = self._disc_values(self._control_points())
         s = self._samples
-        local = 2.0 * np.einsum("jd,jdm->jm", offsets, self._sample_jac())
-        jac[self._disc[s.rows][:, None], self._columns.columns[s.piece]] = local
+        g[self._disc] = 1.0
+        g[s.rows], offsets = self._sample_values(self._control_points(), x)
+        # A row's gradient 2 d_j^T d(M_j P)/dx; a floor's less 2 w_min^2 T_k in T_k's column.
+        local = 2.0 * np.einsum("kjd,kjdm->kjm", offsets, self._sample_jac())
+        flat = local.reshape(-1, local.shape[2])
+        floor_pieces = s.piece[s.floor]
+        flat[s.slot[s.floor], self._duration_column[floor_pieces]] -= (
+            2.0 * self._w_min**2 * x[floor_pieces]
+        )
+        jac[s.rows[:, None], self._columns.columns[s.piece]] = flat[s.slot]
         self._gram_parts = (self._x.copy(), rest, local)
         return g, jac[:, : self.size]
 
     def weighted_gram(self, x: FloatArray, weights: FloatArray) -> FloatArray:
         """:math:`J^T \\mathrm{diag}(w) J` of g at x, shape (size, size), from each piece's
-        disc rows on its own columns and the other rows dense; ``weights`` has one entry
-        per row of g. Cheap at the point of the last :meth:`jacobian`, whose parts it
-        reuses."""
+        disc and floor rows on its own columns and the other rows dense; ``weights`` has
+        one entry per row of g. Cheap at the point of the last :meth:`jacobian`, whose
+        parts it reuses."""
         if self._gram_parts is None or not np.array_equal(self._gram_parts[0], x):
             self.jacobian(x)
         assert self._gram_parts is not None
         _, rest, local = self._gram_parts
         gram = (rest.T * weights[self._rest]) @ rest
         s = self._samples
-        row_weights = weights[self._disc[s.rows]]
-        blocks = np.zeros((self._shape.pieces, self._columns.width, self._columns.width))
-        for k, begin, end in s.ranges:
-            rows = local[begin:end]
-            blocks[k] = (rows.T * row_weights[begin:end]) @ rows
+        row_weights = s.padded(weights[s.rows])
+        blocks = np.matmul((local * row_weights[:, :, None]).transpose(0, 2, 1), local)
         return gram + self._columns.scatter_blocks(blocks)
 
     def lagrangian_hessian(
@@ -298,19 +346,25 @@ class PieceDerivatives:
         self._lam[:] = lam_g[self._rest]
         hess = _symmetric(self._rest_hess()[0], self._hess_index, self._hess_mirror, self.size)
         s = self._samples
-        points = self._control_points()
-        _, offsets = self._disc_values(points)
-        lam = lam_g[self._disc[s.rows]]
-        sample_jac, width = self._sample_jac(), self._columns.width
-        # Each piece's block on its own columns: the discs' Gauss-Newton terms, then the
-        # efforts'.
-        blocks = np.zeros((self._shape.pieces, width, width))
-        for k, begin, end in s.ranges:
-            flat = sample_jac[begin:end].reshape(-1, width)
-            blocks[k] = 2.0 * (flat.T * np.repeat(lam[begin:end], 2)) @ flat
-        # The points' own curvature, weighted by w_m = 2 sum_j lam_j M_jm d_j for the discs
-        # and by dE_k/dP_m / T_k for the efforts.
-        weights = 2.0 * s.basis.T @ (lam[:, None] * offsets)
+        _, offsets = self._sample_values(self._control_points(), x)
+        lam = lam_g[s.rows]
+        padded = s.padded(lam)
+        # Each piece's block on its own columns: the samples' Gauss-Newton terms
+        # 2 sum_j lam_j (M_j P_x)^T (M_j P_x), then the efforts'.
+        sample_jac = self._sample_jac()
+        pieces, count, _, width = sample_jac.shape
+        stacked = sample_jac.reshape(pieces, 2 * count, width)
+        twice = 2.0 * np.repeat(padded, 2, axis=1)[:, :, None]
+        blocks = np.matmul((stacked * twice).transpose(0, 2, 1), stacked)
+        # A floor's -(w_min T_k)^2 curves in T_k alone.
+        diagonal = np.arange(pieces)
+        hess[diagonal, diagonal] -= (
+            2.0 * self._w_min**2 * np.bincount(s.piece[s.floor], lam[s.floor], minlength=pieces)
+        )
+        # The points' own curvature, weighted by w_m = 2 sum_j lam_j M_jm d_j for the
+        # samples and by dE_k/dP_m / T_k for the efforts.
+        weights = 2.0 * np.matmul(s.basis.transpose(0, 2, 1), padded[:, :, None] * offsets)
+        weights = weights.reshape(-1, 2)
         weights += self._effort_hessian(x, hess, blocks, objective_factor)
         hess += self._columns.scatter_blocks(blocks)
         self._weights[:] = weights.T.ravel()  # column-major, as vec(P)
@@ -398,6 +452,15 @@ class PieceColumns:
         summed = np.bincount(self._block_index, blocks.ravel(), minlength=stride * stride)
         return summed.reshape(stride, stride)[: self._size, : self._size]
 
+    def own_duration(self) -> NDArray[np.intp]:
+        """Where each piece's own duration T_k (x's entry k) sits among its columns, (K,)."""
+        position = np.array([np.searchsorted(c, k) for k, c in enumerate(self.columns)])
+        if not np.array_equal(
+            self.columns[np.arange(self._pieces), position], np.arange(self._pieces)
+        ):
+            raise ValueError("a piece's control points do not depend on its duration")
+        return position
+
     def scatter_sum(self, local: FloatArray) -> FloatArray:
         """The sum of each piece's row of ``local`` (K, m) on its columns: shape (size,)."""
         summed = np.bincount(self.columns.ravel(), local.ravel(), minlength=self._size + 1)
@@ -410,67 +473,90 @@ class PieceColumns:
         return out[:, :size]
 
 
-class _DiscSamples:
-    """The active disc samples of one parameter vector: Bernstein rows on the stacked
-    control points and on their own piece's, centres, squared radii, and their place among
-    the disc rows. The samples run piece by piece; ``ranges`` holds (piece, begin, end)
-    of each piece that has some."""
+class _PieceSamples:
+    """The rows :math:`|M_j P_k - o_j|^2 - c_j` at samples j of the pieces: the active discs'
+    (:math:`c_j = R_j^2`) and the speed floors' (:math:`o_j = 0`, W's rows for M_j, and a
+    term :math:`-(w_{min} T_k)^2` of their own), laid out piece by piece in a padded
+    (K, J_max) array so that each product runs on every piece at once.
+
+    Attributes
+    ----------
+    rows, piece : ndarray of int, shape (J,)
+        Each sample's row of g, and its piece.
+    floor : ndarray of bool, shape (J,)
+        Which samples are floors'.
+    centres : ndarray, shape (J, 2)
+        :math:`o_j`, m.
+    constants : ndarray, shape (J,)
+        :math:`c_j` but for the floors' duration term, m^2.
+    basis : ndarray, shape (K, J_max, n + 1)
+        :math:`M_j` on the piece's own control points; zero rows pad.
+    slot : ndarray of int, shape (J,)
+        Each sample's place in the padded (K J_max) layout.
+    """
 
     def __init__(
         self,
         basis: FloatArray,
-        centres: FloatArray,
-        radius2: FloatArray,
-        rows: NDArray[np.intp],
         piece: NDArray[np.intp],
-        degree: int,
+        rows: NDArray[np.intp],
+        centres: FloatArray,
+        constants: FloatArray,
+        floor: NDArray[np.bool_],
+        pieces: int,
     ) -> None:
-        self.basis, self.centres, self.radius2, self.rows = basis, centres, radius2, rows
-        self.piece = piece
-        count = degree + 1
-        columns = piece[:, None] * count + np.arange(count)
-        self.local_basis = np.take_along_axis(basis, columns, axis=1)  # (J, n + 1)
-        changes = np.flatnonzero(np.diff(piece)) + 1
-        bounds = np.concatenate([[0], changes, [piece.size]]).astype(int)
-        self.ranges = [
-            (int(piece[b]), int(b), int(e)) for b, e in itertools.pairwise(bounds) if e > b
-        ]
+        order = np.argsort(piece, kind="stable")
+        self.piece, self.rows, self.floor = piece[order], rows[order], floor[order]
+        self.centres, self.constants = centres[order], constants[order]
+        counts = np.bincount(self.piece, minlength=pieces)
+        width = max(int(counts.max(initial=0)), 1)
+        starts = np.cumsum(counts) - counts
+        self.slot = self.piece * width + np.arange(self.piece.size) - starts[self.piece]
+        self.pieces, self.width = pieces, width
+        points = basis.shape[1]
+        padded = np.zeros((pieces * width, points))
+        padded[self.slot] = basis[order]
+        self.basis = padded.reshape(pieces, width, points)
+        self._centres = self.padded(self.centres)
 
-    @classmethod
-    def empty(cls, shape: SolverShape) -> _DiscSamples:
-        """No active sample (before a bind)."""
-        points = shape.pieces * (shape.degree + 1)
-        nothing = np.zeros(0, dtype=np.intp)
-        return cls(
-            np.zeros((0, points)), np.zeros((0, 2)), np.zeros(0), nothing, nothing, shape.degree
-        )
+    def padded(self, values: FloatArray) -> FloatArray:
+        """Per-sample ``values`` (J, ...) in the padded layout (K, J_max, ...), zeros
+        elsewhere."""
+        out = np.zeros((self.pieces * self.width, *values.shape[1:]))
+        out[self.slot] = values
+        return out.reshape(self.pieces, self.width, *values.shape[1:])
 
-    @classmethod
-    def of(cls, shape: SolverShape, params: FloatArray) -> _DiscSamples:
-        """The active samples of parameter vector ``params`` of a plan of pieces' shape."""
-        parameters, degree, pieces = shape.parameters, shape.degree, shape.pieces
-        slots_per_piece = shape.slots
-        centres, radii, active, times = parameters.slot_table(params)
-        if centres.shape[0] != pieces * slots_per_piece:
-            raise ValueError("the parameter layout's slots are not the pieces' slots")
-        samples = times.shape[1]
-        slots = np.flatnonzero(active)
-        basis = np.zeros((slots.size * samples, pieces * (degree + 1)))
-        for k, slot in enumerate(slots):
-            piece = slot // slots_per_piece
-            columns = slice(piece * (degree + 1), (piece + 1) * (degree + 1))
-            basis[k * samples : (k + 1) * samples, columns] = bezier.basis_matrix(
-                degree, times[slot]
-            )
-        sample_rows = (slots[:, None] * samples + np.arange(samples)).ravel()
-        return cls(
-            basis,
-            np.repeat(centres[slots], samples, axis=0),
-            np.repeat(radii[slots] ** 2, samples),
-            sample_rows.astype(np.intp),
-            np.repeat(slots // slots_per_piece, samples).astype(np.intp),
-            degree,
+    def offsets(self, points: FloatArray) -> FloatArray:
+        """:math:`d_j = M_j P - o_j`, padded (K, J_max, 2) (zero at the padding), from P
+        (K (n + 1), 2)."""
+        by_piece = points.reshape(self.pieces, -1, 2)
+        return np.matmul(self.basis, by_piece) - self._centres
+
+    def point_jacobian(self, point_jac: FloatArray) -> FloatArray:
+        """:math:`d(M_j P)/dx` on the samples' pieces' columns, padded (K, J_max, 2, m),
+        from dP/dx on the pieces' columns (K, n + 1, 2, m)."""
+        pieces, points, _, width = point_jac.shape
+        by_point = point_jac.reshape(pieces, points, 2 * width)
+        return np.matmul(self.basis, by_point).reshape(pieces, self.width, 2, width)
+
+
+def _floor_bases(shape: SolverShape) -> tuple[FloatArray, NDArray[np.intp]]:
+    """W's rows on each piece's own control points at its floor times
+    (:func:`planner.nlp.floor_times`; W the hodograph with the rest factor taken out), shape
+    (F, n + 1), and their pieces (F,); none without a speed floor."""
+    if not shape.speed_floor:
+        return np.zeros((0, shape.degree + 1)), np.zeros(0, dtype=np.intp)
+    bases, piece = [], []
+    for k in range(shape.pieces):
+        own = replace(
+            shape,
+            rest_start=k == 0 and shape.rest_start,
+            rest_end=k == shape.pieces - 1 and shape.rest_end,
         )
+        w_basis, _ = hodograph_bases(own, floor_times(shape, k))
+        bases.append(w_basis)
+        piece.append(np.full(w_basis.shape[0], k, dtype=np.intp))
+    return np.vstack(bases), np.concatenate(piece)
 
 
 class _Efforts:

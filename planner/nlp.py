@@ -483,6 +483,14 @@ def sample_times(shape: SolverShape) -> FloatArray:
     return np.arange(1, count + 1) / (count + 1)
 
 
+def floor_times(shape: SolverShape, piece: int) -> FloatArray:
+    """The normalised times of a plan of pieces' speed floor on ``piece``: the samples, then
+    each end of the piece that is a join, where a stop would be a cusp (the plan's own ends
+    keep their given speeds)."""
+    joins = ((0.0, piece > 0), (1.0, piece < shape.pieces - 1))
+    return np.concatenate([sample_times(shape), [t for t, join in joins if join]])
+
+
 # --- one problem's NLP and its solution ----------------------------------------------------
 
 

@@ -53,6 +53,7 @@ from planner.nlp import (
     SolveResult,
     SolverShape,
     control_points,
+    floor_times,
     has_fast_path,
     hodograph_matrix,
     piece_points,
@@ -166,7 +167,7 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
     durations = [x[k] for k in shape.piecewise.durations]
     objective = params.get(p, "w_time") * sum(durations)
     constraints: list[Any] = []
-    is_disc: list[bool] = []  # of each entry of constraints
+    kinds: list[str] = []  # of each entry of constraints: "disc", "floor" or "other"
     stacked = []
     for k, pts in enumerate(piece_points(shape, x, p)):
         points = ca.horzcat(*pts).T  # (n + 1, 2)
@@ -176,25 +177,26 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
         speed_integral, turn_integral = _effort(shape, points, curve)
         objective += (speed_integral + params.get(p, "w_omega") * turn_integral) / durations[k]
         discs = _disc_rows(shape, p, points, range(k * shape.slots, (k + 1) * shape.slots))
-        others = _limit_rows(shape, durations[k], p, curve)
-        if shape.speed_floor:  # |W(tau_j)| >= w_min T_k: the piece's speed ramps, never stops
-            joins = (k > 0, k < shape.pieces - 1)
-            others.append(_piece_floor(shape, p, curve, durations[k], joins))
-        constraints += discs + others
-        is_disc += [True] * len(discs) + [False] * len(others)
+        limits = _limit_rows(shape, durations[k], p, curve)
+        # |W(tau_j)| >= w_min T_k: the piece's speed ramps, never stops.
+        floor = [_piece_floor(shape, p, curve, durations[k], k)] if shape.speed_floor else []
+        constraints += discs + limits + floor
+        kinds += ["disc"] * len(discs) + ["other"] * len(limits) + ["floor"] * len(floor)
     for before, after in itertools.pairwise(durations):  # T_{k+1} / T_k within [1/r, r]
         constraints += [after - before / PIECE_RATIO, PIECE_RATIO * before - after]
     constraints.append(sum(durations))
-    is_disc += [False] * (len(constraints) - len(is_disc))
+    kinds += ["other"] * (len(constraints) - len(kinds))
     g = ca.vertcat(*constraints)
     all_points = ca.vertcat(*stacked)
     points_fn = ca.Function("points", [x, p], [all_points])
-    disc_rows = np.concatenate(
-        [np.full(c.shape[0], d, dtype=bool) for c, d in zip(constraints, is_disc, strict=True)]
+    row_kinds = np.concatenate(
+        [np.full(c.shape[0], kind) for c, kind in zip(constraints, kinds, strict=True)]
     )
-    others = [c for c, d in zip(constraints, is_disc, strict=True) if not d]
+    others = [c for c, kind in zip(constraints, kinds, strict=True) if kind == "other"]
     functions = _piece_functions(x, p, ca.vertcat(*others), all_points)
-    derivatives = PieceDerivatives(x.shape[0], p.shape[0], functions, disc_rows, shape)
+    derivatives = PieceDerivatives(
+        x.shape[0], p.shape[0], functions, row_kinds == "disc", row_kinds == "floor", shape
+    )
     derivatives.hessian_callback = HessianCallback(derivatives, p.shape[0])
     options = {
         **IPOPT_OPTIONS,
@@ -206,7 +208,7 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
         shape,
         solver,
         points_fn,
-        disc_rows.size,
+        row_kinds.size,
         time.perf_counter() - began,
         derivatives=derivatives,
     )
@@ -214,7 +216,7 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
 
 def _piece_functions(x: Any, p: Any, others: Any, points: Any) -> dict[str, Any]:
     """The CasADi functions of :class:`planner.derivatives.PieceDerivatives`: the rows other
-    than discs with their derivatives and their part of the Lagrangian's Hessian, and the
+    than discs and floors with their derivatives and their part of the Lagrangian's Hessian, and the
     control points with their first and second derivatives."""
     lam = ca.SX.sym("lam", others.shape[0])
     weights = ca.SX.sym("w", points.shape[0] * points.shape[1])
@@ -280,15 +282,9 @@ def _cost(shape: SolverShape, x: Any, p: Any, points: Any, curve: _Hodograph) ->
     ) * final_time
 
 
-def _piece_floor(
-    shape: SolverShape, p: Any, curve: _Hodograph, duration: Any, joins: tuple[bool, bool]
-) -> Any:
-    """|W|^2 - (w_min T)^2 >= 0 at a piece's samples and at each end that is a join
-    (``joins``: its start, its end), where a stop would be a cusp; the plan's own ends keep
-    their given speeds."""
-    ends = [t for t, join in ((0.0, joins[0]), (1.0, joins[1])) if join]
-    tau = np.concatenate([sample_times(shape), ends])
-    _, _, norm2, _, _ = curve.along(tau)
+def _piece_floor(shape: SolverShape, p: Any, curve: _Hodograph, duration: Any, piece: int) -> Any:
+    """|W|^2 - (w_min T)^2 >= 0 at the piece's floor times (:func:`planner.nlp.floor_times`)."""
+    _, _, norm2, _, _ = curve.along(floor_times(shape, piece))
     return norm2 - (shape.parameters.get(p, "w_min") * duration) ** 2
 
 

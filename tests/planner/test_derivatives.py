@@ -22,13 +22,22 @@ pytestmark = pytest.mark.slow
 
 @functools.cache
 def _pieces_nlp(
-    length: float = 20.0, discs: int = 20, seed: int = 1, omega_weight: float | None = None
+    length: float = 20.0,
+    discs: int = 20,
+    seed: int = 1,
+    omega_weight: float | None = None,
+    variant: str = "rest to rest",
 ) -> tuple[Nlp, np.ndarray]:
     """The first NLP of a plan of pieces on a long field as the planner poses it, and its
-    start."""
+    start; ``variant`` "limits" adds limit rows before each piece's floor rows, "moving
+    ends" gives both ends a speed."""
     data = long_field(length, discs, seed)
     if omega_weight is not None:
         data["weights"] = {"omega": omega_weight}
+    if variant == "limits":
+        data["limits"] = {"v_max": 0.8, "omega_max": 0.8, "a_max": 1.0}
+    elif variant == "moving ends":
+        data["start"]["v"], data["goal"]["v"] = 0.5, 0.3
     problem = Problem.from_dict(data)
     route = next(guess.iter_routes(problem))
     line = pieces.start_line(problem, route)
@@ -58,8 +67,9 @@ def _symbolic(nlp: Nlp) -> tuple[ca.Function, int]:
     return ca.Function("reference", [x, p, lam], [ca.densify(o) for o in outputs]), rows
 
 
-def test_derivatives_are_casadis_own_on_random_points() -> None:
-    nlp, x0 = _pieces_nlp()
+@pytest.mark.parametrize("variant", ["rest to rest", "limits", "moving ends"])
+def test_derivatives_are_casadis_own_on_random_points(variant: str) -> None:
+    nlp, x0 = _pieces_nlp(variant=variant)
     derivatives = nlp.compiled.derivatives
     assert derivatives is not None
     derivatives.bind(nlp.params)
