@@ -136,6 +136,7 @@ def _random_scene(rng: np.random.Generator, discs: int) -> dict:
     }
 
 
+@pytest.mark.slow
 def test_random_scenes_are_collision_free_where_claimed():
     rng = np.random.default_rng(2026)
     claimed = 0
@@ -263,6 +264,7 @@ def test_cache_reuses_solvers_across_problems():
     assert result.solver.build_time_ms == 0.0
 
 
+@pytest.mark.slow
 def test_threads_never_share_a_solver():
     problems = [Problem.from_dict(s) for s in _scenes()[:4]]
     expected = [plan(p).cost for p in problems]

@@ -213,6 +213,7 @@ def records() -> list[dict]:
     return out
 
 
+@pytest.mark.slow
 def test_plot_distributions(tmp_path):
     fig = P.plot_distributions(records())
     check_png(*write(fig, tmp_path, "distributions"), DPI)
