@@ -21,8 +21,10 @@ Python costs about 15 us in argument conversion alone.
 clearances, :math:`a (|M_j P(x) - o_j|^2 - R_j^2) + 1 - a` at each slot's sample j (M_j
 its Bernstein row, P the pieces' control points, a the slot's 0/1 flag); the speed
 floors :math:`|B_j P_k(x)|^2 - (w_{min} T_k)^2` (B_j the row of W, the hodograph with its
-rest factor taken out) have the same form with :math:`o_j = 0`, and a term in T_k alone
-(:class:`_PieceSamples` holds both). They and the efforts
+rest factor taken out: :math:`W_j = B_j P_k`) have the same form with :math:`M_j = B_j`,
+:math:`o_j = 0`, and a term in T_k alone that adds :math:`-2 w_{min}^2 T_k e_k` to the
+gradient and :math:`-2 w_{min}^2 \\lambda_j e_k e_k^T` to the Hessian
+(:class:`_PieceSamples` holds both kinds). They and the efforts
 :math:`E_k / T_k` are functions of P(x), whose first and second derivatives come from a
 small CasADi function (the points are affine in x but for the duration terms at the
 joins). By the chain rule, with :math:`d_j = M_j P(x) - o_j`,
@@ -128,8 +130,8 @@ class PieceDerivatives:
         self._disc, self._floor = np.flatnonzero(disc_rows), np.flatnonzero(floor_rows)
         self._rest = np.flatnonzero(~disc_rows & ~floor_rows)
         #: Where each slot's disc rows lie in g, shape (K slots, disc_samples): the pieces'
-        #: blocks differ in length (a rest end has fewer floor rows), so only the build
-        #: knows.
+        #: blocks differ in length (an end piece, with one join, has one floor row fewer),
+        #: so only the build knows.
         self.slot_rows = self._disc.reshape(-1, shape.disc_samples)
         self._lam = np.zeros(self._rest.size)
         self._rest_g = _Evaluator(functions["rest"], plain)
@@ -312,12 +314,13 @@ class PieceDerivatives:
         g[s.rows], offsets = self._sample_values(self._control_points(), x)
         # A row's gradient 2 d_j^T d(M_j P)/dx; a floor's less 2 w_min^2 T_k in T_k's column.
         local = 2.0 * np.einsum("kjd,kjdm->kjm", offsets, self._sample_jac())
-        flat = local.reshape(-1, local.shape[2])
         floor_pieces = s.piece[s.floor]
-        flat[s.slot[s.floor], self._duration_column[floor_pieces]] -= (
+        local[floor_pieces, s.slot[s.floor] % s.width, self._duration_column[floor_pieces]] -= (
             2.0 * self._w_min**2 * x[floor_pieces]
         )
-        jac[s.rows[:, None], self._columns.columns[s.piece]] = flat[s.slot]
+        jac[s.rows[:, None], self._columns.columns[s.piece]] = local.reshape(-1, local.shape[2])[
+            s.slot
+        ]
         self._gram_parts = (self._x.copy(), rest, local)
         return g, jac[:, : self.size]
 
@@ -454,7 +457,9 @@ class PieceColumns:
 
     def own_duration(self) -> NDArray[np.intp]:
         """Where each piece's own duration T_k (x's entry k) sits among its columns, (K,)."""
-        position = np.array([np.searchsorted(c, k) for k, c in enumerate(self.columns)])
+        position = np.array(
+            [min(np.searchsorted(c, k), c.size - 1) for k, c in enumerate(self.columns)]
+        )
         if not np.array_equal(
             self.columns[np.arange(self._pieces), position], np.arange(self._pieces)
         ):

@@ -38,6 +38,8 @@ def _pieces_nlp(
         data["limits"] = {"v_max": 0.8, "omega_max": 0.8, "a_max": 1.0}
     elif variant == "moving ends":
         data["start"]["v"], data["goal"]["v"] = 0.5, 0.3
+    elif variant == "no discs":  # every slot unused: the floors alone
+        data["obstacles"] = []
     problem = Problem.from_dict(data)
     route = next(guess.iter_routes(problem))
     line = pieces.start_line(problem, route)
@@ -67,7 +69,7 @@ def _symbolic(nlp: Nlp) -> tuple[ca.Function, int]:
     return ca.Function("reference", [x, p, lam], [ca.densify(o) for o in outputs]), rows
 
 
-@pytest.mark.parametrize("variant", ["rest to rest", "limits", "moving ends"])
+@pytest.mark.parametrize("variant", ["rest to rest", "limits", "moving ends", "no discs"])
 def test_derivatives_are_casadis_own_on_random_points(variant: str) -> None:
     nlp, x0 = _pieces_nlp(variant=variant)
     derivatives = nlp.compiled.derivatives
