@@ -49,7 +49,6 @@ An instance belongs to one compiled solver and, like it, serves one caller at a 
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import Any
 
 import casadi as ca
@@ -58,7 +57,7 @@ from numpy.typing import NDArray
 
 from planner import bezier, quadrature
 from planner.newton import turn_node_terms
-from planner.nlp import GAUSS_ORDER, SolverShape, floor_times, hodograph_bases
+from planner.nlp import GAUSS_ORDER, SolverShape, floor_times, hodograph_bases, piece_alone
 
 FloatArray = NDArray[np.float64]
 
@@ -391,7 +390,7 @@ class PieceDerivatives:
         durations = x[: self._shape.pieces]  # the T_k lead the decision vector
         values, grads, effort_blocks, weights = self._effort_derivatives()
         pieces = durations.size
-        scaled = factor * self._columns.scatter_rows(grads, self.size) / durations[:, None] ** 2
+        scaled = factor * self._columns.scatter_rows(grads) / durations[:, None] ** 2
         hess[:pieces, :] -= scaled
         hess[:, :pieces] -= scaled.T
         hess[np.arange(pieces), np.arange(pieces)] += factor * 2.0 * values / durations**3
@@ -471,11 +470,11 @@ class PieceColumns:
         summed = np.bincount(self.columns.ravel(), local.ravel(), minlength=self._size + 1)
         return summed[: self._size]
 
-    def scatter_rows(self, local: FloatArray, size: int) -> FloatArray:
+    def scatter_rows(self, local: FloatArray) -> FloatArray:
         """Each piece's row of ``local`` (K, m) on its columns: shape (K, size)."""
-        out = np.zeros((self._pieces, size + 1))
+        out = np.zeros((self._pieces, self._size + 1))
         out[np.arange(self._pieces)[:, None], self.columns] = local
-        return out[:, :size]
+        return out[:, : self._size]
 
 
 class _PieceSamples:
@@ -553,12 +552,7 @@ def _floor_bases(shape: SolverShape) -> tuple[FloatArray, NDArray[np.intp]]:
         return np.zeros((0, shape.degree + 1)), np.zeros(0, dtype=np.intp)
     bases, piece = [], []
     for k in range(shape.pieces):
-        own = replace(
-            shape,
-            rest_start=k == 0 and shape.rest_start,
-            rest_end=k == shape.pieces - 1 and shape.rest_end,
-        )
-        w_basis, _ = hodograph_bases(own, floor_times(shape, k))
+        w_basis, _ = hodograph_bases(piece_alone(shape, k), floor_times(shape, k))
         bases.append(w_basis)
         piece.append(np.full(w_basis.shape[0], k, dtype=np.intp))
     return np.vstack(bases), np.concatenate(piece)
@@ -583,19 +577,7 @@ class _Efforts:
         # Piece k's rows: W then W' at its nodes, from its own control points, with its
         # own rest ends.
         self.bases = np.stack(
-            [
-                np.vstack(
-                    hodograph_bases(
-                        replace(
-                            shape,
-                            rest_start=k == 0 and shape.rest_start,
-                            rest_end=k == pieces - 1 and shape.rest_end,
-                        ),
-                        tau,
-                    )
-                )
-                for k in range(pieces)
-            ]
+            [np.vstack(hodograph_bases(piece_alone(shape, k), tau)) for k in range(pieces)]
         )  # (K, 2 nodes, n + 1)
 
     def values(self, points: FloatArray, w_omega: float) -> FloatArray:

@@ -24,7 +24,7 @@ against the CasADi one term by term (value, gradient, Hessian) on random points.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from math import comb
 from typing import TYPE_CHECKING, Any
@@ -481,6 +481,16 @@ def sample_times(shape: SolverShape) -> FloatArray:
     """Interior constraint instants tau_j = j / (N + 1), j = 1..N."""
     count = shape.constraint_samples
     return np.arange(1, count + 1) / (count + 1)
+
+
+def piece_alone(shape: SolverShape, piece: int) -> SolverShape:
+    """The shape of one piece of a plan of pieces as one curve: at rest at an end only where
+    that end is the plan's own (a join never rests)."""
+    return replace(
+        shape,
+        rest_start=piece == 0 and shape.rest_start,
+        rest_end=piece == shape.pieces - 1 and shape.rest_end,
+    )
 
 
 def floor_times(shape: SolverShape, piece: int) -> FloatArray:

@@ -56,6 +56,7 @@ from planner.nlp import (
     floor_times,
     has_fast_path,
     hodograph_matrix,
+    piece_alone,
     piece_points,
     sample_times,
 )
@@ -172,8 +173,8 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
     for k, pts in enumerate(piece_points(shape, x, p)):
         points = ca.horzcat(*pts).T  # (n + 1, 2)
         stacked.append(points)
-        rest = (k == 0 and shape.rest_start, k == shape.pieces - 1 and shape.rest_end)
-        curve = _Hodograph(shape, points, rest)
+        alone = piece_alone(shape, k)
+        curve = _Hodograph(shape, points, (alone.rest_start, alone.rest_end))
         speed_integral, turn_integral = _effort(shape, points, curve)
         objective += (speed_integral + params.get(p, "w_omega") * turn_integral) / durations[k]
         discs = _disc_rows(shape, p, points, range(k * shape.slots, (k + 1) * shape.slots))
