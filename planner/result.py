@@ -765,7 +765,12 @@ def assess_phases(problem: Problem, phases: Phases) -> Assessment:
     curve = phases.single_curve
     if curve is not None:
         return assess(problem, curve)
-    judged = [effort_and_gap(d.curve, problem.weights.omega) for d in phases.drives]
+    # Each drive's speed minima serve its cost's breakpoints and its stop check.
+    minima = [speed_minima(d.curve) for d in phases.drives]
+    judged = [
+        effort_and_gap(d.curve, problem.weights.omega, m)
+        for d, m in zip(phases.drives, minima, strict=True)
+    ]
     effort = sum(e for e, _ in judged)
     effort += problem.weights.omega * sum(turn.turn_integral() for turn in phases.turns)
     points = max(DENSE_POINTS, problem.samples)
@@ -779,7 +784,10 @@ def assess_phases(problem: Problem, phases: Phases) -> Assessment:
     violations: list[Violation] = []
     _judge_effort(
         max((g for _, g in judged), default=0.0),
-        max((stop_turn(d.curve) for d in phases.drives), default=0.0),
+        max(
+            (stop_turn(d.curve, m) for d, m in zip(phases.drives, minima, strict=True)),
+            default=0.0,
+        ),
         violations,
     )
     clearances = _phase_clearances(problem, phases, traj, violations)
