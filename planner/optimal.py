@@ -96,12 +96,20 @@ def bernstein(degree: int, tau: Any) -> Any:
 
 @dataclass
 class CompiledSolver:
-    """One built Ipopt solver and the functions that go with it."""
+    """One shape's NLP, built: Ipopt's solver (made when first used) and the functions
+    that go with it.
+
+    Ipopt's solver is most of a build's time (docs/usage.md), and the fast paths solve most
+    NLPs without it, so :attr:`solver` makes it on first use, under
+    :data:`BUILD_LOCK`, and adds its seconds to :attr:`build_time`.
+    """
 
     shape: SolverShape
-    solver: ca.Function
+    #: Makes Ipopt's solver (``ca.nlpsol``); dropped once it has.
+    make_solver: Callable[[], ca.Function] | None
     points: ca.Function  # (x, p) -> control points, shape (n + 1, 2)
     constraint_count: int
+    #: Seconds spent building so far, Ipopt's solver included once it is made.
     build_time: float
     leases: int = 0
     #: The objective as numpy matrices for the fast paths (:mod:`planner.newton`, and
@@ -111,6 +119,27 @@ class CompiledSolver:
     #: The build's own derivatives for :mod:`planner.interior` where there is no numpy
     #: model (plans of pieces).
     derivatives: PieceDerivatives | None = None
+    _solver: ca.Function | None = None
+    _billed: float = 0.0
+
+    @property
+    def solver(self) -> ca.Function:
+        """Ipopt's solver of this NLP, made on first use."""
+        if self._solver is None:
+            assert self.make_solver is not None
+            began = time.perf_counter()
+            with BUILD_LOCK:
+                self._solver = self.make_solver()
+            self.make_solver = None  # frees the symbolic NLP it held
+            self.build_time += time.perf_counter() - began
+        return self._solver
+
+    def unbilled_build_time(self) -> float:
+        """Seconds of :attr:`build_time` not yet charged to a plan, now charged: the plan
+        whose solve made a part pays for it."""
+        due = self.build_time - self._billed
+        self._billed = self.build_time
+        return due
 
 
 #: CasADi's symbolic core is not thread-safe: two threads building at once crash the process.
@@ -140,12 +169,21 @@ def _build(shape: SolverShape) -> CompiledSolver:
     ]
     g = ca.vertcat(*constraints) if constraints else ca.SX(0, 1)
     options = {**IPOPT_OPTIONS, **(WARM_OPTIONS if shape.warm else {})}
-    solver = ca.nlpsol("planner", "ipopt", {"x": x, "p": p, "f": objective, "g": g}, options)
     points_fn = ca.Function("points", [x, p], [points])
     newton = newton_objective(shape) if has_fast_path(shape) else None
     return CompiledSolver(
-        shape, solver, points_fn, int(g.shape[0]), time.perf_counter() - began, newton=newton
+        shape,
+        _ipopt("planner", {"x": x, "p": p, "f": objective, "g": g}, options),
+        points_fn,
+        int(g.shape[0]),
+        time.perf_counter() - began,
+        newton=newton,
     )
+
+
+def _ipopt(name: str, nlp: dict[str, Any], options: dict[str, Any]) -> Callable[[], ca.Function]:
+    """What makes Ipopt's solver of a symbolic NLP, for :attr:`CompiledSolver.solver`."""
+    return lambda: ca.nlpsol(name, "ipopt", nlp, options)
 
 
 #: Neighbouring pieces' durations differ by at most this factor. Free durations collapsed:
@@ -204,10 +242,9 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
         **(WARM_OPTIONS if shape.warm else {}),
         "hess_lag": derivatives.hessian_callback,
     }
-    solver = ca.nlpsol("pieces", "ipopt", {"x": x, "p": p, "f": objective, "g": g}, options)
     return CompiledSolver(
         shape,
-        solver,
+        _ipopt("pieces", {"x": x, "p": p, "f": objective, "g": g}, options),
         points_fn,
         row_kinds.size,
         time.perf_counter() - began,
@@ -445,8 +482,10 @@ class SolverCache:
             with self._lock:
                 present = bool(self._idle.get(shape))
             if not present:
-                with self.lease(shape):
-                    pass
+                with self.lease(shape) as compiled:
+                    _ = compiled.solver  # made on first use: make it now
+                    if isinstance(compiled, CompiledSolver):
+                        compiled.unbilled_build_time()  # a warm-up's builds are no plan's
         return time.perf_counter() - began
 
     def shapes(self) -> list[Any]:

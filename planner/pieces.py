@@ -449,14 +449,13 @@ def _solve(
     shape = replace(line.shape, warm=line.warm is not None)
     assert shape.pieces > 1, "one piece is the single-curve NLP, whose last row is no T_f"
     with cache.lease(shape) as compiled:
-        if compiled.leases == 1:  # built for this call
-            budget.build_ms += 1e3 * compiled.build_time
         assert compiled.derivatives is not None, "a plan of pieces is built with them"
         lbg, ubg = _row_bounds(
             problem, line.slots, compiled.constraint_count, compiled.derivatives.slot_rows
         )
         nlp = Nlp(compiled, params, lbx, ubx, lbg, ubg)
         solved = chain.solve(nlp, np.clip(line.x, lbx, ubx), line.warm)
+        budget.build_ms += 1e3 * compiled.unbilled_build_time()
     budget.charge(solved)
     return solved, params
 

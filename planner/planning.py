@@ -646,9 +646,8 @@ def _follow(
             problem, shape, attempt.windows.margins, attempt.limit_scale, attempt.windows.times
         )
         with cache.lease(shape) as compiled:
-            if compiled.leases == 1:  # built for this call
-                budget.build_ms += 1e3 * compiled.build_time
             solved = chain.solve(Nlp(compiled, params, *bounds), attempt.x0, attempt.warm)
+            budget.build_ms += 1e3 * compiled.unbilled_build_time()
         if solved.status == FAST_PATHS_ONLY:  # left for Ipopt, which this chain does not run
             if solved.iterations:
                 budget.charge(solved)

@@ -392,3 +392,37 @@ def test_time_budget_stops_new_solves():
     assert result.solver.solves == 1
     assert result.status == "timeout"
     assert result.violations
+
+
+def test_ipopt_is_made_only_for_a_plan_that_runs_it(seed_problem_dict):
+    """Ipopt's solver, most of a build, is made on first use: the fast paths solve the
+    exam's problem without it. The plan that first runs Ipopt pays its build, once; a
+    warm-up makes it for everyone and bills no plan."""
+    from planner.optimal import build
+    from planner.planning import plan_optimal, warm_up
+    from planner.result import INTERIOR_CONVERGED, NEWTON_CONVERGED
+
+    built = []
+
+    def record(shape):
+        built.append(build(shape))
+        return built[-1]
+
+    problem = Problem.from_dict(seed_problem_dict)
+    cache = SolverCache(builder=record)
+    fast = plan(problem, cache=cache)
+    assert fast.solver.return_status in (NEWTON_CONVERGED, INTERIOR_CONVERGED)
+    assert built and all(c._solver is None for c in built)
+    symbolic = sum(c.build_time for c in built)
+    assert fast.solver.build_time_ms == pytest.approx(1e3 * symbolic)
+
+    alone = plan_optimal(problem, cache=cache, fast_paths=False)
+    assert alone.status == "optimal" and alone.cost == pytest.approx(fast.cost, rel=1e-6)
+    made = sum(c.build_time for c in built)
+    assert made > symbolic and any(c._solver is not None for c in built)
+    assert alone.solver.build_time_ms == pytest.approx(1e3 * (made - symbolic))
+    assert plan_optimal(problem, cache=cache, fast_paths=False).solver.build_time_ms == 0.0
+
+    warmed = SolverCache()
+    warm_up((0,), cache=warmed)
+    assert plan_optimal(problem, cache=warmed, fast_paths=False).solver.build_time_ms == 0.0
