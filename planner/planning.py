@@ -764,9 +764,13 @@ def _refine(problem: Problem, attempt: _Attempt, solved: SolveResult, judged: _J
     """
     if judged.status in ("optimal", "timeout"):
         return False
+    settled = solved.status in (*CONVERGED, "Solved_To_Acceptable_Level")
     assessment = judged.assessment
     reversed_ = any(v.constraint == "forward_motion" for v in assessment.violations)
-    if (judged.fooled or reversed_) and attempt.refinements < 2:
+    # Where the safeguards are on and the solve still did not converge, more nodes do not
+    # help: its solves under a turn-rate limit ran to their cap twice more.
+    guarded = attempt.shape.speed_floor
+    if (judged.fooled or reversed_) and attempt.refinements < 2 and (settled or not guarded):
         attempt.refinements += 1
         attempt.shape = replace(
             attempt.shape,
@@ -775,7 +779,7 @@ def _refine(problem: Problem, attempt: _Attempt, solved: SolveResult, judged: _J
         )
         attempt.x0, attempt.warm = solved.x, None
         return True
-    if solved.status not in (*CONVERGED, "Solved_To_Acceptable_Level"):
+    if not settled:
         return False  # the solver did not converge from this guess: try the next one
     # Sum of the discs' certified deficits: sum_i max(0, -bound_i), m.
     deficit = float(np.sum(np.maximum(0.0, -assessment.per_disc_certified)))

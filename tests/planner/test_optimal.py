@@ -394,6 +394,45 @@ def test_time_budget_stops_new_solves():
     assert result.violations
 
 
+@pytest.mark.parametrize(
+    ("status", "guarded", "goes_on"),
+    [
+        ("Solve_Succeeded", False, True),
+        ("Maximum_Iterations_Exceeded", False, True),
+        ("Solve_Succeeded", True, True),
+        ("Maximum_Iterations_Exceeded", True, False),
+    ],
+)
+def test_safeguards_go_on_until_a_guarded_solve_fails(status, guarded, goes_on):
+    """A curve that reverses gets the safeguards and twice the quadrature nodes, and is
+    solved again; but where the safeguards were on and the solve still did not converge,
+    more nodes do not help and the line ends (under a turn-rate limit such solves ran to
+    Ipopt's cap twice more)."""
+    from types import SimpleNamespace
+
+    from planner import planning
+    from planner.nlp import Multipliers, SolveResult
+    from planner.result import Violation
+
+    problem = Problem.from_dict({"start": {"x": 0, "y": 0}, "goal": {"x": 2, "y": 1}})
+    shape = planning.replace(planning.shape_of(problem), speed_floor=guarded)
+    x = np.zeros(shape.decision.size)
+    windows = planning.place_windows(problem, np.zeros((12, 2)), 12)
+    attempt = planning._Attempt(x, None, windows, shape, {})
+    assessment = SimpleNamespace(
+        violations=(Violation("forward_motion", 3.0),), per_disc_certified=np.zeros(0)
+    )
+    judged = SimpleNamespace(status="infeasible", assessment=assessment, fooled=False, points=None)
+    solved = SolveResult(x + 1.0, 1.0, Multipliers(x, np.zeros(0)), 150, status, False)
+    assert planning._refine(problem, attempt, solved, judged) is goes_on
+    assert attempt.shape.speed_floor is (guarded or goes_on)
+    doubled = 2 * shape.quadrature_intervals
+    assert attempt.shape.quadrature_intervals == (
+        doubled if goes_on else shape.quadrature_intervals
+    )
+    assert np.array_equal(attempt.x0, solved.x if goes_on else x)
+
+
 def test_ipopt_is_made_only_for_a_plan_that_runs_it(seed_problem_dict):
     """Ipopt's solver, most of a build, is made on first use: the fast paths solve the
     exam's problem without it. The plan that first runs Ipopt pays its build, once; a
