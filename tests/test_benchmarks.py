@@ -240,3 +240,37 @@ def test_ab_speed_reports_how_the_plans_moved():
     assert _plan_lines({"a": ("optimal", 1.0)}, {"a": ("optimal", 1.0)})[-1] == (
         "  no status moved"
     )
+
+
+def test_turn_problems_compare_lists_the_moved_plans(tmp_path, capsys):
+    """The turn problems' comparison lists each plan whose status or cost moved (beyond
+    1e-9 relative), and each group's times and solves."""
+    import json
+
+    from benchmarks.turn_problems import compare, problems
+
+    names = problems()
+    assert len(names) == 3 + 45 + 324 + 54
+    assert names["sweep 12 omega 1"]["limits"] == {"omega_max": 1.0}
+    rows = {
+        "sweep 0": ("optimal", 4.0, 10.0, 2),
+        "sweep 2": ("optimal", 5.0, 20.0, 3),
+        "sweep 0 omega 1": ("feasible", 8.0, 1000.0, 20),
+    }
+    moved = {"sweep 2": ("feasible", 5.5, 30.0, 4), "sweep 0 omega 1": ("feasible", 7.6, 500.0, 9)}
+    for path, table in ((tmp_path / "old.jsonl", rows), (tmp_path / "new.jsonl", rows | moved)):
+        path.write_text(
+            "".join(
+                json.dumps({"name": n, "status": s, "cost": c, "ms": ms, "solves": k}) + "\n"
+                for n, (s, c, ms, k) in table.items()
+            )
+        )
+    compare(tmp_path / "old.jsonl", tmp_path / "new.jsonl")
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "3 problems in both; 2 plans moved"
+    assert any(line.split()[:2] == ["sweep", "2"] and "(+10.0000%)" in line for line in out)
+    assert any("(-5.0000%)" in line and "omega" in line for line in out)
+    assert (
+        "  omega_max 1: 1 problems, time 1000 -> 500 ms, median ratio 0.50, solves 20 -> 9" in out
+    )
+    assert "  no limit: 2 problems, time 30 -> 40 ms, median ratio 1.25, solves 5 -> 6" in out

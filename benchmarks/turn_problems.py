@@ -1,0 +1,121 @@
+"""Plans of turn problems on two versions of the code, compared: status, cost, time, solves.
+
+Run ``python benchmarks/turn_problems.py record old.jsonl`` on the old code (a worktree)
+and on the new, then ``python benchmarks/turn_problems.py compare old.jsonl new.jsonl``.
+A record of all 426 problems takes 10-20 minutes; ``--every N`` records every N-th.
+
+The problems are those where the robot at rest must turn, with and without a turn-rate
+limit: the named turn-around (with no limit, ``omega_max`` 1 rad/s, and v_max 0.5 m/s as
+well), the turnaround scenes of ``uniplan.suites.generate(seed=0, count=45)``, every 2nd
+goal of the 648-goal sweep of ``benchmarks/turns_at_rest.py`` and every 12th under
+``omega_max`` 1. Each is planned once, the solver cache shared (so warm after the first
+few); the records are JSON lines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+#: Named turn-around: a goal behind and to the left of a start at rest, facing back.
+TURN_AROUND = {
+    "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+    "goal": {"x": -2.0, "y": 1.5, "theta": math.pi},
+}
+
+
+def problems() -> dict[str, dict[str, Any]]:
+    """The problems, by a unique name."""
+    from benchmarks.turns_at_rest import _sweep
+    from uniplan.suites import generate
+
+    out: dict[str, dict[str, Any]] = {
+        "turn-around": TURN_AROUND,
+        "turn-around omega 1": {**TURN_AROUND, "limits": {"omega_max": 1.0}},
+        "turn-around v 0.5 omega 1": {**TURN_AROUND, "limits": {"v_max": 0.5, "omega_max": 1.0}},
+    }
+    out.update({s.id: s.problem for s in generate(seed=0, count=45) if "turnaround" in s.id})
+    for i, goal in enumerate(_sweep()):
+        if i % 2 == 0:
+            out[f"sweep {i}"] = goal
+        if i % 12 == 0:
+            out[f"sweep {i} omega 1"] = {**goal, "limits": {"omega_max": 1.0}}
+    return out
+
+
+def record(path: Path, every: int) -> None:
+    from planner import Problem, plan
+
+    with path.open("w") as out:
+        for name, data in list(problems().items())[::every]:
+            problem = Problem.from_dict(data)
+            began = time.perf_counter()
+            made = plan(problem)
+            row = {
+                "name": name,
+                "status": made.status,
+                "cost": float(made.cost),
+                "ms": 1e3 * (time.perf_counter() - began),
+                "solves": made.solver.solves if made.solver else 0,
+            }
+            out.write(json.dumps(row) + "\n")
+            out.flush()
+
+
+def compare(old_path: Path, new_path: Path) -> None:
+    old = {r["name"]: r for r in map(json.loads, old_path.read_text().splitlines())}
+    new = {r["name"]: r for r in map(json.loads, new_path.read_text().splitlines())}
+    common = [name for name in old if name in new]
+    moved = [
+        name
+        for name in common
+        if old[name]["status"] != new[name]["status"]
+        or abs(old[name]["cost"] - new[name]["cost"]) > 1e-9 * abs(old[name]["cost"])
+    ]
+    print(f"{len(common)} problems in both; {len(moved)} plans moved")
+    for name in moved:
+        a, b = old[name], new[name]
+        change = 100.0 * (b["cost"] / a["cost"] - 1.0)
+        print(
+            f"  {name:28s} {a['status']:9s} {a['cost']:.6f} -> {b['status']:9s} "
+            f"{b['cost']:.6f} ({change:+.4f}%)"
+        )
+    groups = {"omega_max 1": lambda n: "omega" in n, "no limit": lambda n: "omega" not in n}
+    for label, member in groups.items():
+        names = [n for n in common if member(n)]
+        if names:
+            ratios = [new[n]["ms"] / old[n]["ms"] for n in names]
+            print(
+                f"  {label}: {len(names)} problems, time {sum(old[n]['ms'] for n in names):.0f}"
+                f" -> {sum(new[n]['ms'] for n in names):.0f} ms, median ratio "
+                f"{statistics.median(ratios):.2f}, solves {sum(old[n]['solves'] for n in names)}"
+                f" -> {sum(new[n]['solves'] for n in names)}"
+            )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    rec = sub.add_parser("record")
+    rec.add_argument("path", type=Path)
+    rec.add_argument("--every", type=int, default=1, help="record every N-th problem")
+    cmp = sub.add_parser("compare")
+    cmp.add_argument("old", type=Path)
+    cmp.add_argument("new", type=Path)
+    args = parser.parse_args()
+    if args.command == "record":
+        record(args.path, args.every)
+    else:
+        compare(args.old, args.new)
+
+
+if __name__ == "__main__":
+    main()
