@@ -78,12 +78,12 @@ def compare(old_path: Path, new_path: Path) -> None:
         name
         for name in common
         if old[name]["status"] != new[name]["status"]
-        or abs(old[name]["cost"] - new[name]["cost"]) > 1e-9 * abs(old[name]["cost"])
+        or not math.isclose(old[name]["cost"], new[name]["cost"], rel_tol=1e-9)
     ]
     print(f"{len(common)} problems in both; {len(moved)} plans moved")
     for name in moved:
         a, b = old[name], new[name]
-        change = 100.0 * (b["cost"] / a["cost"] - 1.0)
+        change = 100.0 * (b["cost"] / a["cost"] - 1.0) if a["cost"] else math.nan
         print(
             f"  {name:28s} {a['status']:9s} {a['cost']:.6f} -> {b['status']:9s} "
             f"{b['cost']:.6f} ({change:+.4f}%)"

@@ -127,11 +127,11 @@ class CompiledSolver:
         """Ipopt's solver of this NLP, made on first use."""
         if self._solver is None:
             assert self.make_solver is not None
-            began = time.perf_counter()
-            with BUILD_LOCK:
+            with BUILD_LOCK:  # the clock starts inside: waiting for another build is no build
+                began = time.perf_counter()
                 self._solver = self.make_solver()
-            self.make_solver = None  # frees the symbolic NLP it held
-            self.build_time += time.perf_counter() - began
+                self.make_solver = None  # frees the symbolic NLP it held
+                self.build_time += time.perf_counter() - began
         return self._solver
 
     def unbilled_build_time(self) -> float:
@@ -476,16 +476,14 @@ class SolverCache:
                     self._idle.popitem(last=False)
 
     def warm_up(self, shapes: list[Any]) -> float:
-        """Build one instance of each shape not yet cached; returns the seconds spent."""
+        """Build an instance of each shape not yet cached, Ipopt's solver included (also in
+        a cached one that has not made it); returns the seconds spent."""
         began = time.perf_counter()
         for shape in shapes:
-            with self._lock:
-                present = bool(self._idle.get(shape))
-            if not present:
-                with self.lease(shape) as compiled:
-                    _ = compiled.solver  # made on first use: make it now
-                    if isinstance(compiled, CompiledSolver):
-                        compiled.unbilled_build_time()  # a warm-up's builds are no plan's
+            with self.lease(shape) as compiled:
+                _ = compiled.solver  # made on first use: make it now
+                if isinstance(compiled, CompiledSolver):
+                    compiled.unbilled_build_time()  # a warm-up's builds are no plan's
         return time.perf_counter() - began
 
     def shapes(self) -> list[Any]:

@@ -454,8 +454,10 @@ def _solve(
             problem, line.slots, compiled.constraint_count, compiled.derivatives.slot_rows
         )
         nlp = Nlp(compiled, params, lbx, ubx, lbg, ubg)
-        solved = chain.solve(nlp, np.clip(line.x, lbx, ubx), line.warm)
-        budget.build_ms += 1e3 * compiled.unbilled_build_time()
+        try:
+            solved = chain.solve(nlp, np.clip(line.x, lbx, ubx), line.warm)
+        finally:  # what this solve built is this plan's, even if it raised
+            budget.build_ms += 1e3 * compiled.unbilled_build_time()
     budget.charge(solved)
     return solved, params
 

@@ -646,8 +646,10 @@ def _follow(
             problem, shape, attempt.windows.margins, attempt.limit_scale, attempt.windows.times
         )
         with cache.lease(shape) as compiled:
-            solved = chain.solve(Nlp(compiled, params, *bounds), attempt.x0, attempt.warm)
-            budget.build_ms += 1e3 * compiled.unbilled_build_time()
+            try:
+                solved = chain.solve(Nlp(compiled, params, *bounds), attempt.x0, attempt.warm)
+            finally:  # what this solve built is this plan's, even if it raised
+                budget.build_ms += 1e3 * compiled.unbilled_build_time()
         if solved.status == FAST_PATHS_ONLY:  # left for Ipopt, which this chain does not run
             if solved.iterations:
                 budget.charge(solved)

@@ -465,3 +465,8 @@ def test_ipopt_is_made_only_for_a_plan_that_runs_it(seed_problem_dict):
     warmed = SolverCache()
     warm_up((0,), cache=warmed)
     assert plan_optimal(problem, cache=warmed, fast_paths=False).solver.build_time_ms == 0.0
+    # A warm-up after a plan makes Ipopt's solver in the instances that plan left without.
+    later = SolverCache()
+    plan(problem, cache=later)
+    later.warm_up(later.shapes())
+    assert plan_optimal(problem, cache=later, fast_paths=False).solver.build_time_ms == 0.0
