@@ -9,13 +9,15 @@ dense multiple-shooting solve of the same continuous problem (started from our p
 its homotopy class); the cubic baseline at our final time; and python-control's flatsys on
 the same problem with T_f fixed to ours. Then the random fields, and long cluttered fields
 (20 and 30 m; 20, 40 and 64 discs): how many get a safe plan, how many an optimal one, how
-many came from a fallback (:mod:`planner.fallback`), and the warm times; and OMPL's
+many came from a fallback (:mod:`planner.fallback`), and the warm times, without limits
+and under each kind of limit (time over the same field's without); and OMPL's
 RRTConnect and BIT* on the same fields, priced under our cost (:mod:`benchmarks.ompl_peer`).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import sys
 import time
@@ -210,6 +212,56 @@ def _limits_lines(repeats: int) -> list[str]:
     return lines
 
 
+#: Limits on the long fields: rows of the long-fields-with-limits table (name, limits).
+LONG_LIMIT_CASES: tuple[tuple[str, dict[str, float]], ...] = (
+    ("v_max 0.8 m/s", {"v_max": 0.8}),
+    ("v_max 0.8, omega_max 1.0", {"v_max": 0.8, "omega_max": 1.0}),
+    ("a_max 0.5 m/s^2", {"a_max": 0.5}),
+    ("wheels 1.0 m/s, track 0.4 m", {"wheel_speed_max": 1.0, "track_width": 0.4}),
+)
+
+
+def _long_limits_lines(ours: list[Group]) -> list[str]:
+    """The long fields again under each kind of limit: statuses, warm times, and the time
+    over the same field's without limits (``ours``, measured in the same run), field by
+    field; the smallest certified margin of a limit over the fields, in its own units."""
+    lines = [
+        "\nLong fields under limits (the same fields; warm ms; with / without is field by "
+        "field against the times above, median (range)):\n",
+        "| limits | fields | safe plans | optimal | in pieces | median ms | p90 ms "
+        "| with / without | least margin |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    fields = [
+        (problem, run)
+        for _, problems, runs in ours
+        for problem, run in zip(problems, runs, strict=True)
+    ]
+    for name, limits in LONG_LIMIT_CASES:
+        times, ratios, results = [], [], []
+        for problem, free in fields:
+            bound = Problem.from_dict({**problem.to_dict(), "limits": limits})
+            plan(bound)  # builds its solvers
+            began = time.perf_counter()
+            results.append(plan(bound))
+            times.append(1e3 * (time.perf_counter() - began))
+            ratios.append(times[-1] / free.time_ms)
+        safe = sum(r.status in ("optimal", "feasible") and not r.violations for r in results)
+        optimal = sum(r.status == "optimal" for r in results)
+        in_pieces = sum("pieces" in r.options and "fallback" not in r.options for r in results)
+        margin = min(
+            (m["margin"] for r in results for m in r.assessment.limit_margins.values()),
+            default=math.nan,
+        )
+        lines.append(
+            f"| {name} | {len(fields)} | {safe} | {optimal} | {in_pieces} "
+            f"| {statistics.median(times):.0f} | {float(np.percentile(times, 90)):.0f} "
+            f"| {statistics.median(ratios):.1f}x ({min(ratios):.1f}-{max(ratios):.1f}) "
+            f"| {margin:.2g} |"
+        )
+    return lines
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30, help="warm solves per scene")
@@ -232,6 +284,7 @@ def main() -> int:
         print("\n".join(_limits_lines(max(5, args.repeats // 3))))
     long_lines, ours = _long_fields_lines(_long_fields(args.long_fields))
     print("\n".join(long_lines))
+    print("\n".join(_long_limits_lines(ours)))
     print("\n".join(comparison_lines(ours)))
     return 0
 

@@ -363,8 +363,7 @@ def plan_pieces(
         chain = SolverChain()
     count = piece_count(problem, route)
     lines: list[tuple[int, SolverChain]] = [(count, chain)]
-    # The interior point solves pieces only without limits (SolverChain.solve).
-    if chain.fast_paths and chain.ipopt and not any(problem.limits.active()):
+    if chain.fast_paths and chain.ipopt:
         quick = replace(chain, ipopt=False)
         lines = [(k, quick) for k in (count, *more_pieces(count))] + lines
     best: Plan | None = None

@@ -392,9 +392,7 @@ class SolverChain:
         spent = 0
         solved: SolveResult | None = None
         numpy_model = nlp.compiled.newton is not None
-        # Pieces with limits stay with Ipopt: from the pieces' guess, far from meeting the
-        # limits, the interior point's line search stalls without a restoration phase.
-        by_derivatives = nlp.compiled.derivatives is not None and not any(nlp.shape.limits)
+        by_derivatives = nlp.compiled.derivatives is not None  # pieces, with limits or not
         if self.fast_paths and (numpy_model or by_derivatives):
             unconstrained = nlp.shape.slots == 0 and not any(nlp.shape.limits)
             if numpy_model and unconstrained and self.newton_first:

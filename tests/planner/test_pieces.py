@@ -302,3 +302,42 @@ def test_a_line_that_stalls_gives_way_to_more_pieces_before_ipopt(
     assert made.options["pieces"] == 5
     assert made.assessment.certified_lower_bound >= 0.0
     assert made.cost < 41.0
+
+
+@pytest.mark.parametrize(
+    "limits",
+    [
+        {"v_max": 0.8, "omega_max": 0.8},
+        {"a_max": 0.5},
+        {"wheel_speed_max": 1.0, "track_width": 0.4},
+    ],
+)
+def test_pieces_under_limits_are_the_interior_points_and_hold_them_everywhere(
+    limits: dict,
+) -> None:
+    """A long field under limits plans in pieces on the interior point (Ipopt only its
+    fallback); on a dense grid of the whole plan every limit holds and every disc is
+    cleared, and each certified peak bounds the grid's peak."""
+    from planner.result import INTERIOR_CONVERGED
+
+    problem = Problem.from_dict({**long_field(20.0, 20, 0), "limits": limits})
+    made = plan(problem, cache=SolverCache())
+    assert made.status == "optimal" and len(made.phases.drives) >= 2
+    assert made.solver.return_status == INTERIOR_CONVERGED
+    traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
+    track = limits.get("track_width", 0.0)
+    peaks = {
+        "v_max": traj.v.max(),
+        "omega_max": np.abs(traj.omega).max(),
+        "a_max": np.abs(traj.accel).max(),
+        "wheel_speed_max": (np.abs(traj.v) + 0.5 * track * np.abs(traj.omega)).max(),
+    }
+    for name, bound in limits.items():
+        if name == "track_width":
+            continue
+        certified = made.assessment.limit_margins[name]["certified_peak"]
+        assert peaks[name] <= bound * (1 + 1e-6)
+        assert certified >= peaks[name] - 1e-9
+    centres = np.array([(d.x, d.y) for d in problem.obstacles])
+    gap = np.hypot(traj.x[:, None] - centres[:, 0], traj.y[:, None] - centres[:, 1])
+    assert (gap - np.asarray(problem.inflated_radii)).min() >= -1e-9
