@@ -111,7 +111,6 @@ class CompiledSolver:
     constraint_count: int
     #: Seconds spent building so far, Ipopt's solver included once it is made.
     build_time: float
-    leases: int = 0
     #: The objective as numpy matrices for the fast paths (:mod:`planner.newton`, and
     #: :mod:`planner.interior` with discs), present when the NLP's only constraints are
     #: the discs' clearances.
@@ -466,7 +465,6 @@ class SolverCache:
             compiled = self.builder(shape)
             with self._lock:
                 self.builds += 1
-        compiled.leases += 1  # only this caller holds it now
         try:
             yield compiled
         finally:

@@ -102,7 +102,6 @@ class SeedSolver:
     shape: SeedShape
     solver: ca.Function
     build_time: float
-    leases: int = 0
 
 
 def build_seed(shape: SeedShape) -> SeedSolver:
