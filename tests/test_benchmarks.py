@@ -242,12 +242,12 @@ def test_ab_speed_reports_how_the_plans_moved():
     )
 
 
-def test_turn_problems_compare_lists_the_moved_plans(tmp_path, capsys):
-    """The turn problems' comparison lists each plan whose status or cost moved (beyond
-    1e-9 relative), and each group's times and solves."""
+def test_plan_sets_compare_lists_the_moved_plans(tmp_path, capsys):
+    """The plan sets' comparison lists each plan whose status or cost moved (beyond 1e-9
+    relative), and each group's times and solves."""
     import json
 
-    from benchmarks.turn_problems import compare, problems
+    from benchmarks.plan_sets import compare, problems
 
     names = problems()
     assert len(names) == 3 + 45 + 324 + 54
@@ -271,6 +271,37 @@ def test_turn_problems_compare_lists_the_moved_plans(tmp_path, capsys):
     assert any(line.split()[:2] == ["sweep", "2"] and "(+10.0000%)" in line for line in out)
     assert any("(-5.0000%)" in line and "omega" in line for line in out)
     assert (
-        "  omega_max 1: 1 problems, time 1000 -> 500 ms, median ratio 0.50, solves 20 -> 9" in out
-    )
-    assert "  no limit: 2 problems, time 30 -> 40 ms, median ratio 1.25, solves 5 -> 6" in out
+        "  omega_max 1: 1 problems, time 1000 -> 500 ms (median 1000 -> 500 ms), median ratio "
+        "0.50, solves 20 -> 9"
+    ) in out
+    assert (
+        "  no limit: 2 problems, time 30 -> 40 ms (median 15 -> 20 ms), median ratio 1.25, "
+        "solves 5 -> 6"
+    ) in out
+
+
+@pytest.mark.slow
+def test_the_long_limits_set_is_the_long_fields_under_each_limit_kind():
+    from benchmarks.bench_planner import LONG_LIMIT_CASES
+    from benchmarks.plan_sets import problems
+
+    long = problems("long-limits")
+    assert len(long) == 24 * len(LONG_LIMIT_CASES) == 96
+    assert long["30 m / 64 discs / 3, a_max 0.5 m/s^2"]["limits"] == {"a_max": 0.5}
+    assert len(long["30 m / 64 discs / 3, a_max 0.5 m/s^2"]["obstacles"]) == 64
+
+
+@pytest.mark.slow
+def test_a_cold_plan_runs_in_a_fresh_process_and_reports_its_builds():
+    """The cold-plan benchmark's child process plans the exam's problem from scratch: it
+    builds its solvers (a positive build time, less than the whole plan's), and the plan
+    is the same one an in-process plan makes."""
+    from benchmarks.cold_plans import HERE, _cold
+    from benchmarks.scenes import named_scenes
+    from planner import plan
+
+    ms, build_ms, status, cost = _cold(HERE, "seed")
+    assert 0.0 < build_ms < ms
+    here = plan(Problem.from_dict(named_scenes()["seed"]))
+    assert status == here.status == "optimal"
+    assert cost == pytest.approx(here.cost, rel=1e-9)

@@ -1,15 +1,23 @@
-"""Plans of turn problems on two versions of the code, compared: status, cost, time, solves.
+"""Plans of a problem set on two versions of the code, compared: status, cost, time, solves.
 
-Run ``python benchmarks/turn_problems.py record old.jsonl`` on the old code (a worktree)
-and on the new, then ``python benchmarks/turn_problems.py compare old.jsonl new.jsonl``.
-A record of all 426 problems takes 10-20 minutes; ``--every N`` records every N-th.
+Run ``python benchmarks/plan_sets.py record --set turns old.jsonl`` on the old code (a
+worktree) and on the new, then ``python benchmarks/plan_sets.py compare old.jsonl
+new.jsonl``. ``--every N`` records every N-th problem.
 
-The problems are those where the robot at rest must turn, with and without a turn-rate
-limit: the named turn-around (with no limit, ``omega_max`` 1 rad/s, and v_max 0.5 m/s as
-well), the turnaround scenes of ``uniplan.suites.generate(seed=0, count=45)``, every 2nd
-goal of the 648-goal sweep of ``benchmarks/turns_at_rest.py`` and every 12th under
-``omega_max`` 1. Each is planned once, the solver cache shared (so warm after the first
-few); the records are JSON lines.
+The sets:
+
+- ``turns`` (426 problems, 10-20 minutes): where the robot at rest must turn, with and
+  without a turn-rate limit: the named turn-around (with no limit, ``omega_max`` 1 rad/s,
+  and v_max 0.5 m/s as well), the turnaround scenes of
+  ``uniplan.suites.generate(seed=0, count=45)``, every 2nd goal of the 648-goal sweep of
+  ``benchmarks/turns_at_rest.py`` and every 12th under ``omega_max`` 1. Each is planned
+  once, the solver cache shared (so warm after the first few).
+- ``long-limits`` (96 problems, 2-8 minutes): the planner benchmark's 24 long fields under
+  each of four limit kinds (``bench_planner.LONG_LIMIT_CASES``), each planned cold (its
+  solvers built) and then warm; ``ms`` is the warm plan, ``cold_ms`` the first.
+
+The records are JSON lines; ``compare`` lists each plan whose status or cost moved and
+each group's times and solves.
 """
 
 from __future__ import annotations
@@ -32,8 +40,10 @@ TURN_AROUND = {
 }
 
 
-def problems() -> dict[str, dict[str, Any]]:
-    """The problems, by a unique name."""
+def problems(which: str = "turns") -> dict[str, dict[str, Any]]:
+    """The problems of set ``which`` (module docstring), by a unique name."""
+    if which == "long-limits":
+        return _long_limits()
     from benchmarks.turns_at_rest import _sweep
     from uniplan.suites import generate
 
@@ -51,19 +61,36 @@ def problems() -> dict[str, dict[str, Any]]:
     return out
 
 
-def record(path: Path, every: int) -> None:
+def _long_limits() -> dict[str, dict[str, Any]]:
+    from benchmarks.bench_planner import LONG_LIMIT_CASES, _long_fields
+
+    out: dict[str, dict[str, Any]] = {}
+    for length, count, fields in _long_fields(4):
+        for seed, problem in enumerate(fields):
+            for label, limits in LONG_LIMIT_CASES:
+                name = f"{length:.0f} m / {count} discs / {seed}, {label}"
+                out[name] = {**problem.to_dict(), "limits": limits}
+    return out
+
+
+def record(path: Path, which: str, every: int) -> None:
     from planner import Problem, plan
 
     with path.open("w") as out:
-        for name, data in list(problems().items())[::every]:
+        for name, data in list(problems(which).items())[::every]:
             problem = Problem.from_dict(data)
             began = time.perf_counter()
             made = plan(problem)
+            cold = 1e3 * (time.perf_counter() - began)
+            if which == "long-limits":  # the first plan built its solvers: time a warm one
+                began = time.perf_counter()
+                made = plan(problem)
             row = {
                 "name": name,
                 "status": made.status,
                 "cost": float(made.cost),
                 "ms": 1e3 * (time.perf_counter() - began),
+                "cold_ms": cold,
                 "solves": made.solver.solves if made.solver else 0,
             }
             out.write(json.dumps(row) + "\n")
@@ -89,15 +116,19 @@ def compare(old_path: Path, new_path: Path) -> None:
             f"{b['cost']:.6f} ({change:+.4f}%)"
         )
     groups = {"omega_max 1": lambda n: "omega" in n, "no limit": lambda n: "omega" not in n}
+    if any(", " in n for n in common):  # long-limits: one group per limit kind
+        kinds = sorted({n.split(", ", 1)[1] for n in common})
+        groups = {k: (lambda n, k=k: n.split(", ", 1)[1] == k) for k in kinds}
     for label, member in groups.items():
         names = [n for n in common if member(n)]
         if names:
             ratios = [new[n]["ms"] / old[n]["ms"] for n in names]
+            medians = [statistics.median(r[n]["ms"] for n in names) for r in (old, new)]
             print(
                 f"  {label}: {len(names)} problems, time {sum(old[n]['ms'] for n in names):.0f}"
-                f" -> {sum(new[n]['ms'] for n in names):.0f} ms, median ratio "
-                f"{statistics.median(ratios):.2f}, solves {sum(old[n]['solves'] for n in names)}"
-                f" -> {sum(new[n]['solves'] for n in names)}"
+                f" -> {sum(new[n]['ms'] for n in names):.0f} ms (median {medians[0]:.0f} -> "
+                f"{medians[1]:.0f} ms), median ratio {statistics.median(ratios):.2f}, solves "
+                f"{sum(old[n]['solves'] for n in names)} -> {sum(new[n]['solves'] for n in names)}"
             )
 
 
@@ -106,13 +137,14 @@ def main() -> None:
     sub = parser.add_subparsers(dest="command", required=True)
     rec = sub.add_parser("record")
     rec.add_argument("path", type=Path)
+    rec.add_argument("--set", dest="which", choices=("turns", "long-limits"), default="turns")
     rec.add_argument("--every", type=int, default=1, help="record every N-th problem")
     cmp = sub.add_parser("compare")
     cmp.add_argument("old", type=Path)
     cmp.add_argument("new", type=Path)
     args = parser.parse_args()
     if args.command == "record":
-        record(args.path, args.every)
+        record(args.path, args.which, args.every)
     else:
         compare(args.old, args.new)
 
