@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from planner import bezier, clearance, guess
 from planner.curve import BezierCurve
+from planner.limits import certified_peaks
 from planner.nlp import (
     PROBLEM_PARAMETER_SIZE,
     Multipliers,
@@ -41,7 +42,7 @@ from planner.nlp import (
 )
 from planner.optimal import SolverCache
 from planner.phases import Drive, Phases
-from planner.problem import Problem
+from planner.problem import Limits, Problem
 from planner.result import (
     CONVERGED,
     STATUS_RANK,
@@ -89,6 +90,14 @@ MIN_DURATION = 0.2
 MAX_REFINEMENTS = 6
 #: Lines of more pieces tried where the first stalls (:func:`plan_pieces`).
 ESCALATIONS = 2
+#: A limit binds where its certified margin is below this share of its bound.
+BINDING = 0.01
+#: The limits that an optimum rides over a stretch, where pieces come closer to it than
+#: one curve (an acceleration bound binds at its ends, where pieces gained little:
+#: docs/tuning.md).
+RIDDEN = ("v_max", "omega_max", "wheel_speed_max")
+#: Pieces of a plan that rides a limit, fitted to its one curve (:func:`along_curve`).
+LIMIT_PIECES = 6
 
 
 @dataclass
@@ -184,7 +193,6 @@ def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: flo
 
     Equal times, not equal shares of the discs near the route: on the 12 long fields of
     20 m, equal times made 10 plans optimal in pieces, equal shares 6 (docs/tuning.md)."""
-    layout = shape.piecewise
     e_start = np.array([math.cos(problem.start.theta), math.sin(problem.start.theta)])
     e_goal = np.array([math.cos(problem.goal.theta), math.sin(problem.goal.theta)])
     local = np.linspace(0.0, 1.0, 4 * shape.degree + 1)
@@ -192,6 +200,21 @@ def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: flo
     global_tau = (np.arange(shape.pieces)[:, None] + local) / shape.pieces
     law = guess.time_law(global_tau, shape.rest_start, shape.rest_end)
     target = guess.smooth_path(route, e_start, e_goal, law.ravel()).reshape(shape.pieces, -1, 2)
+    return _fit_points(problem, shape, target, basis, final_time, mu_floor(problem, shape, route))
+
+
+def _fit_points(
+    problem: Problem,
+    shape: SolverShape,
+    target: FloatArray,
+    basis: FloatArray,
+    final_time: float,
+    mu_least: float,
+) -> FloatArray:
+    """The least-squares decision vector whose pieces, each 1/K of ``final_time`` long, pass
+    through ``target`` (K, samples, 2) at the rows of ``basis`` (samples, n + 1); mu at
+    least twice ``mu_least``."""
+    layout = shape.piecewise
     p = problem_vector(problem)
     base = np.zeros(layout.size)
     base[list(layout.durations)] = final_time / shape.pieces
@@ -204,7 +227,7 @@ def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: flo
     x = base.copy()
     x[shape.pieces :], *_ = np.linalg.lstsq(matrix, (target - offset).ravel(), rcond=None)
     for k in layout.mu:
-        x[k] = max(x[k], 2.0 * mu_floor(problem, shape, route))
+        x[k] = max(x[k], 2.0 * mu_least)
     return x
 
 
@@ -433,11 +456,33 @@ def start_line(problem: Problem, route: FloatArray, pieces: int | None = None) -
     if problem.limits.v_max is not None:  # the guess's peak speed, 1.5 L / T, within v_max
         lo, hi = problem.time_window
         final_time = min(max(final_time, 1.5 * length / problem.limits.v_max, lo), hi)
-    x = fit(problem, shape, route, final_time)
+    return _line(problem, route, fit(problem, shape, route, final_time), shape, final_time)
+
+
+def curve_line(problem: Problem, curve: BezierCurve, pieces: int) -> _Line:
+    """The line of ``pieces`` pieces fitted to one curve, its path and its time law: piece
+    k follows the curve over :math:`t \\in [k T / K, (k + 1) T / K]`."""
+    shape = piece_shape(problem, pieces, 1)
+    local = np.linspace(0.0, 1.0, 4 * shape.degree + 1)
+    global_tau = ((np.arange(pieces)[:, None] + local) / pieces).ravel()
+    target = bezier.evaluate(curve.points, global_tau)[0].reshape(pieces, -1, 2)
+    route = bezier.evaluate(curve.points, _LENGTH_GRID)[0]
+    basis = bezier.basis_matrix(shape.degree, local)
+    least = mu_floor(problem, shape, route)
+    x = _fit_points(problem, shape, target, basis, curve.final_time, least)
+    return _line(problem, route, x, shape, curve.final_time)
+
+
+def _line(
+    problem: Problem, route: FloatArray, x: FloatArray, shape: SolverShape, final_time: float
+) -> _Line:
+    """The line that starts at ``x``, a fit of ``route`` over ``final_time`` s, with the
+    slots of the discs its pieces pass."""
     slots = place_slots(problem, points_of(shape, x, problem_vector(problem)))
     # A slot to spare, so that a disc added by refinement rarely needs a solver of its own.
-    shape = piece_shape(problem, pieces, slots.per_piece + 1)
-    return _Line(route, shape, x, slots, length / final_time, x[:pieces].copy())
+    shape = piece_shape(problem, shape.pieces, slots.per_piece + 1)
+    speed = guess.path_length(route) / final_time
+    return _Line(route, shape, x, slots, speed, x[: shape.pieces].copy())
 
 
 def _solve(
@@ -578,3 +623,28 @@ def _closest_time(points: FloatArray, centre: FloatArray) -> float:
     grid = np.linspace(0.0, 1.0, 2001)
     z = bezier.evaluate(points, grid)[0]
     return float(grid[int(np.argmin(np.hypot(z[:, 0] - centre[0], z[:, 1] - centre[1])))])
+
+
+def rides_limits(limits: Limits, curve: BezierCurve) -> bool:
+    """Whether a limit of :data:`RIDDEN` binds on ``curve``: its certified peak
+    (:func:`planner.limits.certified_peaks`) is within :data:`BINDING` of its bound."""
+    if all(getattr(limits, name) is None for name in RIDDEN):
+        return False
+    peaks = certified_peaks(limits, Phases((Drive(0.0, curve),)))
+    return any(
+        peaks[name] >= (1.0 - BINDING) * getattr(limits, name) for name in RIDDEN if name in peaks
+    )
+
+
+def along_curve(
+    problem: Problem, curve: BezierCurve, cache: SolverCache, budget: Budget, chain: SolverChain
+) -> Plan | None:
+    """The plan of :data:`LIMIT_PIECES` pieces from one curve fitted to them
+    (:func:`curve_line`), or None if the budget allows no solve.
+
+    One polynomial cannot hold a speed (or a turn rate, or a wheel speed) at its bound over
+    a stretch and leave it smoothly; pieces joined C2 come close to the exact optimum, which
+    rides the bound (about 2% cheaper on the exam's problem, docs/benchmarks.md).
+    """
+    line = curve_line(problem, curve, LIMIT_PIECES)
+    return _plan_line(problem, line, cache, budget, chain)

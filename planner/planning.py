@@ -19,7 +19,10 @@ within a :class:`Budget` of solves and iterations (and the caller's deadline, if
    quadrature nodes.
 
 It stops at the first plan that is proven (``optimal``); otherwise it returns the best
-attempt, ranked by status and then cost, with its violations stated.
+attempt, ranked by status and then cost, with its violations stated. Turns in place at the
+rest ends follow (:mod:`planner.turns`), and last, where the plan's drive is one curve that
+touches a speed, turn-rate or wheel bound, pieces fitted to that curve ride it
+(:func:`_riding_limits`).
 """
 
 from __future__ import annotations
@@ -344,13 +347,16 @@ class Budget:
         the deadline sets :attr:`cut`."""
         if self.solves >= self.max_solves:
             return False
-        late = (self.max_wall_time is not None and self.spent() >= self.max_wall_time) or (
-            self.ends_at is not None and time.perf_counter() >= self.ends_at
-        )
-        if self.solves > 0 and late:
+        if self.solves > 0 and self.late():
             self.cut = True
             return False
         return True
+
+    def late(self) -> bool:
+        """Whether either deadline has passed."""
+        return (self.max_wall_time is not None and self.spent() >= self.max_wall_time) or (
+            self.ends_at is not None and time.perf_counter() >= self.ends_at
+        )
 
     def charge(self, solved: SolveResult) -> None:
         self.solves += 1
@@ -501,7 +507,8 @@ def plan_optimal(
     deadline_s: float | None = None,
 ) -> Plan:
     """The optimal planner: its solve loop (see the module docstring), then turns in place
-    at the rest ends where they make the plan cheaper (:mod:`planner.turns`).
+    at the rest ends where they make the plan cheaper (:mod:`planner.turns`), then pieces
+    along a drive that rides a limit (:func:`_riding_limits`).
 
     ``fast_paths=False`` leaves every NLP to Ipopt (for comparisons and tests);
     ``deadline_s`` is as in :func:`plan`.
@@ -516,7 +523,7 @@ def plan_optimal(
         )
 
     routes = _routes_for(problem, fast_paths)
-    base = _plan_drives(
+    best = _plan_drives(
         problem,
         warm_start=warm_start,
         cache=cache,
@@ -524,10 +531,57 @@ def plan_optimal(
         deadline_s=deadline_s,
         routes=routes,
     )
-    if base.status == "timeout" or problem.options.turns == "none":
-        return base
+    if best.status != "timeout" and problem.options.turns != "none":
+        remaining = None if deadline_s is None else deadline_s - (time.perf_counter() - began)
+        best = turns.with_turns(problem, drives, best, routes.shortest(), remaining)
+    if not fast_paths:
+        return best
     remaining = None if deadline_s is None else deadline_s - (time.perf_counter() - began)
-    return turns.with_turns(problem, drives, base, routes.shortest(), remaining)
+    return _riding_limits(problem, best, cache, remaining)
+
+
+def _riding_limits(
+    problem: Problem, best: Plan, cache: SolverCache | None, deadline_s: float | None
+) -> Plan:
+    """``best``, or where its drive is one optimal curve on which a speed, turn-rate or
+    wheel limit binds (:func:`planner.pieces.rides_limits`), the same plan with that drive
+    as pieces fitted to the curve (:func:`planner.pieces.along_curve`) where they are
+    optimal and cheaper. With the fast paths only, in ``max_attempts`` more solves; the
+    work is added to the plan's solver stats either way."""
+    drive = turns.drive_of(problem, best) if best.status == "optimal" else None
+    if drive is None or best.solver is None or not pieces.rides_limits(problem.limits, drive[1]):
+        return best
+    sub, curve = drive
+    budget = Budget(problem.options.max_attempts, _wall_left(problem, best.solver))
+    if deadline_s is not None:
+        budget.ends_at = budget.began + deadline_s
+    if budget.late():  # the plan might have been cheaper: it is cut like any other search
+        best.status = "timeout"
+        return best
+    cache = DEFAULT_CACHE if cache is None else cache
+    made = pieces.along_curve(sub, curve, cache, budget, SolverChain(ipopt=False))
+    chosen = best
+    if made is not None and made.status == "optimal":
+        whole = turns.around_drive(problem, best, made)  # the turns in place kept
+        chosen = whole if whole.cost < best.cost else best
+    stats = best.solver
+    chosen.solver = replace(
+        chosen.solver if chosen.solver is not None else stats,
+        iterations=stats.iterations + budget.iterations,
+        solves=stats.solves + budget.solves,
+        wall_time_ms=stats.wall_time_ms + 1e3 * (time.perf_counter() - budget.began),
+        build_time_ms=stats.build_time_ms + budget.build_ms,
+    )
+    if budget.cut:
+        chosen.status = "timeout"
+    return chosen
+
+
+def _wall_left(problem: Problem, stats: SolverStats) -> float | None:
+    """What a plan of ``stats`` left of ``options.max_wall_time``, s (builds excluded)."""
+    if problem.options.max_wall_time is None:
+        return None
+    return problem.options.max_wall_time - 1e-3 * (stats.wall_time_ms - stats.build_time_ms)
 
 
 def _plan_drives(

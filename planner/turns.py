@@ -32,8 +32,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from planner.curve import BezierCurve
 from planner.errors import InvalidProblem
-from planner.phases import Phase, Phases, Turn
+from planner.phases import Drive, Phase, Phases, Turn
 from planner.polyline import turn_times
 from planner.problem import Pose, Problem
 from planner.result import STATUS_RANK, Plan, SolverStats, plan_of_phases
@@ -334,27 +335,68 @@ def _turned_plan(search: _Search, start_turn: float, goal_turn: float) -> Plan |
     drive = search.drive(sub, (start_turn, goal_turn))
     if drive is None:
         return None
+    made = _composed(problem, (start_turn, goal_turn), durations, drive)
+    search.offer(made)
+    return made if made.status in ("optimal", "feasible") else None
+
+
+def _composed(
+    problem: Problem, turns: tuple[float, float], durations: list[float], drive: Plan
+) -> Plan:
+    """The plan that turns by ``turns`` (rad) at the start and the goal, over ``durations``
+    (s, 0 for no turn), around the plan ``drive`` between the turned headings; ``optimal``
+    where its drive is (the angle search judges the angles)."""
     items: list[Phase] = []
     if durations[0] > 0.0:
         theta = problem.start.theta
-        items.append(_turn(0.0, durations[0], problem.start, theta, theta + start_turn))
+        items.append(_turn(0.0, durations[0], problem.start, theta, theta + turns[0]))
     items += [
         replace(item, start_time=item.start_time + durations[0]) for item in drive.phases.items
     ]
     if durations[1] > 0.0:
         theta = problem.goal.theta
         clock = durations[0] + drive.final_time
-        items.append(_turn(clock, durations[1], problem.goal, theta - goal_turn, theta))
+        items.append(_turn(clock, durations[1], problem.goal, theta - turns[1], theta))
     made = plan_of_phases(problem, "optimal", Phases(tuple(items)), None, drive.solver, {})
     if drive.solver is not None and drive.solver.objective is not None:
         # The solver's objective of the whole plan: the drive's, plus the turns' exact cost.
         whole = drive.solver.objective + (made.cost - drive.cost)
         made.solver = dataclasses.replace(drive.solver, objective=whole)
     if made.status == "feasible" and drive.status == "optimal":
-        made.status = "optimal"  # the drive converged; the search judges the angle later
-    made.options = {**drive.options, "turns_in_place": [start_turn, goal_turn]}
-    search.offer(made)
-    return made if made.status in ("optimal", "feasible") else None
+        made.status = "optimal"
+    made.options = {**drive.options, "turns_in_place": list(turns)}
+    return made
+
+
+def drive_of(problem: Problem, plan: Plan) -> tuple[Problem, BezierCurve] | None:
+    """The problem of ``plan``'s drive and its curve, where the plan is one Bezier curve
+    with or without turns in place at its ends; None otherwise (pieces, or no drive)."""
+    drives = [p for p in plan.phases.items if isinstance(p, Drive)]
+    if len(drives) != 1 or not isinstance(drives[0].curve, BezierCurve):
+        return None
+    turned = plan.options.get("turns_in_place")
+    if turned is None:
+        return problem, drives[0].curve
+    turning = plan.final_time - drives[0].duration
+    sub = _drive_problem(problem, turned[0], turned[1], turning)
+    return None if sub is None else (sub, drives[0].curve)
+
+
+def around_drive(problem: Problem, plan: Plan, drive: Plan) -> Plan:
+    """``plan`` with its drive replaced by ``drive``, a plan of the problem of
+    :func:`drive_of`: its turns in place kept; ``optimal`` where both are."""
+    turned = plan.options.get("turns_in_place")
+    if turned is None:
+        return drive
+    items = plan.phases.items
+    durations = [
+        items[0].duration if isinstance(items[0], Turn) else 0.0,
+        items[-1].duration if isinstance(items[-1], Turn) else 0.0,
+    ]
+    made = _composed(problem, (turned[0], turned[1]), durations, drive)
+    if plan.status != "optimal" and made.status == "optimal":
+        made.status = plan.status  # turn angles not proven stationary stay unproven
+    return made
 
 
 def _duration(search: _Search, angle: float) -> float:

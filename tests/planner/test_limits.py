@@ -191,7 +191,7 @@ def test_a_plan_reports_a_certified_margin_per_limit():
     assert result.status == "optimal"
     margins = result.to_dict()["limit_margins"]
     assert set(margins) == {"v_max", "omega_max", "a_max", "wheel_speed_max"}
-    s = sample_normalised(result.curve, TAU)
+    s = result.phases.sample(TAU * result.final_time)
     sampled = {
         "v_max": s.v.max(),
         "omega_max": np.abs(s.omega).max(),

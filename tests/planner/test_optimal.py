@@ -166,17 +166,25 @@ LIMITS = [
 ]
 
 
+def _rates(drive) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """v, omega and dv/dt of a drive phase on 20 000 inner points, from its power basis."""
+    x, y = power_polynomials(drive.curve)
+    t = np.linspace(0, drive.duration, 20_001)[1:-1]
+    dx, dy, ddx, ddy = x.deriv()(t), y.deriv()(t), x.deriv(2)(t), y.deriv(2)(t)
+    v = np.hypot(dx, dy)
+    return v, (dx * ddy - ddx * dy) / v**2, (dx * ddx + dy * ddy) / v
+
+
 @pytest.mark.parametrize("limits", LIMITS, ids=[",".join(x) for x in LIMITS])
 def test_limits_hold_on_a_dense_grid(seed_problem_dict, limits):
     problem = Problem.from_dict({**seed_problem_dict, "obstacles": [DISC], "limits": limits})
     result = plan(problem)
     assert result.status == "optimal"
-    x, y = power_polynomials(result.curve)
-    t = np.linspace(0, result.final_time, 20_001)[1:-1]
-    dx, dy, ddx, ddy = x.deriv()(t), y.deriv()(t), x.deriv(2)(t), y.deriv(2)(t)
-    v = np.hypot(dx, dy)
-    omega = (dx * ddy - ddx * dy) / v**2
-    accel = (dx * ddx + dy * ddy) / v
+    # Every drive piece (one curve, or the pieces of a plan that rides a limit) expanded
+    # in the power basis, each on its own dense grid without its ends (at rest, omega is 0/0).
+    drives = [p for p in result.phases.items if p.kind == "drive"]
+    rates = [_rates(drive) for drive in drives]
+    v, omega, accel = (np.concatenate([r[i] for r in rates]) for i in range(3))
     tol = 1 + 1e-6
     if "v_max" in limits:
         assert v.max() <= limits["v_max"] * tol

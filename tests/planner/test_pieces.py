@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from benchmarks.scenes import long_field
-from planner import Problem, bezier, guess, pieces, plan
+from benchmarks.reference import multiple_shooting
+from benchmarks.scenes import long_field, named_scenes
+from planner import Plan, Problem, bezier, guess, pieces, plan, planning
 from planner import optimal as pieces_optimal
 from planner.nlp import PieceLayout, piece_points
 from planner.optimal import SolverCache, build
@@ -341,3 +342,103 @@ def test_pieces_under_limits_are_the_interior_points_and_hold_them_everywhere(
     centres = np.array([(d.x, d.y) for d in problem.obstacles])
     gap = np.hypot(traj.x[:, None] - centres[:, 0], traj.y[:, None] - centres[:, 1])
     assert (gap - np.asarray(problem.inflated_radii)).min() >= -1e-9
+
+
+def _one_curve_plan(problem: Problem, monkeypatch: pytest.MonkeyPatch) -> Plan:
+    """The plan without pieces along its curve (no limit counted as ridden)."""
+    with monkeypatch.context() as patch:
+        patch.setattr(pieces, "RIDDEN", ())
+        return plan(problem, cache=SolverCache())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "limits", [{"v_max": 0.8}, {"wheel_speed_max": 0.7, "track_width": 0.3}], ids=["v", "wheels"]
+)
+def test_a_curve_that_rides_a_limit_becomes_pieces_within_1_percent_of_the_optimum(
+    limits: dict, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The exam's problem with its disc: one curve touches the bound and stays 2-3% above
+    the dense multiple-shooting optimum, which rides it; the pieces fitted to the curve
+    come within 1%, optimal, with every limit and the disc holding on a dense grid."""
+    problem = Problem.from_dict({**named_scenes()["seed + 1 disc"], "limits": limits})
+    curve = _one_curve_plan(problem, monkeypatch)
+    made = plan(problem, cache=SolverCache())
+    assert curve.status == "optimal" and curve.curve is not None
+    assert made.status == "optimal" and made.options["pieces"] == pieces.LIMIT_PIECES
+    assert made.solver.solves > curve.solver.solves  # the pieces' solves are billed
+    reference = multiple_shooting(problem, made)
+    assert reference.status == "ok"
+    assert curve.cost > 1.015 * reference.cost
+    assert reference.cost * (1 - 1e-3) <= made.cost <= 1.01 * reference.cost
+    traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
+    half = 0.5 * limits.get("track_width", 0.0)
+    name = next(n for n in limits if n != "track_width")
+    peak = (np.abs(traj.v) + half * np.abs(traj.omega)).max()
+    assert peak <= limits[name] * (1 + 1e-6)
+    assert peak >= 0.99 * limits[name]  # it rides the bound
+    disc = problem.obstacles[0]
+    gap = np.hypot(traj.x - disc.x, traj.y - disc.y) - problem.inflated_radii[0]
+    assert gap.min() >= -1e-9
+    assert made.assessment.certified_lower_bound >= 0.0
+
+
+def test_an_acceleration_bound_keeps_the_one_curve(monkeypatch: pytest.MonkeyPatch) -> None:
+    """dv/dt binds at the ends of a drive, not over a stretch: no pieces are tried."""
+    problem = Problem.from_dict({**named_scenes()["seed + 1 disc"], "limits": {"a_max": 0.5}})
+    tried: list[int] = []
+    real = pieces.along_curve
+
+    def counted(*args, **kwargs):  # type: ignore[no-untyped-def]
+        tried.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pieces, "along_curve", counted)
+    made = plan(problem, cache=SolverCache())
+    assert made.status == "optimal" and made.curve is not None
+    assert made.assessment.limit_margins["a_max"]["margin"] <= 0.01 * 0.5  # it binds
+    assert tried == []
+
+
+@pytest.mark.slow
+def test_a_turned_plan_keeps_its_turn_and_rides_the_limit_in_pieces(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A goal behind the start under v_max: the turn in place at the start is kept, and
+    the drive after it becomes pieces, cheaper, the plan's phases tiling [0, T_f]."""
+    data = {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+        "goal": {"x": -2.1765, "y": 1.7793, "theta": math.pi},
+        "limits": {"v_max": 0.8},
+    }
+    problem = Problem.from_dict(data)
+    curve = _one_curve_plan(problem, monkeypatch)
+    made = plan(problem, cache=SolverCache())
+    kinds = [p.kind for p in made.phases.items]
+    assert made.status == "optimal"
+    assert kinds[0] == "turn" and kinds[1:] == ["drive"] * pieces.LIMIT_PIECES
+    assert made.options["turns_in_place"] == curve.options["turns_in_place"]
+    turn, before = made.phases.items[0], curve.phases.items[0]
+    assert (turn.duration, turn.x, turn.y) == (before.duration, before.x, before.y)
+    np.testing.assert_array_equal(turn.theta, before.theta)
+    assert made.cost < curve.cost
+    clock = 0.0
+    for phase in made.phases.items:
+        assert phase.start_time == pytest.approx(clock, abs=1e-12)
+        clock += phase.duration
+    assert clock == pytest.approx(made.final_time, rel=1e-12)
+    traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
+    assert traj.v.max() <= 0.8 * (1 + 1e-6)
+    end = traj.x[-1], traj.y[-1], traj.theta[-1]
+    assert end == pytest.approx((-2.1765, 1.7793, math.pi), abs=1e-9)
+
+
+def test_pieces_along_a_curve_past_the_deadline_make_the_plan_a_timeout(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Where no time is left for them, the one curve is returned as a search cut short."""
+    problem = Problem.from_dict({**named_scenes()["seed + 1 disc"], "limits": {"v_max": 0.8}})
+    monkeypatch.setattr(planning, "_wall_left", lambda problem, stats: 0.0)
+    made = plan(problem, cache=SolverCache())
+    assert made.status == "timeout" and made.curve is not None
+    assert made.violations == ()
