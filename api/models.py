@@ -34,6 +34,7 @@ from planner.schema import (
     ListOf,
     Method,
     Number,
+    RideLimits,
     Spec,
     Turns,
 )
@@ -118,6 +119,11 @@ class PlannerOptions(_Wire):
         default=PLANNER_OPTIONS["turns"].default,
         description="at_rest: turn in place at a start or goal at rest where that is cheaper; "
         "none: one drive from end to end",
+    )
+    ride_limits: RideLimits = Field(
+        default=PLANNER_OPTIONS["ride_limits"].default,
+        description="pieces: where one curve touches a speed, turn-rate or wheel bound, plan "
+        "its drive again as pieces that ride the bound, kept where cheaper; none: the one curve",
     )
 
 

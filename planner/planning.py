@@ -548,7 +548,9 @@ def _riding_limits(
     as pieces fitted to the curve (:func:`planner.pieces.along_curve`) where they are
     optimal and cheaper. With the fast paths only, in ``max_attempts`` more solves; the
     work is added to the plan's solver stats either way."""
-    drive = turns.drive_of(problem, best) if best.status == "optimal" else None
+    if problem.options.ride_limits == "none" or best.status != "optimal":
+        return best
+    drive = turns.drive_of(problem, best)
     if drive is None or best.solver is None or not pieces.rides_limits(problem.limits, drive[1]):
         return best
     sub, curve = drive

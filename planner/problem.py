@@ -16,7 +16,16 @@ from numpy.typing import NDArray
 
 from planner import schema
 from planner.errors import FieldError, raise_if_any
-from planner.schema import LIMITS, PLANNER_OPTIONS, POSE, PROBLEM, WEIGHTS, Method, Turns
+from planner.schema import (
+    LIMITS,
+    PLANNER_OPTIONS,
+    POSE,
+    PROBLEM,
+    WEIGHTS,
+    Method,
+    RideLimits,
+    Turns,
+)
 
 #: Start and goal closer than this (m) count as the same position.
 SAME_POSITION = 1e-9
@@ -133,6 +142,11 @@ class PlannerOptions:
     turns : {"at_rest", "none"}
         ``"at_rest"``: the plan may turn in place at a start or goal at rest where that
         makes it cheaper (:mod:`planner.turns`); ``"none"``: one drive from end to end.
+    ride_limits : {"pieces", "none"}
+        ``"pieces"``: where the plan's drive is one curve that touches a speed, turn-rate
+        or wheel bound, it is planned again as pieces that ride the bound, and kept where
+        cheaper (:func:`planner.pieces.along_curve`; 1-3% cheaper, several times the
+        time); ``"none"``: the one curve.
     """
 
     degree: int = PLANNER_OPTIONS["degree"].default
@@ -142,6 +156,7 @@ class PlannerOptions:
     max_attempts: int = PLANNER_OPTIONS["max_attempts"].default
     max_wall_time: float | None = PLANNER_OPTIONS["max_wall_time"].default
     turns: Turns = PLANNER_OPTIONS["turns"].default  # type: ignore[assignment]
+    ride_limits: RideLimits = PLANNER_OPTIONS["ride_limits"].default  # type: ignore[assignment]
 
 
 @dataclass(frozen=True)

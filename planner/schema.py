@@ -26,6 +26,10 @@ METHODS: tuple[str, ...] = get_args(Method)
 #: the plan cheaper (planner.turns), or nowhere (one drive from end to end).
 Turns = Literal["at_rest", "none"]
 TURNS: tuple[str, ...] = get_args(Turns)
+#: Whether the optimal planner re-plans a drive whose one curve touches a speed, turn-rate or
+#: wheel bound as pieces that ride the bound (planner.pieces.along_curve), or keeps the curve.
+RideLimits = Literal["pieces", "none"]
+RIDE_LIMITS: tuple[str, ...] = get_args(RideLimits)
 
 T = TypeVar("T")
 
@@ -208,6 +212,7 @@ PLANNER_OPTIONS: dict[str, Spec] = {
         "null means none: the budget is max_attempts solves of capped iterations",
     ),
     "turns": Choice(TURNS, "at_rest"),
+    "ride_limits": Choice(RIDE_LIMITS, "pieces"),
 }
 TIMEOUT = Number(
     None,

@@ -96,6 +96,7 @@ def _problem(response) -> dict:
         ({"colour": "red"}, "colour", "Extra inputs"),
         ({"method": "rrt"}, "method", "optimal"),
         ({"options": {"turns": "sideways"}}, "options.turns", "at_rest"),
+        ({"options": {"ride_limits": "always"}}, "options.ride_limits", "pieces"),
         ({"obstacles": [DISC] * 65}, "obstacles", "at most 64"),
     ],
 )

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import Problem, RolloutRequest, fallback, pieces, plan, planning, rollout
+from planner import Problem, RolloutRequest, fallback, plan, planning, rollout
 from planner.fallback import ALONG_ROUTE, SLOWED
 from planner.result import assess
 
@@ -95,7 +95,7 @@ def test_a_ring_with_a_narrow_opening_gets_a_route_plan_that_is_collision_free()
     assert result.cost == pytest.approx(effort + result.final_time, rel=1e-6)
 
 
-def test_a_plan_that_only_breaks_limits_is_slowed_until_they_hold(monkeypatch):
+def test_a_plan_that_only_breaks_limits_is_slowed_until_they_hold():
     data = json.loads((ROOT / "examples" / "problem.json").read_text())
     data["limits"] = {"v_max": 0.5, "omega_max": 1.0}
     # One solve for one curve and one for pieces after it: the limits' secant refinement
@@ -110,8 +110,8 @@ def test_a_plan_that_only_breaks_limits_is_slowed_until_they_hold(monkeypatch):
     assert _min_clearance(data, s.x, s.y) >= 0.0
     # Barely dearer than the one curve with the speed limit alone, which has one limit
     # less (not the pieces that ride it: the fallback slows one curve).
-    monkeypatch.setattr(pieces, "RIDDEN", ())
-    relaxed = plan(Problem.from_dict({**data, "limits": {"v_max": 0.5}}))
+    one_curve = {"limits": {"v_max": 0.5}, "options": {"ride_limits": "none"}}
+    relaxed = plan(Problem.from_dict({**data, **one_curve}))
     assert relaxed.status == "optimal"
     assert result.cost <= 1.01 * relaxed.cost
 

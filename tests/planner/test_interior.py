@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from planner import Problem, bezier, guess, interior, pieces, plan, planning
+from planner import Problem, bezier, guess, interior, plan, planning
 from planner.nlp import Multipliers, Nlp
 from planner.optimal import SolverCache, build
 from planner.planning import _bounds, _fit, _parameters, _points_of, shape_of
@@ -145,11 +145,10 @@ def test_ipopt_warm_started_from_its_multipliers_stops_at_once():
     ],
 )
 def test_a_failed_fast_solve_falls_back_to_ipopt(ipopt_only, monkeypatch, data, solves):
-    problem = Problem.from_dict(data)
+    # Pieces along a curve that rides v_max take the fast paths only: not this test's.
+    problem = Problem.from_dict({**data, "options": {"ride_limits": "none"}})
     slow = ipopt_only(problem)
     real = interior.solve
-    # Pieces along a curve that rides v_max take the fast paths only: not this test's.
-    monkeypatch.setattr(pieces, "RIDDEN", ())
 
     def stopped(*args, **kwargs):
         return real(*args, **{**kwargs, "max_iterations": 2})

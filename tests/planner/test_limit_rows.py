@@ -11,7 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner import Problem, guess, interior, limit_rows, pieces, plan
+from planner import Problem, guess, interior, limit_rows, plan
 from planner.curve import sample_normalised
 from planner.nlp import Nlp, has_fast_path
 from planner.optimal import SolverCache, build
@@ -138,14 +138,16 @@ def test_fast_path_with_limits_but_not_with_safeguards_or_pieces():
 
 @pytest.mark.slow  # a second each: two plans, one of them Ipopt's
 @pytest.mark.parametrize("kind", list(KINDS))
-def test_fast_path_under_each_limit_gives_ipopts_plan(kind, ipopt_only, monkeypatch):
+def test_fast_path_under_each_limit_gives_ipopts_plan(kind, ipopt_only):
     """Solved by the interior point (its last solve) to Ipopt's cost, the limit binding and
     proven: certified margins >= 0 within the planner's tolerance, and the limit holding
     on a 200001-point grid of the flat map. (The one curve's plan: pieces along it, where
     a limit binds, are the fast paths' alone.)"""
-    monkeypatch.setattr(pieces, "RIDDEN", ())
     limits = KINDS[kind]
-    problem = Problem.from_dict({**SEED, "obstacles": [DISC], "limits": limits})
+    one_curve = {"ride_limits": "none"}
+    problem = Problem.from_dict(
+        {**SEED, "obstacles": [DISC], "limits": limits, "options": one_curve}
+    )
     fast = plan(problem, cache=SolverCache())
     slow = ipopt_only(problem)
     assert fast.solver.return_status == INTERIOR_CONVERGED

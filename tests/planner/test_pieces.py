@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -344,11 +345,10 @@ def test_pieces_under_limits_are_the_interior_points_and_hold_them_everywhere(
     assert (gap - np.asarray(problem.inflated_radii)).min() >= -1e-9
 
 
-def _one_curve_plan(problem: Problem, monkeypatch: pytest.MonkeyPatch) -> Plan:
-    """The plan without pieces along its curve (no limit counted as ridden)."""
-    with monkeypatch.context() as patch:
-        patch.setattr(pieces, "RIDDEN", ())
-        return plan(problem, cache=SolverCache())
+def _one_curve_plan(problem: Problem) -> Plan:
+    """The plan without pieces along its curve (``options.ride_limits`` "none")."""
+    options = replace(problem.options, ride_limits="none")
+    return plan(replace(problem, options=options), cache=SolverCache())
 
 
 @pytest.mark.slow
@@ -362,7 +362,7 @@ def test_a_curve_that_rides_a_limit_becomes_pieces_within_1_percent_of_the_optim
     the dense multiple-shooting optimum, which rides it; the pieces fitted to the curve
     come within 1%, optimal, with every limit and the disc holding on a dense grid."""
     problem = Problem.from_dict({**named_scenes()["seed + 1 disc"], "limits": limits})
-    curve = _one_curve_plan(problem, monkeypatch)
+    curve = _one_curve_plan(problem)
     made = plan(problem, cache=SolverCache())
     assert curve.status == "optimal" and curve.curve is not None
     assert made.status == "optimal" and made.options["pieces"] == pieces.LIMIT_PIECES
@@ -412,7 +412,7 @@ def test_a_turned_plan_keeps_its_turn_and_rides_the_limit_in_pieces(
         "limits": {"v_max": 0.8},
     }
     problem = Problem.from_dict(data)
-    curve = _one_curve_plan(problem, monkeypatch)
+    curve = _one_curve_plan(problem)
     made = plan(problem, cache=SolverCache())
     kinds = [p.kind for p in made.phases.items]
     assert made.status == "optimal"
