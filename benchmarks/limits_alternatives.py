@@ -1,13 +1,19 @@
-"""Where a limit binds: two ways closer to the reference than the default plan, and their time.
+"""Where a limit binds: one curve, a higher degree, and pieces along the curve, against the
+dense multiple-shooting reference; and which limits the pieces pay for.
 
-Run: ``python benchmarks/limits_alternatives.py`` (about two minutes).
+Run: ``python benchmarks/limits_alternatives.py`` (about four minutes).
 
-On the exam's problem with its disc under the planner benchmark's binding limits
-(:data:`benchmarks.bench_planner.LIMIT_CASES`), the cost over the dense multiple-shooting
-reference and the warm median time of: the default plan (one curve of degree 11), one curve
-of degree 15 (``options.degree``), and six pieces (``planner.pieces.plan_pieces`` with the
-piece count fixed). Backs the README's known limitation on limits; neither alternative is
-the default.
+Part 1, on the exam's problem with its disc under the planner benchmark's binding limits
+(:data:`benchmarks.bench_planner.LIMIT_CASES`): the cost over the reference and the warm
+median time of one curve of degree 11 (``options.ride_limits`` "none"), one curve of degree
+15, and the default plan, whose drive is planned again as pieces fitted to the curve
+(:func:`planner.pieces.along_curve`), with :data:`planner.pieces.LIMIT_PIECES` set to 4, 5,
+6 (the default) and 8.
+
+Part 2, on the 104 scenes of ``compare_fast_paths.py --limits``: for each limit kind, how
+many one-curve plans touch their bound (within :data:`planner.pieces.BINDING`), and what the
+pieces along the curve make of them (optimal or not, and the change in cost), whether or not
+the kind is in :data:`planner.pieces.RIDDEN`. Backs the choice of RIDDEN (docs/tuning.md).
 """
 
 from __future__ import annotations
@@ -15,20 +21,23 @@ from __future__ import annotations
 import statistics
 import sys
 import time
+from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.bench_planner import LIMIT_CASES
+from benchmarks.compare_fast_paths import limit_scenes
 from benchmarks.reference import multiple_shooting
 from benchmarks.scenes import named_scenes
-from planner import Plan, Problem, guess, pieces, plan
+from planner import Plan, Problem, pieces, plan
+from planner.curve import BezierCurve
 from planner.optimal import SolverCache
-from planner.planning import Budget
+from planner.planning import Budget, SolverChain
 
 REPEATS = 5
-PIECES = 6
+COUNTS = (4, 5, 6, 8)
 
 
 def _warm(run: Callable[[], Plan]) -> tuple[float, Plan]:
@@ -43,19 +52,22 @@ def _warm(run: Callable[[], Plan]) -> tuple[float, Plan]:
     return statistics.median(times), made
 
 
-def _in_pieces(problem: Problem, cache: SolverCache) -> Plan:
-    route = next(guess.iter_routes(problem))
-    counted = pieces.piece_count
-    pieces.piece_count = lambda problem, route: PIECES  # type: ignore[assignment]
+def _with_pieces(count: int, problem: Problem, cache: SolverCache) -> Plan:
+    """The default plan with ``count`` pieces along a curve that rides a limit."""
+    default = pieces.LIMIT_PIECES
+    pieces.LIMIT_PIECES = count
     try:
-        made = pieces.plan_pieces(problem, route, cache, Budget(problem.options.max_attempts))
+        return plan(problem, cache=cache)
     finally:
-        pieces.piece_count = counted
-    assert made is not None
-    return made
+        pieces.LIMIT_PIECES = default
 
 
-def main() -> int:
+def _one_curve(data: dict, **options: object) -> Problem:
+    return Problem.from_dict({**data, "options": {"ride_limits": "none", **options}})
+
+
+def alternatives() -> None:
+    """Part 1 (module docstring)."""
     scene = named_scenes()["seed + 1 disc"]
     cache = SolverCache()
     print("| limits | plan | status | cost | gap | warm median ms |")
@@ -63,19 +75,72 @@ def main() -> int:
     for name, scene_name, limits in LIMIT_CASES:
         if scene_name != "seed + 1 disc":
             continue
-        default = Problem.from_dict({**scene, "limits": limits})
+        data = {**scene, "limits": limits}
+        default = Problem.from_dict(data)
         reference = multiple_shooting(default, plan(default)).cost
-        degree15 = Problem.from_dict({**scene, "limits": limits, "options": {"degree": 15}})
+        degree11, degree15 = _one_curve(data), _one_curve(data, degree=15)
         runs: list[tuple[str, Callable[[], Plan]]] = [
-            ("degree 11 (default)", lambda p=default: plan(p, cache=cache)),
-            ("degree 15", lambda p=degree15: plan(p, cache=cache)),
-            (f"{PIECES} pieces", lambda p=default: _in_pieces(p, cache)),
+            ("one curve, degree 11", lambda p=degree11: plan(p, cache=cache)),
+            ("one curve, degree 15", lambda p=degree15: plan(p, cache=cache)),
         ]
+        for count in COUNTS:
+            label = f"{count} pieces along it" + (" (default)" if count == 6 else "")
+            runs.append((label, lambda k=count, p=default: _with_pieces(k, p, cache)))
         for label, run in runs:
             ms, made = _warm(run)
             gap = 100 * (made.cost / reference - 1)
-            row = f"| {name} | {label} | {made.status} | {made.cost:.4f} | {gap:+.2f}%"
+            kept = "" if made.curve is None else " (one curve kept)"
+            row = f"| {name} | {label}{kept} | {made.status} | {made.cost:.4f} | {gap:+.2f}%"
             print(f"{row} | {ms:.0f} |")
+
+
+def _kind(limits: dict) -> str:
+    return "+".join(sorted(k for k in limits if k != "track_width"))
+
+
+def ridden_kinds() -> None:
+    """Part 2 (module docstring)."""
+    cache = SolverCache()
+    changes: dict[str, list[float]] = defaultdict(list)
+    counts: dict[str, list[int]] = defaultdict(lambda: [0, 0, 0])  # scenes, binding, failed
+    for data in limit_scenes(7, 10):
+        problem = Problem.from_dict({**data, "options": {"ride_limits": "none"}})
+        kind = _kind(data["limits"])
+        counts[kind][0] += 1
+        one = plan(problem, cache=cache)
+        if one.status != "optimal" or not isinstance(one.curve, BezierCurve):
+            continue
+        limits = problem.limits
+        bound = {n: getattr(limits, n) for n in ("v_max", "omega_max", "a_max", "wheel_speed_max")}
+        margins = one.assessment.limit_margins
+        if not any(m["margin"] <= pieces.BINDING * bound[n] for n, m in margins.items()):
+            continue
+        counts[kind][1] += 1
+        budget = Budget(problem.options.max_attempts)
+        made = pieces.along_curve(problem, one.curve, cache, budget, SolverChain(ipopt=False))
+        if made is None or made.status != "optimal":
+            counts[kind][2] += 1
+            continue
+        changes[kind].append(100 * (made.cost / one.cost - 1))
+    print(
+        "\n| limits | in RIDDEN | scenes | one curve binds | pieces not optimal "
+        "| cost change, median (range) |"
+    )
+    print("|---|---|---|---|---|---|")
+    for kind, (scenes, binding, failed) in counts.items():
+        ridden = all(name in pieces.RIDDEN for name in kind.split("+"))
+        got = changes[kind]
+        spread = (
+            f"{statistics.median(got):+.2f}% ({min(got):+.2f}% to {max(got):+.2f}%)" if got else "-"
+        )
+        print(
+            f"| {kind} | {'yes' if ridden else 'no'} | {scenes} | {binding} | {failed} | {spread} |"
+        )
+
+
+def main() -> int:
+    alternatives()
+    ridden_kinds()
     return 0
 
 

@@ -6,8 +6,9 @@ docs/tuning.md).
 
 The scenes are the planner benchmark's (named, and its random fields), a standard suite, and
 the named scenes with limits or a fixed final time.
-For each it records the status, cost, final time and control points of the plan, planned
-cold with a fresh solver cache; ``compare`` reports the largest difference of each and exits
+For each it records the status, cost, final time and control points of the plan (each
+phase's, for a plan of pieces or with turns in place), planned cold with a fresh solver
+cache; ``compare`` reports the largest difference of each and exits
 1 when any exceeds ``--tolerance`` or a status changed.
 """
 
@@ -46,7 +47,9 @@ def scenes(fields: int, suite_seed: int, count: int) -> dict[str, dict[str, Any]
 
 
 def record(names: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """What each scene's plan is: status, cost, final time and control points."""
+    """What each scene's plan is: status, cost, final time, the control points of one
+    curve, and each phase's kind, duration and numbers (a drive's control points, a turn's
+    headings)."""
     out = {}
     for name, data in names.items():
         result = plan(Problem.from_dict(data))
@@ -56,8 +59,14 @@ def record(names: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "cost": result.cost,
             "final_time": result.final_time,
             "points": None if points is None else points.tolist(),
+            "phases": [_phase(item) for item in result.phases.items],
         }
     return out
+
+
+def _phase(item: Any) -> dict[str, Any]:
+    numbers = item.curve.bezier_points() if item.kind == "drive" else item.theta
+    return {"kind": item.kind, "duration": item.duration, "numbers": numbers.ravel().tolist()}
 
 
 def compare(before: dict[str, Any], after: dict[str, Any]) -> tuple[float, list[str]]:
@@ -76,7 +85,28 @@ def compare(before: dict[str, Any], after: dict[str, Any]) -> tuple[float, list[
         else:
             for p, q in zip(old["points"], new["points"], strict=True):
                 worst = max(worst, abs(p[0] - q[0]), abs(p[1] - q[1]))
+        worst = max(worst, _phases_differ(name, old, new, moved))
     return worst, moved
+
+
+def _phases_differ(name: str, old: dict[str, Any], new: dict[str, Any], moved: list[str]) -> float:
+    """The largest difference of the two plans' phases (a recording without phases: 0),
+    noting in ``moved`` a plan whose phases changed kind or count."""
+    if "phases" not in old or "phases" not in new:
+        return 0.0
+    kinds = [p["kind"] for p in old["phases"]], [p["kind"] for p in new["phases"]]
+    if kinds[0] != kinds[1]:
+        moved.append(f"{name}: phases {' '.join(kinds[0])} -> {' '.join(kinds[1])}")
+        return 0.0
+    worst = 0.0
+    for a, b in zip(old["phases"], new["phases"], strict=True):
+        worst = max(worst, abs(a["duration"] - b["duration"]))
+        if len(a["numbers"]) != len(b["numbers"]):
+            moved.append(f"{name}: a {a['kind']} phase changed its degree")
+            continue
+        for p, q in zip(a["numbers"], b["numbers"], strict=True):
+            worst = max(worst, abs(p - q))
+    return worst
 
 
 def main() -> int:

@@ -242,6 +242,34 @@ def test_ab_speed_reports_how_the_plans_moved():
     )
 
 
+def test_record_plans_compares_the_phases_of_plans_without_one_curve():
+    """Two plans of phases (no one curve's points) differ by their phases' numbers, and a
+    plan whose phases change kind or count is listed as moved."""
+    from benchmarks.record_plans import compare
+
+    def recorded(cost, phases):
+        return {
+            "status": "optimal",
+            "cost": cost,
+            "final_time": 3.0,
+            "points": None,
+            "phases": phases,
+        }
+
+    turn = {"kind": "turn", "duration": 1.0, "numbers": [0.0, 1.0]}
+    drive = {"kind": "drive", "duration": 2.0, "numbers": [0.0, 0.0, 1.0, 1.0]}
+    nudged = {**drive, "numbers": [0.0, 0.0, 1.0, 1.25]}
+    worst, moved = compare(
+        {"a": recorded(5.0, [turn, drive])}, {"a": recorded(5.0, [turn, nudged])}
+    )
+    assert worst == 0.25 and moved == []
+    worst, moved = compare(
+        {"a": recorded(5.0, [turn, drive])}, {"a": recorded(4.9, [turn, drive, drive])}
+    )
+    assert worst == pytest.approx(0.1)
+    assert moved == ["a: phases turn drive -> turn drive drive"]
+
+
 def test_plan_sets_compare_lists_the_moved_plans(tmp_path, capsys):
     """The plan sets' comparison lists each plan whose status or cost moved (beyond 1e-9
     relative), and each group's times and solves."""
