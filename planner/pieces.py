@@ -33,6 +33,7 @@ from planner.curve import BezierCurve
 from planner.limits import certified_peaks
 from planner.nlp import (
     PROBLEM_PARAMETER_SIZE,
+    SLOT_SIZES,
     Multipliers,
     Nlp,
     SolveResult,
@@ -480,9 +481,15 @@ def _line(
     slots of the discs its pieces pass."""
     slots = place_slots(problem, points_of(shape, x, problem_vector(problem)))
     # A slot to spare, so that a disc added by refinement rarely needs a solver of its own.
-    shape = piece_shape(problem, shape.pieces, slots.per_piece + 1)
+    shape = piece_shape(problem, shape.pieces, _with_spare(slots.per_piece))
     speed = guess.path_length(route) / final_time
     return _Line(route, shape, x, slots, speed, x[: shape.pieces].copy())
+
+
+def _with_spare(discs: int) -> int:
+    """Slots for ``discs`` discs and one to spare, within the largest slot count (a piece
+    within reach of every disc a problem may have keeps none to spare)."""
+    return min(discs + 1, SLOT_SIZES[-1])
 
 
 def _solve(
@@ -583,7 +590,7 @@ def refine(
         line.shape = replace(line.shape, quadrature_intervals=2 * line.shape.quadrature_intervals)
         changed = True
     if line.slots.per_piece > line.shape.slots:
-        line.shape = replace(line.shape, slots=slots_for(line.slots.per_piece + 1))
+        line.shape = replace(line.shape, slots=slots_for(_with_spare(line.slots.per_piece)))
     return changed
 
 

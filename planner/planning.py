@@ -547,16 +547,23 @@ def _riding_limits(
     wheel limit binds (:func:`planner.pieces.rides_limits`), the same plan with that drive
     as pieces fitted to the curve (:func:`planner.pieces.along_curve`) where they are
     optimal and cheaper. With the fast paths only, in ``max_attempts`` more solves; the
-    work is added to the plan's solver stats either way."""
-    if problem.options.ride_limits == "none" or best.status != "optimal":
+    work is added to the plan's solver stats either way. Not for a fixed final time: the
+    pieces' row ``T_f = sum T_k`` is then an equality, which the interior point does not
+    take."""
+    began = time.perf_counter()
+    if (
+        problem.options.ride_limits == "none"
+        or best.status != "optimal"
+        or problem.final_time is not None
+    ):
         return best
     drive = turns.drive_of(problem, best)
     if drive is None or best.solver is None or not pieces.rides_limits(problem.limits, drive[1]):
         return best
     sub, curve = drive
-    budget = Budget(problem.options.max_attempts, _wall_left(problem, best.solver))
+    budget = Budget(problem.options.max_attempts, _wall_left(problem, best.solver), began=began)
     if deadline_s is not None:
-        budget.ends_at = budget.began + deadline_s
+        budget.ends_at = began + deadline_s
     if budget.late():  # the plan might have been cheaper: it is cut like any other search
         best.status = "timeout"
         return best
@@ -565,7 +572,7 @@ def _riding_limits(
     chosen = best
     if made is not None and made.status == "optimal":
         whole = turns.around_drive(problem, best, made)  # the turns in place kept
-        chosen = whole if whole.cost < best.cost else best
+        chosen = whole if whole.status == "optimal" and whole.cost < best.cost else best
     stats = best.solver
     chosen.solver = replace(
         chosen.solver if chosen.solver is not None else stats,

@@ -356,7 +356,7 @@ def _one_curve_plan(problem: Problem) -> Plan:
     "limits", [{"v_max": 0.8}, {"wheel_speed_max": 0.7, "track_width": 0.3}], ids=["v", "wheels"]
 )
 def test_a_curve_that_rides_a_limit_becomes_pieces_within_1_percent_of_the_optimum(
-    limits: dict, monkeypatch: pytest.MonkeyPatch
+    limits: dict,
 ) -> None:
     """The exam's problem with its disc: one curve touches the bound and stays 2-3% above
     the dense multiple-shooting optimum, which rides it; the pieces fitted to the curve
@@ -384,26 +384,74 @@ def test_a_curve_that_rides_a_limit_becomes_pieces_within_1_percent_of_the_optim
 
 
 def test_an_acceleration_bound_keeps_the_one_curve(monkeypatch: pytest.MonkeyPatch) -> None:
-    """dv/dt binds at the ends of a drive, not over a stretch: no pieces are tried."""
+    """dv/dt binds at the ends of a drive, not over a stretch: the check runs on the curve,
+    finds no ridden limit, and no pieces are tried."""
     problem = Problem.from_dict({**named_scenes()["seed + 1 disc"], "limits": {"a_max": 0.5}})
     tried: list[int] = []
-    real = pieces.along_curve
+    checked: list[bool] = []
+    real_along, real_rides = pieces.along_curve, pieces.rides_limits
 
     def counted(*args, **kwargs):  # type: ignore[no-untyped-def]
         tried.append(1)
-        return real(*args, **kwargs)
+        return real_along(*args, **kwargs)
+
+    def rides(*args, **kwargs):  # type: ignore[no-untyped-def]
+        checked.append(real_rides(*args, **kwargs))
+        return checked[-1]
 
     monkeypatch.setattr(pieces, "along_curve", counted)
+    monkeypatch.setattr(pieces, "rides_limits", rides)
     made = plan(problem, cache=SolverCache())
     assert made.status == "optimal" and made.curve is not None
     assert made.assessment.limit_margins["a_max"]["margin"] <= 0.01 * 0.5  # it binds
-    assert tried == []
+    assert checked == [False] and tried == []
+
+
+def test_a_fixed_final_time_keeps_the_one_curve() -> None:
+    """With T_f fixed the pieces' time row is an equality, which the interior point does not
+    take: the plan is the one curve's, in its solves."""
+    data = {
+        "start": {"x": 0, "y": 0, "theta": 0},
+        "goal": {"x": 5, "y": 1, "theta": 0},
+        "limits": {"wheel_speed_max": 0.8, "track_width": 0.3},
+        "final_time": 7.5,
+    }
+    made = plan(Problem.from_dict(data), cache=SolverCache())
+    one = _one_curve_plan(Problem.from_dict(data))
+    rim = made.assessment.limit_margins["wheel_speed_max"]
+    assert made.status == "optimal" and made.curve is not None
+    assert rim["margin"] <= 0.01 * rim["bound"]  # the wheel limit binds
+    assert made.solver.solves == one.solver.solves
+    assert made.cost == one.cost
 
 
 @pytest.mark.slow
-def test_a_turned_plan_keeps_its_turn_and_rides_the_limit_in_pieces(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
+def test_a_piece_within_reach_of_every_disc_has_no_slot_to_spare() -> None:
+    """64 small discs in a cluster the route skirts (the most a problem may have): the
+    pieces along the curve are each given all of them, with no slot to spare, and the plan
+    is proven clear of every one."""
+    angles = np.linspace(0.0, 20.0, 64)
+    discs = [
+        {"x": 3.0 + 0.05 * k * math.cos(a), "y": 0.3 + 0.05 * k * math.sin(a), "radius": 0.01}
+        for k, a in enumerate(angles)
+    ]
+    data = {
+        "start": {"x": 0, "y": 0, "theta": 0},
+        "goal": {"x": 6, "y": 0, "theta": 0},
+        "obstacles": discs,
+        "limits": {"v_max": 0.5},
+    }
+    made = plan(Problem.from_dict(data), cache=SolverCache())
+    assert made.status == "optimal"
+    assert made.assessment.certified_lower_bound >= 0.0
+    traj = made.phases.sample(np.linspace(0.0, made.final_time, 20001))
+    centres = np.array([(d["x"], d["y"]) for d in discs])
+    gap = np.hypot(traj.x[:, None] - centres[:, 0], traj.y[:, None] - centres[:, 1]) - 0.01
+    assert gap.min() >= 0.0
+
+
+@pytest.mark.slow
+def test_a_turned_plan_keeps_its_turn_and_rides_the_limit_in_pieces() -> None:
     """A goal behind the start under v_max: the turn in place at the start is kept, and
     the drive after it becomes pieces, cheaper, the plan's phases tiling [0, T_f]."""
     data = {
