@@ -575,7 +575,7 @@ def _riding_limits(
         chosen = whole if whole.status == "optimal" and whole.cost < best.cost else best
     stats = best.solver
     chosen.solver = replace(
-        chosen.solver if chosen.solver is not None else stats,
+        chosen.solver or stats,
         iterations=stats.iterations + budget.iterations,
         solves=stats.solves + budget.solves,
         wall_time_ms=stats.wall_time_ms + 1e3 * (time.perf_counter() - budget.began),

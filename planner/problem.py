@@ -145,8 +145,8 @@ class PlannerOptions:
     ride_limits : {"pieces", "none"}
         ``"pieces"``: where the plan's drive is one curve that touches a speed, turn-rate
         or wheel bound, it is planned again as pieces that ride the bound, and kept where
-        cheaper (:func:`planner.pieces.along_curve`; 1-3% cheaper, several times the
-        time); ``"none"``: the one curve.
+        cheaper (:func:`planner.pieces.along_curve`; about 1% cheaper at the median of the
+        benchmark's limit scenes, at several times the time); ``"none"``: the one curve.
     """
 
     degree: int = PLANNER_OPTIONS["degree"].default
