@@ -51,6 +51,28 @@ def test_a_turn_around_turns_in_place_first(service):
     assert body["cost"]["total"] < one["cost"]["total"]
 
 
+def test_a_plan_that_rides_v_max_is_six_drive_pieces_unless_asked_for_one_curve(service):
+    """Under a speed limit that binds, the plan is six drive phases joined end to end, no
+    flat outputs, and cheaper than with ``options.ride_limits`` ``none``, which keeps one
+    curve; both hold the limit by their certified margins."""
+    limited = {**SEED, "obstacles": [DISC], "limits": {"v_max": 0.8}}
+    body = service.post("/v1/plans", json=limited).json()
+    Plan.model_validate(body)
+    assert body["status"] == "optimal" and body["flat_outputs"] is None
+    drives = body["phases"]
+    assert [p["kind"] for p in drives] == ["drive"] * 6
+    for before, after in itertools.pairwise(drives):
+        assert after["start_time"] == before["end_time"]
+    assert drives[-1]["end_time"] == pytest.approx(body["final_time"], rel=1e-12)
+    one = service.post("/v1/plans", json={**limited, "options": {"ride_limits": "none"}}).json()
+    assert one["status"] == "optimal" and one["flat_outputs"] is not None
+    assert [p["kind"] for p in one["phases"]] == ["drive"]
+    assert body["cost"]["total"] < one["cost"]["total"]
+    for made in (body, one):
+        margin = made["limit_margins"]["v_max"]
+        assert margin["bound"] == 0.8 and margin["margin"] >= -0.8e-6
+
+
 def test_a_route_plan_is_its_phases(route_plan):
     Plan.model_validate(route_plan)
     assert route_plan["status"] == "feasible"
