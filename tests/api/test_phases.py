@@ -51,6 +51,7 @@ def test_a_turn_around_turns_in_place_first(service):
     assert body["cost"]["total"] < one["cost"]["total"]
 
 
+@pytest.mark.slow  # two plans of pieces' solver builds
 def test_a_plan_that_rides_v_max_is_six_drive_pieces_unless_asked_for_one_curve(service):
     """Under a speed limit that binds, the plan is six drive phases joined end to end, no
     flat outputs, and cheaper than with ``options.ride_limits`` ``none``, which keeps one

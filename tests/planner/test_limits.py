@@ -173,6 +173,7 @@ def test_a_turn_in_place_at_a_constant_rate_is_exact():
     }
 
 
+@pytest.mark.slow  # about a second: every limit, so the drive rides them in pieces
 def test_a_plan_reports_a_certified_margin_per_limit():
     limits = {
         "v_max": 0.8,

@@ -175,6 +175,7 @@ def _rates(drive) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return v, (dx * ddy - ddx * dy) / v**2, (dx * ddx + dy * ddy) / v
 
 
+@pytest.mark.slow  # 0.5-1 s each: the speed, rate and wheel rows ride their limit in pieces
 @pytest.mark.parametrize("limits", LIMITS, ids=[",".join(x) for x in LIMITS])
 def test_limits_hold_on_a_dense_grid(seed_problem_dict, limits):
     problem = Problem.from_dict({**seed_problem_dict, "obstacles": [DISC], "limits": limits})

@@ -431,6 +431,7 @@ def test_generated_scenes_are_what_their_suite_says() -> None:
                 assert 0.5 - 1e-9 <= away <= 2.1 + 1e-9
 
 
+@pytest.mark.slow  # about a second: a batch run, torn and resumed
 def test_only_a_torn_last_line_is_dropped_and_a_bad_line_elsewhere_is_refused(
     tmp_path: Path,
 ) -> None:

@@ -307,6 +307,7 @@ def disc_area(problem) -> np.ndarray:
     return np.concatenate(parts)
 
 
+@pytest.mark.slow  # about a second each: a figure drawn and its pixels searched
 @pytest.mark.parametrize("scene", ["seed + disc", "thin"])
 def test_the_summary_box_covers_neither_path_nor_discs(planned, tmp_path, scene):
     problem, result = (PROBLEM, planned) if scene == "seed + disc" else (THIN, None)
