@@ -4,8 +4,9 @@ on this tree and optionally an old one, alternating, median of ``--repeats``.
 Run: ``python benchmarks/cold_plans.py [--old ../old-checkout]`` (about a minute a tree).
 
 A cold plan is what every ``uniplan plan`` on the command line pays. The scenes: the
-planner benchmark's exam problem with and without its disc, 10 discs, the turn-around,
-and four of its long fields. The table gives each tree's median cold time and build time
+planner benchmark's exam problem with and without its disc (and with it under v_max 0.8
+m/s, whose drive rides the limit in pieces), 10 discs, the turn-around, and four of its
+long fields. The table gives each tree's median cold time and build time
 (``solver.build_time_ms``), and whether both trees made the same plan.
 """
 
@@ -23,6 +24,7 @@ HERE = Path(__file__).resolve().parents[1]
 SCENES = (
     "seed",
     "seed + 1 disc",
+    "seed + 1 disc, v_max 0.8",
     "10 discs",
     "turn-around",
     "long 30 40 1",
@@ -41,7 +43,10 @@ if name.startswith("long "):
     length, discs, seed = map(int, name.split()[1:])
     data = long_field(length, discs, seed)
 else:
-    data = named_scenes()[name]
+    scene, _, limit = name.partition(", v_max ")
+    data = named_scenes()[scene]
+    if limit:
+        data = {**data, "limits": {"v_max": float(limit)}}
 problem = Problem.from_dict(data)
 began = time.perf_counter()
 made = plan(problem)

@@ -497,7 +497,9 @@ def _solve(
 ) -> tuple[SolveResult, FloatArray]:
     params = parameters(problem, line.shape, line)
     lbx, ubx = bounds(problem, line.shape, line.route, line.guess_durations)
-    shape = replace(line.shape, warm=line.warm is not None)
+    # Only Ipopt's options tell a warm shape from a cold one: a chain without Ipopt
+    # solves on the cold shape's build, and builds no second one.
+    shape = replace(line.shape, warm=line.warm is not None and chain.ipopt)
     assert shape.pieces > 1, "one piece is the single-curve NLP, whose last row is no T_f"
     with cache.lease(shape) as compiled:
         assert compiled.derivatives is not None, "a plan of pieces is built with them"

@@ -702,7 +702,8 @@ def _follow(
     fast paths did not converge sets ``attempt.unfinished`` and ends the line)."""
     best: Plan | None = None
     while budget.allows_solve():
-        shape = replace(attempt.shape, warm=attempt.warm is not None)
+        # A warm shape differs only in Ipopt's options: without Ipopt, the cold one's build.
+        shape = replace(attempt.shape, warm=attempt.warm is not None and chain.ipopt)
         params = _parameters(
             problem, shape, attempt.windows.margins, attempt.limit_scale, attempt.windows.times
         )

@@ -490,3 +490,16 @@ def test_pieces_along_a_curve_past_the_deadline_make_the_plan_a_timeout(
     made = plan(problem, cache=SolverCache())
     assert made.status == "timeout" and made.curve is not None
     assert made.violations == ()
+
+
+def test_a_line_without_ipopt_builds_no_warm_shape() -> None:
+    """The pieces along a curve solve twice, the second time warm, on the interior point
+    alone: a warm shape differs from the cold one only in Ipopt's options, so one build
+    of the pieces serves both (the warm solve's multipliers go to the interior point)."""
+    problem = Problem.from_dict({**named_scenes()["seed + 1 disc"], "limits": {"v_max": 0.8}})
+    cache = SolverCache()
+    made = plan(problem, cache=cache)
+    assert made.status == "optimal" and made.options["pieces"] == pieces.LIMIT_PIECES
+    assert made.solver.solves >= 4  # the one curve's two, then the pieces' two
+    shapes = [shape for shape in cache.shapes() if shape.pieces > 1]
+    assert len(shapes) == 1 and not shapes[0].warm
