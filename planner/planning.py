@@ -561,7 +561,8 @@ def _riding_limits(
     if drive is None or best.solver is None or not pieces.rides_limits(problem.limits, drive[1]):
         return best
     sub, curve = drive
-    budget = Budget(problem.options.max_attempts, _wall_left(problem, best.solver), began=began)
+    wall = turns.wall_left(problem, best.solver)
+    budget = Budget(problem.options.max_attempts, wall, began=began)
     if deadline_s is not None:
         budget.ends_at = began + deadline_s
     if budget.late():  # the plan might have been cheaper: it is cut like any other search
@@ -584,13 +585,6 @@ def _riding_limits(
     if budget.cut:
         chosen.status = "timeout"
     return chosen
-
-
-def _wall_left(problem: Problem, stats: SolverStats) -> float | None:
-    """What a plan of ``stats`` left of ``options.max_wall_time``, s (builds excluded)."""
-    if problem.options.max_wall_time is None:
-        return None
-    return problem.options.max_wall_time - 1e-3 * (stats.wall_time_ms - stats.build_time_ms)
 
 
 def _plan_drives(

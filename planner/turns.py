@@ -189,7 +189,7 @@ def with_turns(
         problem,
         planner,
         time.perf_counter(),
-        _wall_left(problem, base.solver),
+        wall_left(problem, base.solver),
         deadline_s,
         base,
         _price(problem, base),
@@ -230,8 +230,9 @@ def turn_only(problem: Problem) -> Plan:
     return made
 
 
-def _wall_left(problem: Problem, base: SolverStats) -> float | None:
-    """What the plan without turns left of ``options.max_wall_time``, s (builds excluded)."""
+def wall_left(problem: Problem, base: SolverStats) -> float | None:
+    """What a plan whose stats are ``base`` left of ``options.max_wall_time``, s (builds
+    excluded)."""
     if problem.options.max_wall_time is None:
         return None
     return problem.options.max_wall_time - 1e-3 * (base.wall_time_ms - base.build_time_ms)

@@ -11,7 +11,7 @@ import pytest
 
 from benchmarks.reference import multiple_shooting
 from benchmarks.scenes import long_field, named_scenes
-from planner import Plan, Problem, bezier, guess, pieces, plan, planning
+from planner import Plan, Problem, bezier, guess, pieces, plan, turns
 from planner import optimal as pieces_optimal
 from planner.nlp import PieceLayout, piece_points
 from planner.optimal import SolverCache, build
@@ -486,7 +486,7 @@ def test_pieces_along_a_curve_past_the_deadline_make_the_plan_a_timeout(
 ) -> None:
     """Where no time is left for them, the one curve is returned as a search cut short."""
     problem = Problem.from_dict({**named_scenes()["seed + 1 disc"], "limits": {"v_max": 0.8}})
-    monkeypatch.setattr(planning, "_wall_left", lambda problem, stats: 0.0)
+    monkeypatch.setattr(turns, "wall_left", lambda problem, stats: 0.0)
     made = plan(problem, cache=SolverCache())
     assert made.status == "timeout" and made.curve is not None
     assert made.violations == ()
