@@ -2,7 +2,8 @@
 
 Run ``python benchmarks/plan_sets.py record --set turns old.jsonl`` on the old code (a
 worktree) and on the new, then ``python benchmarks/plan_sets.py compare old.jsonl
-new.jsonl``. ``--every N`` records every N-th problem.
+new.jsonl``. ``--every N`` records every N-th problem; ``--match TEXT`` only those whose
+name holds TEXT (``--match omega``: the 56 under a turn-rate limit).
 
 The sets:
 
@@ -73,11 +74,12 @@ def _long_limits() -> dict[str, dict[str, Any]]:
     return out
 
 
-def record(path: Path, which: str, every: int) -> None:
+def record(path: Path, which: str, every: int, match: str = "") -> None:
     from planner import Problem, plan
 
+    chosen = [(name, data) for name, data in problems(which).items() if match in name]
     with path.open("w") as out:
-        for name, data in list(problems(which).items())[::every]:
+        for name, data in chosen[::every]:
             problem = Problem.from_dict(data)
             began = time.perf_counter()
             made = plan(problem)
@@ -139,12 +141,13 @@ def main() -> None:
     rec.add_argument("path", type=Path)
     rec.add_argument("--set", dest="which", choices=("turns", "long-limits"), default="turns")
     rec.add_argument("--every", type=int, default=1, help="record every N-th problem")
+    rec.add_argument("--match", default="", help="only the problems whose name holds this")
     cmp = sub.add_parser("compare")
     cmp.add_argument("old", type=Path)
     cmp.add_argument("new", type=Path)
     args = parser.parse_args()
     if args.command == "record":
-        record(args.path, args.which, args.every)
+        record(args.path, args.which, args.every, args.match)
     else:
         compare(args.old, args.new)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -134,6 +135,36 @@ def test_rate_limited_turn_around_settles_on_a_stationary_angle() -> None:
         neighbour = drive.cost + (0.1 + 1.0) * abs(turned)
         assert neighbour >= made.cost * (1.0 - turns.MIN_SAVING)
     assert _without_turns(problem).cost > made.cost
+
+
+def test_a_drive_not_optimal_cold_is_planned_again_warm_and_the_better_kept() -> None:
+    """Each turned drive is planned from its own guesses first; where that plan is not
+    optimal (here made so for every drive after the first), it is planned again from the
+    nearest optimal drive, and the better of the two is the one searched on."""
+    problem = Problem.from_dict(TURN_AROUND)
+    calls: list[tuple[tuple[float, float], bool]] = []
+
+    def planner(sub: Problem, warm: Plan | None, deadline: float | None) -> Plan:
+        made = _plan_drives(sub, warm_start=warm, cache=None, fast_paths=True, deadline_s=None)
+        if calls and warm is None:  # a cold drive that came out merely feasible
+            made = copy.copy(made)
+            made.status = "feasible"
+        calls.append(((sub.start.theta, sub.goal.theta), warm is not None))
+        return made
+
+    made = turns.with_turns(problem, planner, _without_turns(problem), None)
+    drives = list(dict.fromkeys(headings for headings, _ in calls))
+    assert len(drives) >= 4
+    # The first drive once, cold; every other cold, then warm.
+    assert calls == [(drives[0], False)] + [(d, w) for d in drives[1:] for w in (False, True)]
+    # The warm plans were kept: the search settled as it does unhindered, optimal.
+    assert made.status == "optimal"
+    assert made.cost == pytest.approx(
+        turns.with_turns(
+            problem, lambda sub, warm, deadline: _without_turns(sub), _without_turns(problem), None
+        ).cost,
+        rel=1e-3,
+    )
 
 
 @pytest.mark.parametrize("final_time", [3.0, 5.0])
