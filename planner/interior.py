@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 from planner import bezier
 from planner.derivatives import PieceDerivatives
 from planner.limit_rows import LimitPoint, LimitRows, limit_rows
-from planner.newton import BoundObjective, positive_definite_shift
+from planner.newton import BoundObjective, positive_definite_shift, solve_positive_definite
 from planner.nlp import Multipliers, Nlp, SolveResult, SolverShape
 from planner.result import INTERIOR_CONVERGED
 
@@ -658,4 +658,4 @@ def _regularised_solve(
     delta = positive_definite_shift(system, first, growth, 40)
     if delta is None:
         return None, math.inf
-    return np.linalg.solve(system + delta * eye if delta else system, rhs), delta
+    return solve_positive_definite(system + delta * eye if delta else system, rhs), delta

@@ -353,7 +353,7 @@ def minimise(
         if iteration == max_iterations or shifted is None:
             break
         step = np.zeros_like(x)
-        step[index] = np.linalg.solve(shifted, -g)
+        step[index] = solve_positive_definite(shifted, -g)
         alpha = _fraction_to_boundary(x, step, lbx, ubx, bounded)
         if alpha < 1.0:
             bound_hits += 1
@@ -406,6 +406,20 @@ def _positive_definite(h: FloatArray) -> tuple[FloatArray | None, float]:
     if shift is None:
         return None, math.inf
     return (h + shift * np.eye(h.shape[0]) if shift else h), shift
+
+
+def solve_positive_definite(matrix: FloatArray, rhs: FloatArray) -> FloatArray:
+    """``matrix^-1 rhs`` for a matrix that has a Cholesky factor (shape (n, n), rhs (n,)).
+
+    LU first, as it is the faster; where its pivots call the matrix singular, which they can
+    at condition numbers near 1e17 (a barrier term of 1e13 beside entries of 1e-5) while a
+    Cholesky factor exists, through that factor: :math:`L y = b`, then :math:`L^T x = y`.
+    """
+    try:
+        return np.linalg.solve(matrix, rhs)
+    except np.linalg.LinAlgError:
+        lower = np.linalg.cholesky(matrix)
+        return np.linalg.solve(lower.T, np.linalg.solve(lower, rhs))
 
 
 def positive_definite_shift(

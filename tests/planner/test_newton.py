@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from planner import Problem, guess, newton, plan
-from planner.newton import minimise, newton_objective, positive_definite_shift
+from planner.newton import (
+    minimise,
+    newton_objective,
+    positive_definite_shift,
+    solve_positive_definite,
+)
 from planner.optimal import SolverCache, build
 from planner.planning import _bounds, _fit, _parameters, shape_of
 from planner.result import INTERIOR_CONVERGED, NEWTON_CONVERGED
@@ -176,6 +183,23 @@ def test_positive_definite_shift_is_the_first_that_factors():
     too_few = (np.eye(4) * [-1e3, 1, 1, 1], 1e-10, 4.0, 5)
     assert positive_definite_shift(*too_few) is None
     assert positive_definite_shift(np.full((3, 3), np.nan), 1e-4, 100.0, 40) is None
+
+
+def test_a_system_singular_to_lu_is_solved_through_its_cholesky_factor():
+    """A barrier system met on a long field: condition near 1e17, a Cholesky factor, and
+    an LU whose pivots call it singular. The step comes from the factor, to the accuracy
+    the condition allows (the exception was an uncaught 500 before)."""
+    data = json.loads((Path(__file__).parent / "data" / "singular_to_lu.json").read_text())
+    system, rhs = np.array(data["system"]), np.array(data["rhs"])
+    np.linalg.cholesky(system)  # the premise: a factor exists ...
+    with pytest.raises(np.linalg.LinAlgError):
+        np.linalg.solve(system, rhs)  # ... while LU fails
+    step = solve_positive_definite(system, rhs)
+    assert np.linalg.norm(system @ step - rhs) <= 1e-9 * np.linalg.norm(rhs)
+    well_posed = np.array([[4.0, 1.0], [1.0, 3.0]])
+    np.testing.assert_allclose(
+        solve_positive_definite(well_posed, np.array([1.0, 2.0])), [1 / 11, 7 / 11]
+    )
 
 
 def test_no_newton_where_the_robot_turns_at_rest(monkeypatch):
