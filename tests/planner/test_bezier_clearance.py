@@ -5,6 +5,29 @@ from planner import BezierCurve, MonomialCurve, bezier, clearance
 from tests.conftest import power_polynomials
 
 
+def _de_casteljau(points: np.ndarray, tau: float) -> np.ndarray:
+    while len(points) > 1:
+        points = (1.0 - tau) * points[:-1] + tau * points[1:]
+    return points[0]
+
+
+@pytest.mark.parametrize("degree", [0, 1, 5, 11, 17])
+@pytest.mark.parametrize("count", [1, 7, 31, 32, 2001])
+def test_basis_is_the_bernstein_polynomials_cached_or_not(degree, count):
+    """Column k is B_{k,n}, the curve of the k-th unit control point, by de Casteljau, on
+    grids computed each time (below 32 points) and cached; B = 1 at the ends."""
+    tau = np.random.default_rng(degree).uniform(0.0, 1.0, count)
+    tau[0] = 0.0
+    if count > 1:
+        tau[-1] = 1.0
+    basis = bezier.basis_matrix(degree, tau)
+    unit = np.eye(degree + 1)
+    expected = np.array([[_de_casteljau(unit[k], t) for k in range(degree + 1)] for t in tau])
+    assert basis.shape == (count, degree + 1)
+    np.testing.assert_allclose(basis, expected, rtol=0.0, atol=1e-14)
+    assert basis[0, 0] == 1.0 and (count == 1 or basis[-1, -1] == 1.0)
+
+
 def test_split_pieces_trace_the_same_curve():
     rng = np.random.default_rng(0)
     points = rng.normal(size=(8, 2))
