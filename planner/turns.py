@@ -82,6 +82,8 @@ class _Search:
     cut: bool = False
     #: The optimal drives planned, by their (start, goal) turns (rad).
     drives: dict[tuple[float, float], Plan] = field(default_factory=dict)
+    #: The turns whose drive was planned from a neighbouring drive only (:meth:`drive`).
+    warm_only: set[tuple[float, float]] = field(default_factory=set)
 
     def _left(self) -> tuple[float | None, float | None]:
         elapsed = time.perf_counter() - self.began
@@ -97,19 +99,41 @@ class _Search:
         warm starts from a neighbouring angle's drive carried its loop into plans that a
         cold start makes far cheaper. Only where that drive is not optimal is it planned
         again from the nearest optimal drive, and the better of the two kept.
+
+        Under a turn-rate limit the order is the other way round: the own guesses break the
+        rate rows, and their solves mostly fail and run to their cap, while the nearest
+        optimal drive is a start that converges. Such a drive, planned from a neighbour
+        alone, is recorded in :attr:`warm_only`; :func:`with_turns` plans the one it keeps
+        from its own guesses as well (:meth:`from_own_guesses`).
         """
+        near = min(
+            self.drives, key=lambda t: abs(t[0] - turns[0]) + abs(t[1] - turns[1]), default=None
+        )
+        starts: list[Plan | None] = [None] if near is None else [None, self.drives[near]]
+        if sub.limits.omega_max is not None:
+            starts.reverse()
+        best: Plan | None = None
+        own_guesses = False
+        for warm in starts:
+            planned = self._planned(sub, warm)
+            own_guesses = own_guesses or warm is None
+            if best is None or (planned is not None and _rank(planned) < _rank(best)):
+                best = planned
+            if planned is None or planned.status == "optimal":
+                break
+        if not own_guesses:
+            self.warm_only.add(turns)
+        self._keep(turns, best)
+        return best
+
+    def from_own_guesses(self, sub: Problem, turns: tuple[float, float]) -> Plan | None:
+        """The drive ``sub`` at ``turns`` planned from the planner's own guesses; it
+        replaces the drive kept there where it is optimal and cheaper."""
+        self.warm_only.discard(turns)
         planned = self._planned(sub, None)
-        if planned is None or planned.status == "optimal" or not self.drives:
+        kept = self.drives.get(turns)
+        if kept is None or (planned is not None and planned.cost < kept.cost):
             self._keep(turns, planned)
-            return planned
-        near = min(self.drives, key=lambda t: abs(t[0] - turns[0]) + abs(t[1] - turns[1]))
-        again = self._planned(sub, self.drives[near])
-        if again is not None and (STATUS_RANK[again.status], again.cost) < (
-            STATUS_RANK[planned.status],
-            planned.cost,
-        ):
-            planned = again
-        self._keep(turns, planned)
         return planned
 
     def _keep(self, turns: tuple[float, float], planned: Plan | None) -> None:
@@ -200,6 +224,10 @@ def with_turns(
         if limit != 0.0:
             turns[end], stationary = _search_angle(search, turns, end, limit)
             settled = settled and (stationary or turns[end] == 0.0)
+    kept = search.best.options.get("turns_in_place")
+    if kept is not None and (kept[0], kept[1]) in search.warm_only:
+        # A neighbour's loop can carry over into a warm drive: try the own guesses there.
+        _turned_plan(search, kept[0], kept[1], search.from_own_guesses)
     # Each end's angle is searched once, the other's held: both together are not proven.
     return _with_work(search, base.solver, settled and 0.0 in turns)
 
@@ -314,6 +342,11 @@ def _search_angle(
     return angle, settled and inside
 
 
+def _rank(made: Plan) -> tuple[int, float]:
+    """Safer first, then cheaper."""
+    return STATUS_RANK[made.status], made.cost
+
+
 def _vertex(angles: tuple[float, float, float], costs: tuple[float, float, float]) -> float | None:
     """The vertex of the parabola through three (angle, cost) points, b the middle one;
     None where they are collinear."""
@@ -324,16 +357,22 @@ def _vertex(angles: tuple[float, float, float], costs: tuple[float, float, float
     return b - 0.5 * ((b - a) ** 2 * (fb - fc) - (b - c) ** 2 * (fb - fa)) / denominator
 
 
-def _turned_plan(search: _Search, start_turn: float, goal_turn: float) -> Plan | None:
+def _turned_plan(
+    search: _Search,
+    start_turn: float,
+    goal_turn: float,
+    plan_drive: Callable[[Problem, tuple[float, float]], Plan | None] | None = None,
+) -> Plan | None:
     """The plan that turns by ``start_turn`` at the start and ``goal_turn`` at the goal (rad)
-    around the drive planned between the turned headings; it replaces ``search.best`` if it
-    is safe and cheaper. None where the turns leave the drive no time."""
+    around the drive planned between the turned headings (by ``plan_drive``,
+    ``search.drive`` by default); it replaces ``search.best`` if it is safe and cheaper.
+    None where the turns leave the drive no time."""
     problem = search.problem
     durations = [_duration(search, start_turn), _duration(search, goal_turn)]
     sub = _drive_problem(problem, start_turn, goal_turn, sum(durations))
     if sub is None:
         return None
-    drive = search.drive(sub, (start_turn, goal_turn))
+    drive = (search.drive if plan_drive is None else plan_drive)(sub, (start_turn, goal_turn))
     if drive is None:
         return None
     made = _composed(problem, (start_turn, goal_turn), durations, drive)

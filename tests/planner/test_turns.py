@@ -167,6 +167,39 @@ def test_a_drive_not_optimal_cold_is_planned_again_warm_and_the_better_kept() ->
     )
 
 
+@pytest.mark.slow
+def test_under_a_turn_rate_limit_drives_start_from_their_neighbour() -> None:
+    """Under omega_max each drive after the first optimal one is planned first from the
+    nearest optimal drive, from its own guesses only where that is not optimal; the drive
+    kept, where it came from a neighbour alone, is planned from its own guesses last."""
+    problem = Problem.from_dict({**TURN_AROUND, "limits": {"omega_max": 1.0}})
+    calls: list[tuple[tuple[float, float], bool, str]] = []
+
+    def planner(sub: Problem, warm: Plan | None, deadline: float | None) -> Plan:
+        made = _plan_drives(sub, warm_start=warm, cache=None, fast_paths=True, deadline_s=None)
+        calls.append(((sub.start.theta, sub.goal.theta), warm is not None, made.status))
+        return made
+
+    made = turns.with_turns(problem, planner, _without_turns(problem), None)
+    assert made.status == "optimal" and isinstance(made.phases.items[0], Turn)
+    kept = made.options["turns_in_place"]
+    headings = (problem.start.theta + kept[0], problem.goal.theta - kept[1])
+    *search, last = calls
+    optimal_before = False
+    for index, (at, warm, status) in enumerate(search):
+        earlier = [c for c in search[:index] if c[0] == at]
+        if not earlier:  # a drive's first plan: from a neighbour once one is optimal
+            assert warm == optimal_before
+        else:  # its second, from the other start, only where the first was not optimal
+            assert len(earlier) == 1 and earlier[0][2] != "optimal" and warm != earlier[0][1]
+        optimal_before = optimal_before or status == "optimal"
+    assert sum(warm for _, warm, _ in search) >= 3
+    # The plan kept came from a neighbour alone: its own guesses were tried last.
+    assert last[0] == pytest.approx(headings) and not last[1]
+    assert [c for c in search if c[0] == last[0]] == [(last[0], True, "optimal")]
+    assert made.cost < _without_turns(problem).cost
+
+
 @pytest.mark.parametrize("final_time", [3.0, 5.0])
 def test_fixed_final_time_is_kept(final_time: float) -> None:
     problem = Problem.from_dict({**TURN_AROUND, "final_time": final_time})
