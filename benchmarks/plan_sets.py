@@ -3,7 +3,7 @@
 Run ``python benchmarks/plan_sets.py record --set turns old.jsonl`` on the old code (a
 worktree) and on the new, then ``python benchmarks/plan_sets.py compare old.jsonl
 new.jsonl``. ``--every N`` records every N-th problem; ``--match TEXT`` only those whose
-name holds TEXT (``--match omega``: the 56 under a turn-rate limit).
+name holds TEXT (``--match omega`` with ``--set turns``: the 56 under a turn-rate limit).
 
 The sets:
 
@@ -78,6 +78,8 @@ def record(path: Path, which: str, every: int, match: str = "") -> None:
     from planner import Problem, plan
 
     chosen = [(name, data) for name, data in problems(which).items() if match in name]
+    if not chosen:
+        raise SystemExit(f"no problem of set {which!r} has {match!r} in its name")
     with path.open("w") as out:
         for name, data in chosen[::every]:
             problem = Problem.from_dict(data)

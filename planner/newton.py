@@ -412,13 +412,15 @@ def solve_positive_definite(matrix: FloatArray, rhs: FloatArray) -> FloatArray:
     """``matrix^-1 rhs`` for a matrix that has a Cholesky factor (shape (n, n), rhs (n,)).
 
     LU first, as it is the faster; where its pivots call the matrix singular, which they can
-    at condition numbers near 1e17 (a barrier term of 1e13 beside entries of 1e-5) while a
-    Cholesky factor exists, through that factor: :math:`L y = b`, then :math:`L^T x = y`.
+    at condition numbers near 1e17 (eigenvalues from 1e-5 to 1e13, a barrier term's) while
+    a Cholesky factor exists, through that factor: :math:`L y = b`, then :math:`L^T x = y`,
+    whose condition is the square root of the matrix's.
     """
     try:
         return np.linalg.solve(matrix, rhs)
     except np.linalg.LinAlgError:
         lower = np.linalg.cholesky(matrix)
+        # numpy has no triangular solve (scipy's is not a dependency): LU of each triangle.
         return np.linalg.solve(lower.T, np.linalg.solve(lower, rhs))
 
 

@@ -121,14 +121,16 @@ class _Search:
                 best = planned
             if planned is None or planned.status == "optimal":
                 break
-        if not own_guesses:
+        if best is not None and not own_guesses:
             self.warm_only.add(turns)
         self._keep(turns, best)
         return best
 
     def from_own_guesses(self, sub: Problem, turns: tuple[float, float]) -> Plan | None:
         """The drive ``sub`` at ``turns`` planned from the planner's own guesses; it
-        replaces the drive kept there where it is optimal and cheaper."""
+        replaces the drive kept there where it is optimal and cheaper. It is returned
+        either way: the plan around it replaces the best where it is safe and cheaper, as
+        every trial's does."""
         self.warm_only.discard(turns)
         planned = self._planned(sub, None)
         kept = self.drives.get(turns)
@@ -191,6 +193,8 @@ def with_turns(
 ) -> Plan:
     """``base`` (the plan without turns), or a cheaper plan that turns in place at a rest
     end (module docstring); the work of every drive planned is added to its solver stats.
+    Where the drive of the plan kept came from a neighbouring drive alone (under a
+    turn-rate limit, :meth:`_Search.drive`), it is planned from its own guesses as well.
 
     Parameters
     ----------
@@ -225,9 +229,11 @@ def with_turns(
             turns[end], stationary = _search_angle(search, turns, end, limit)
             settled = settled and (stationary or turns[end] == 0.0)
     kept = search.best.options.get("turns_in_place")
-    if kept is not None and (kept[0], kept[1]) in search.warm_only:
+    if kept is not None and (kept[0], kept[1]) in search.warm_only and not search.cut:
         # A neighbour's loop can carry over into a warm drive: try the own guesses there.
+        # The search is done, so running out of time here only ends this one try.
         _turned_plan(search, kept[0], kept[1], search.from_own_guesses)
+        search.cut = False
     # Each end's angle is searched once, the other's held: both together are not proven.
     return _with_work(search, base.solver, settled and 0.0 in turns)
 

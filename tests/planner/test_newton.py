@@ -185,21 +185,30 @@ def test_positive_definite_shift_is_the_first_that_factors():
     assert positive_definite_shift(np.full((3, 3), np.nan), 1e-4, 100.0, 40) is None
 
 
-def test_a_system_singular_to_lu_is_solved_through_its_cholesky_factor():
+def test_a_system_singular_to_lu_is_solved_through_its_cholesky_factor(monkeypatch):
     """A barrier system met on a long field: condition near 1e17, a Cholesky factor, and
-    an LU whose pivots call it singular. The step comes from the factor, to the accuracy
-    the condition allows (the exception was an uncaught 500 before)."""
+    an LU whose pivots call it singular (with this machine's LAPACK). The step comes from
+    the factor, to the accuracy the condition allows (the exception was a 500 before)."""
     data = json.loads((Path(__file__).parent / "data" / "singular_to_lu.json").read_text())
     system, rhs = np.array(data["system"]), np.array(data["rhs"])
-    np.linalg.cholesky(system)  # the premise: a factor exists ...
-    with pytest.raises(np.linalg.LinAlgError):
-        np.linalg.solve(system, rhs)  # ... while LU fails
+    np.linalg.cholesky(system)  # a factor exists
     step = solve_positive_definite(system, rhs)
     assert np.linalg.norm(system @ step - rhs) <= 1e-9 * np.linalg.norm(rhs)
+    # The factor's path, whichever LAPACK: LU made to fail once on a well-posed system.
+    lu = np.linalg.solve
+    failed: list[bool] = []
+
+    def fails_first(matrix: np.ndarray, b: np.ndarray) -> np.ndarray:
+        if not failed:
+            failed.append(True)
+            raise np.linalg.LinAlgError("Singular matrix")
+        return lu(matrix, b)
+
+    monkeypatch.setattr(np.linalg, "solve", fails_first)
     well_posed = np.array([[4.0, 1.0], [1.0, 3.0]])
-    np.testing.assert_allclose(
-        solve_positive_definite(well_posed, np.array([1.0, 2.0])), [1 / 11, 7 / 11]
-    )
+    solved = solve_positive_definite(well_posed, np.array([1.0, 2.0]))
+    np.testing.assert_allclose(solved, [1 / 11, 7 / 11], rtol=1e-14)
+    assert failed == [True]
 
 
 def test_no_newton_where_the_robot_turns_at_rest(monkeypatch):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -138,9 +139,10 @@ def test_rate_limited_turn_around_settles_on_a_stationary_angle() -> None:
 
 
 def test_a_drive_not_optimal_cold_is_planned_again_warm_and_the_better_kept() -> None:
-    """Each turned drive is planned from its own guesses first; where that plan is not
-    optimal (here made so for every drive after the first), it is planned again from the
-    nearest optimal drive, and the better of the two is the one searched on."""
+    """Without a turn-rate limit each turned drive is planned from its own guesses first;
+    where that plan is not optimal (here made so for every drive after the first), it is
+    planned again from the nearest optimal drive, and the better of the two is the one
+    searched on."""
     problem = Problem.from_dict(TURN_AROUND)
     calls: list[tuple[tuple[float, float], bool]] = []
 
@@ -165,6 +167,48 @@ def test_a_drive_not_optimal_cold_is_planned_again_warm_and_the_better_kept() ->
         ).cost,
         rel=1e-3,
     )
+
+
+@pytest.mark.slow
+def test_under_a_turn_rate_limit_a_drive_whose_warm_plan_fails_is_planned_cold() -> None:
+    """Under omega_max, with every warm plan made merely feasible: each is followed by the
+    drive from its own guesses, and no drive is left from a neighbour alone."""
+    problem = Problem.from_dict({**TURN_AROUND, "limits": {"omega_max": 1.0}})
+    calls: list[tuple[tuple[float, float], bool]] = []
+
+    def planner(sub: Problem, warm: Plan | None, deadline: float | None) -> Plan:
+        made = _plan_drives(sub, warm_start=warm, cache=None, fast_paths=True, deadline_s=None)
+        calls.append(((sub.start.theta, sub.goal.theta), warm is not None))
+        if warm is not None:
+            made = copy.copy(made)
+            made.status = "feasible"
+        return made
+
+    base = _without_turns(problem)
+    made = turns.with_turns(problem, planner, base, None)
+    warm = [i for i, (_, from_neighbour) in enumerate(calls) if from_neighbour]
+    assert len(warm) >= 3
+    for i in warm:  # first for its headings, then from its own guesses
+        assert calls[i][0] not in [c[0] for c in calls[:i]]
+        assert calls[i + 1] == (calls[i][0], False)
+    assert made.status == "optimal" and made.cost < base.cost
+
+
+def test_the_drive_from_its_own_guesses_replaces_a_dearer_one_only() -> None:
+    """:meth:`_Search.from_own_guesses` keeps the cheaper of the drive it plans and the
+    one kept at those turns, and clears the turns from ``warm_only`` either way."""
+    problem = Problem.from_dict(TURN_AROUND)
+    sub = turns._drive_problem(problem, 1.0, 0.0, 1.0)
+    assert sub is not None
+    cheap = _without_turns(sub)
+    dear = _without_turns(replace(sub, final_time=1.5 * cheap.final_time))
+    assert cheap.status == dear.status == "optimal" and cheap.cost < dear.cost
+    for kept, planned, expected in ((dear, cheap, cheap), (cheap, dear, cheap)):
+        search = turns._Search(problem, lambda s, w, d, p=planned: p, 0.0, None, None, cheap, 1.0)
+        search.drives[(1.0, 0.0)] = kept
+        search.warm_only.add((1.0, 0.0))
+        assert search.from_own_guesses(sub, (1.0, 0.0)) is planned
+        assert search.drives[(1.0, 0.0)] is expected and not search.warm_only
 
 
 @pytest.mark.slow
