@@ -50,6 +50,9 @@ TURN_FROM = math.radians(90.0)
 ANGLE_TOLERANCE = math.radians(2.0)
 #: Parabolic steps of the turn angle's search after its first three angles.
 PARABOLIC_STEPS = 4
+#: Under a turn-rate limit a drive is planned first from an optimal drive at most this far
+#: (rad, the two ends' turns summed) from its own (docs/tuning.md).
+WARM_REACH = math.radians(45.0)
 #: A plan of turns must cost this fraction less than the plan without, or it is not worth the
 #: stop it makes.
 MIN_SAVING = 1e-4
@@ -100,17 +103,23 @@ class _Search:
         cold start makes far cheaper. Only where that drive is not optimal is it planned
         again from the nearest optimal drive, and the better of the two kept.
 
-        Under a turn-rate limit the order is the other way round: the own guesses break the
-        rate rows, and their solves mostly fail and run to their cap, while the nearest
-        optimal drive is a start that converges. Such a drive, planned from a neighbour
-        alone, is recorded in :attr:`warm_only`; :func:`with_turns` plans the one it keeps
-        from its own guesses as well (:meth:`from_own_guesses`).
+        Under a turn-rate limit the order is the other way round where the nearest optimal
+        drive is within :data:`WARM_REACH`: the own guesses break the rate rows, and their
+        solves mostly fail and run to their cap, while a near optimal drive is a start that
+        converges (a far one's optimum can keep a loop the own guesses do not have). Such a
+        drive, planned from a neighbour alone, is recorded in :attr:`warm_only`;
+        :func:`with_turns` plans the one it keeps from its own guesses as well
+        (:meth:`from_own_guesses`).
         """
         near = min(
             self.drives, key=lambda t: abs(t[0] - turns[0]) + abs(t[1] - turns[1]), default=None
         )
         starts: list[Plan | None] = [None] if near is None else [None, self.drives[near]]
-        if sub.limits.omega_max is not None:
+        if (
+            sub.limits.omega_max is not None
+            and near is not None
+            and abs(near[0] - turns[0]) + abs(near[1] - turns[1]) <= WARM_REACH
+        ):
             starts.reverse()
         best: Plan | None = None
         own_guesses = False

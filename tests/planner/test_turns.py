@@ -213,9 +213,9 @@ def test_the_drive_from_its_own_guesses_replaces_a_dearer_one_only() -> None:
 
 @pytest.mark.slow
 def test_under_a_turn_rate_limit_drives_start_from_their_neighbour() -> None:
-    """Under omega_max each drive after the first optimal one is planned first from the
-    nearest optimal drive, from its own guesses only where that is not optimal; the drive
-    kept, where it came from a neighbour alone, is planned from its own guesses last."""
+    """Under omega_max a drive within WARM_REACH of an optimal one is planned first from
+    the nearest, from its own guesses only where that is not optimal; the drive kept, where
+    it came from a neighbour alone, is planned from its own guesses last."""
     problem = Problem.from_dict({**TURN_AROUND, "limits": {"omega_max": 1.0}})
     calls: list[tuple[tuple[float, float], bool, str]] = []
 
@@ -229,15 +229,19 @@ def test_under_a_turn_rate_limit_drives_start_from_their_neighbour() -> None:
     kept = made.options["turns_in_place"]
     headings = (problem.start.theta + kept[0], problem.goal.theta - kept[1])
     *search, last = calls
-    optimal_before = False
+    optimal: list[tuple[float, float]] = []  # headings, whose steps are the turns' steps
+    far = 0  # first plans cold although an optimal drive was known, out of reach
     for index, (at, warm, status) in enumerate(search):
         earlier = [c for c in search[:index] if c[0] == at]
-        if not earlier:  # a drive's first plan: from a neighbour once one is optimal
-            assert warm == optimal_before
+        reach = min((abs(at[0] - o[0]) + abs(at[1] - o[1]) for o in optimal), default=math.inf)
+        if not earlier:  # a drive's first plan: from a neighbour where one is near enough
+            assert warm == (reach <= turns.WARM_REACH)
         else:  # its second, from the other start, only where the first was not optimal
             assert len(earlier) == 1 and earlier[0][2] != "optimal" and warm != earlier[0][1]
-        optimal_before = optimal_before or status == "optimal"
-    assert sum(warm for _, warm, _ in search) >= 3
+        far += not earlier and math.isfinite(reach) and reach > turns.WARM_REACH
+        if status == "optimal":
+            optimal.append(at)
+    assert sum(warm for _, warm, _ in search) >= 3 and far >= 1
     # The plan kept came from a neighbour alone: its own guesses were tried last.
     assert last[0] == pytest.approx(headings) and not last[1]
     assert [c for c in search if c[0] == last[0]] == [(last[0], True, "optimal")]
