@@ -51,7 +51,8 @@ ANGLE_TOLERANCE = math.radians(2.0)
 #: Parabolic steps of the turn angle's search after its first three angles.
 PARABOLIC_STEPS = 4
 #: Under a turn-rate limit a drive is planned first from an optimal drive at most this far
-#: (rad, the two ends' turns summed) from its own (docs/tuning.md).
+#: from its own turns (rad, |start turn step| + |goal turn step|): a farther neighbour's
+#: optimum can keep a loop that the drive's own guesses do not have (docs/tuning.md).
 WARM_REACH = math.radians(45.0)
 #: A plan of turns must cost this fraction less than the plan without, or it is not worth the
 #: stop it makes.
@@ -105,21 +106,19 @@ class _Search:
 
         Under a turn-rate limit the order is the other way round where the nearest optimal
         drive is within :data:`WARM_REACH`: the own guesses break the rate rows, and their
-        solves mostly fail and run to their cap, while a near optimal drive is a start that
+        solves mostly fail and run to their cap, while a nearby optimal drive is a start that
         converges (a far one's optimum can keep a loop the own guesses do not have). Such a
         drive, planned from a neighbour alone, is recorded in :attr:`warm_only`;
         :func:`with_turns` plans the one it keeps from its own guesses as well
         (:meth:`from_own_guesses`).
         """
-        near = min(
-            self.drives, key=lambda t: abs(t[0] - turns[0]) + abs(t[1] - turns[1]), default=None
-        )
+
+        def step(other: tuple[float, float]) -> float:
+            return abs(other[0] - turns[0]) + abs(other[1] - turns[1])
+
+        near = min(self.drives, key=step, default=None)
         starts: list[Plan | None] = [None] if near is None else [None, self.drives[near]]
-        if (
-            sub.limits.omega_max is not None
-            and near is not None
-            and abs(near[0] - turns[0]) + abs(near[1] - turns[1]) <= WARM_REACH
-        ):
+        if sub.limits.omega_max is not None and near is not None and step(near) <= WARM_REACH:
             starts.reverse()
         best: Plan | None = None
         own_guesses = False
