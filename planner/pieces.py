@@ -46,11 +46,11 @@ from planner.phases import Drive, Phases
 from planner.problem import Limits, Problem
 from planner.result import (
     CONVERGED,
-    STATUS_RANK,
     Plan,
     SolverStats,
     objective_fooled,
     plan_of_phases,
+    plan_rank,
     solver_status,
 )
 from planner.windows import DiscWindows, disc_windows
@@ -417,7 +417,7 @@ def more_pieces(count: int) -> tuple[int, ...]:
 
 
 def _better(best: Plan | None, made: Plan | None) -> Plan | None:
-    if made is None or (best is not None and _rank(best) <= _rank(made)):
+    if made is None or (best is not None and plan_rank(best) <= plan_rank(made)):
         return best
     return made
 
@@ -528,10 +528,6 @@ def _row_bounds(
         lbg[slot_rows[k * per_piece + len(given) : (k + 1) * per_piece]] = -np.inf
     lbg[-1], ubg[-1] = problem.time_window
     return lbg, ubg
-
-
-def _rank(plan: Plan) -> tuple[int, float]:
-    return STATUS_RANK[plan.status], plan.cost
 
 
 def judge(

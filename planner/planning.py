@@ -63,6 +63,7 @@ from planner.result import (
     assess,
     make_plan,
     objective_fooled,
+    plan_rank,
     solver_status,
 )
 from planner.seed import plan_seed
@@ -724,8 +725,7 @@ def _better(first: Plan | None, second: Plan | None) -> Plan | None:
     """The better of two plans by status, then cost; the first where they tie."""
     if first is None or second is None:
         return second if first is None else first
-    ahead = (_RANK[second.status], second.cost) < (_RANK[first.status], first.cost)
-    return second if ahead else first
+    return second if plan_rank(second) < plan_rank(first) else first
 
 
 def _safe(made: Plan | None) -> bool:

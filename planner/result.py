@@ -680,6 +680,13 @@ STATUS_RANK: dict[str, int] = {
     "infeasible": 3,
     "failed": 4,
 }
+
+
+def plan_rank(plan: Plan) -> tuple[int, float]:
+    """A plan's place among others: safer first (:data:`STATUS_RANK`), then cheaper."""
+    return STATUS_RANK[plan.status], plan.cost
+
+
 #: The solver's objective must match the accurate cost of its curve to this relative gap;
 #: beyond it the quadrature was fooled (a near-stop), and the plan is not ``optimal``.
 OBJECTIVE_GAP = 1e-4

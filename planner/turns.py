@@ -37,7 +37,7 @@ from planner.errors import InvalidProblem
 from planner.phases import Drive, Phase, Phases, Turn
 from planner.polyline import turn_times
 from planner.problem import Pose, Problem
-from planner.result import STATUS_RANK, Plan, SolverStats, plan_of_phases
+from planner.result import Plan, SolverStats, plan_of_phases, plan_rank
 from planner.schema import MIN_TIME
 
 FloatArray = NDArray[np.float64]
@@ -125,7 +125,7 @@ class _Search:
         for warm in starts:
             planned = self._planned(sub, warm)
             own_guesses = own_guesses or warm is None
-            if best is None or (planned is not None and _rank(planned) < _rank(best)):
+            if best is None or (planned is not None and plan_rank(planned) < plan_rank(best)):
                 best = planned
             if planned is None or planned.status == "optimal":
                 break
@@ -354,11 +354,6 @@ def _search_angle(
     angle = kept[end] if kept is not None else 0.0
     inside = ANGLE_TOLERANCE < abs(angle) < abs(limit) - ANGLE_TOLERANCE
     return angle, settled and inside
-
-
-def _rank(made: Plan) -> tuple[int, float]:
-    """Safer first, then cheaper."""
-    return STATUS_RANK[made.status], made.cost
 
 
 def _vertex(angles: tuple[float, float, float], costs: tuple[float, float, float]) -> float | None:

@@ -191,6 +191,10 @@ def test_under_a_turn_rate_limit_a_drive_whose_warm_plan_fails_is_planned_cold()
     for i in warm:  # first for its headings, then from its own guesses
         assert calls[i][0] not in [c[0] for c in calls[:i]]
         assert calls[i + 1] == (calls[i][0], False)
+    # No last plan from the own guesses: each cold plan is a drive's first or follows its warm.
+    for i, (headings, from_neighbour) in enumerate(calls):
+        if not from_neighbour and headings in [c[0] for c in calls[:i]]:
+            assert calls[i - 1] == (headings, True)
     assert made.status == "optimal" and made.cost < base.cost
 
 
