@@ -130,6 +130,45 @@ def split_matrices(degree: int, at: float) -> tuple[FloatArray, FloatArray]:
     return left, right
 
 
+def restricted_points(points: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> FloatArray:
+    """Control points of a curve restricted to intervals [lo_k, hi_k] of [0, 1], each
+    re-parametrised to [0, 1].
+
+    The curve :math:`Z(\\tau)` on :math:`[lo, hi]` is the Bezier curve
+    :math:`S(u) = Z(lo + (hi - lo) u)` of the same degree; de Casteljau's algorithm gives
+    its points: the left part of a split at ``hi``, then the right part of that at
+    ``lo / hi`` (convex combinations only, so it is as well conditioned as evaluation).
+    All intervals are split at once, level by level.
+
+    Parameters
+    ----------
+    points : array_like, shape (n + 1, d)
+    lo, hi : array_like, shape (K,)
+        0 <= lo < hi <= 1.
+
+    Returns
+    -------
+    ndarray, shape (K, n + 1, d)
+    """
+    p = np.asarray(points, dtype=float)
+    hi = np.asarray(hi, dtype=float)[:, None, None]
+    at = np.asarray(lo, dtype=float)[:, None, None] / hi
+    n = p.shape[0] - 1
+    q = np.broadcast_to(p, (hi.shape[0], *p.shape))
+    left = np.empty(q.shape)
+    left[:, 0] = q[:, 0]
+    for r in range(1, n + 1):  # the left part at hi: each level's first point
+        q = (1.0 - hi) * q[:, :-1] + hi * q[:, 1:]
+        left[:, r] = q[:, 0]
+    q = left
+    right = np.empty(q.shape)
+    right[:, n] = q[:, n]
+    for r in range(1, n + 1):  # the right part of that at lo / hi: each level's last point
+        q = (1.0 - at) * q[:, :-1] + at * q[:, 1:]
+        right[:, n - r] = q[:, -1]
+    return right
+
+
 @lru_cache(maxsize=64)
 def product_weights(degree: int) -> FloatArray:
     """Weights of the Bernstein product rule.

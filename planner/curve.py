@@ -178,20 +178,68 @@ def curve_from_dict(data: dict[str, Any]) -> BezierCurve | MonomialCurve:
     return curve
 
 
-def speed_and_turn_rate(curve: FlatCurve, tau: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """v (m/s) and omega (rad/s) at t = tau T, as :func:`sample_normalised` gives them, without
-    the position, heading and acceleration (for the cost integral's many nodes)."""
-    tau = np.atleast_1d(np.asarray(tau, dtype=float))
-    points = curve.bezier_points()
-    if points.shape[0] == 1:
-        return np.zeros(tau.size), np.zeros(tau.size)
-    w, dw, s, _ = _factored_hodograph(points, tau)
-    wx, wy, dwx, dwy = w[:, 0], w[:, 1], dw[:, 0], dw[:, 1]
-    norm2 = wx * wx + wy * wy
-    with np.errstate(divide="ignore", invalid="ignore"):
-        omega = (wx * dwy - wy * dwx) / norm2
-    omega[norm2 == 0.0] = 0.0
-    return s * np.sqrt(norm2) / curve.final_time, omega / curve.final_time
+@dataclass(frozen=True)
+class PiecewiseHodograph:
+    """A curve's reduced hodograph W (:func:`reduced_hodograph`) restricted to each interval
+    between ``breaks`` (:func:`planner.bezier.restricted_points`), for rules that repeat
+    one unit rule on every interval (:func:`planner.quadrature.piecewise_rule`): each
+    interval is evaluated on the one unit grid, whose basis is cached, where the nodes
+    between a curve's own breaks would be new to every curve.
+
+    With :math:`S_k(u) = W(lo_k + h_k u)` (:math:`h_k = hi_k - lo_k`),
+    :math:`W' = S_k' / h_k`.
+
+    Attributes
+    ----------
+    breaks : ndarray, shape (K + 1,)
+        Ascending, from 0 to 1.
+    local : ndarray, shape (K, k + 1, 2)
+        :math:`S_k`'s control points (none for a curve that is a point).
+    rest_orders : tuple of int
+        r0 and r1 of :math:`Z' = \\tau^{r_0} (1 - \\tau)^{r_1} W`.
+    final_time : float
+        s.
+    """
+
+    breaks: FloatArray
+    local: FloatArray
+    rest_orders: tuple[int, int]
+    final_time: float
+
+    @classmethod
+    def of(cls, curve: FlatCurve, breaks: FloatArray) -> PiecewiseHodograph:
+        breaks = np.asarray(breaks, dtype=float)
+        points = curve.bezier_points()
+        if points.shape[0] == 1:
+            return cls(breaks, np.zeros((breaks.size - 1, 0, 2)), (0, 0), curve.final_time)
+        w_points, r0, r1 = reduced_hodograph(points)
+        local = bezier.restricted_points(w_points, breaks[:-1], breaks[1:])
+        return cls(breaks, local, (r0, r1), curve.final_time)
+
+    def speed_and_turn_rate(self, unit_tau: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """v (m/s) and omega (rad/s) at :math:`\\tau = lo_k + h_k u` for each interval
+        and each u of ``unit_tau``, interval by interval: shape (K N,), as
+        :func:`sample_normalised` gives them."""
+        lo, hi = self.breaks[:-1], self.breaks[1:]
+        count = lo.size * unit_tau.size
+        if self.local.shape[1] == 0:
+            return np.zeros(count), np.zeros(count)
+        degree = self.local.shape[1] - 1
+        w = np.matmul(bezier.basis_matrix(degree, unit_tau), self.local).reshape(count, 2)
+        if degree > 0:
+            slope = degree * np.diff(self.local, axis=1) / (hi - lo)[:, None, None]
+            dw = np.matmul(bezier.basis_matrix(degree - 1, unit_tau), slope).reshape(count, 2)
+        else:
+            dw = np.zeros((count, 2))
+        r0, r1 = self.rest_orders
+        tau = (lo[:, None] + (hi - lo)[:, None] * unit_tau).ravel()
+        s = tau**r0 * (1 - tau) ** r1
+        wx, wy, dwx, dwy = w[:, 0], w[:, 1], dw[:, 0], dw[:, 1]
+        norm2 = wx * wx + wy * wy
+        with np.errstate(divide="ignore", invalid="ignore"):
+            omega = (wx * dwy - wy * dwx) / norm2
+        omega[norm2 == 0.0] = 0.0
+        return s * np.sqrt(norm2) / self.final_time, omega / self.final_time
 
 
 def reduced_hodograph(points: FloatArray) -> tuple[FloatArray, int, int]:

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from planner import bezier, flat
-from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample
+from planner.curve import BezierCurve, MonomialCurve, curve_from_dict, sample, sample_normalised
 from planner.errors import FieldError, InvalidProblem
 from planner.schema import MAX_COEFFICIENTS, MAX_PHASES, Number, number_error
 
@@ -65,6 +65,11 @@ class Drive:
     def sample(self, t: FloatArray) -> flat.UnicycleTrajectory:
         """State and input at plan times t (s) within the piece."""
         return sample(self.curve, t - self.start_time)
+
+    def sample_normalised(self, tau: FloatArray) -> flat.UnicycleTrajectory:
+        """State and input at t = start_time + tau duration (tau in [0, 1]): the same
+        tau grid for every phase, whose Bernstein bases are cached."""
+        return sample_normalised(self.curve, tau)
 
     def to_dict(self) -> dict[str, Any]:
         flat_outputs = self.curve.to_dict()
@@ -110,7 +115,11 @@ class Turn:
         return bezier.evaluate(points, np.atleast_1d(tau), derivatives)[:, :, 0]
 
     def sample(self, t: FloatArray) -> flat.UnicycleTrajectory:
-        tau = np.clip((t - self.start_time) / self.duration, 0.0, 1.0)
+        """State and input at plan times t (s) within the turn."""
+        return self.sample_normalised(np.clip((t - self.start_time) / self.duration, 0.0, 1.0))
+
+    def sample_normalised(self, tau: FloatArray) -> flat.UnicycleTrajectory:
+        """State and input at t = start_time + tau duration (tau in [0, 1])."""
         theta, rate = self.heading(tau)
         zero = np.zeros(tau.size)
         return flat.UnicycleTrajectory(

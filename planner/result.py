@@ -22,8 +22,8 @@ from planner.curve import (
     BezierCurve,
     FlatCurve,
     MonomialCurve,
+    PiecewiseHodograph,
     sample_normalised,
-    speed_and_turn_rate,
 )
 from planner.flat import UnicycleTrajectory, wrap_angle
 from planner.limits import certified_peaks
@@ -224,16 +224,16 @@ def _bracketed_roots(
     return out
 
 
-def _effort_on(curve: FlatCurve, omega_weight: float, breaks: FloatArray, halves: int) -> float:
+def _effort_on(hodograph: PiecewiseHodograph, omega_weight: float, halves: int) -> float:
     """The effort on ``halves`` / 2 of the accurate rule's intervals (1: the base, 2: the
     rule reported)."""
+    breaks = hodograph.breaks
     pieces = breaks.size - 1
     intervals = halves * max(ACCURATE_MIN_INTERVALS // 2, -(-ACCURATE_INTERVALS // (2 * pieces)))
-    nodes, weights = quadrature.piecewise_rule(
-        breaks, intervals, ACCURATE_ORDER, ACCURATE_GRADING, ACCURATE_END_DECADES
-    )
-    v, omega = speed_and_turn_rate(curve, nodes)
-    return float(curve.final_time * np.dot(weights, v * v + omega_weight * omega * omega))
+    rule = (intervals, ACCURATE_ORDER, ACCURATE_GRADING, ACCURATE_END_DECADES)
+    _, weights = quadrature.piecewise_rule(breaks, *rule)
+    v, omega = hodograph.speed_and_turn_rate(quadrature.gauss_rule(*rule)[0])
+    return float(hodograph.final_time * np.dot(weights, v * v + omega_weight * omega * omega))
 
 
 def effort_and_gap(
@@ -250,9 +250,9 @@ def effort_and_gap(
     difference from the base rule.
     """
     minima = speed_minima(curve) if minima is None else minima
-    breaks = np.concatenate([[0.0], minima, [1.0]])
-    base = _effort_on(curve, omega_weight, breaks, 1)
-    refined = _effort_on(curve, omega_weight, breaks, 2)
+    hodograph = PiecewiseHodograph.of(curve, np.concatenate([[0.0], minima, [1.0]]))
+    base = _effort_on(hodograph, omega_weight, 1)
+    refined = _effort_on(hodograph, omega_weight, 2)
     scale = max(abs(refined), abs(base))
     gap = abs(refined - base) / scale if scale > 0.0 else 0.0
     return refined, float(gap) if math.isfinite(gap) else math.inf
@@ -781,7 +781,8 @@ def assess_phases(problem: Problem, phases: Phases) -> Assessment:
     effort = sum(e for e, _ in judged)
     effort += problem.weights.omega * sum(turn.turn_integral() for turn in phases.turns)
     points = max(DENSE_POINTS, problem.samples)
-    samples = [p.sample(np.linspace(p.start_time, p.end_time, points)) for p in phases.items]
+    # One tau grid for every phase: its bases are computed once (cached), not per phase.
+    samples = [p.sample_normalised(_dense_grid(points)) for p in phases.items]
     traj = UnicycleTrajectory(
         **{
             f.name: np.concatenate([getattr(s, f.name) for s in samples])

@@ -40,6 +40,23 @@ def test_split_pieces_trace_the_same_curve():
     np.testing.assert_allclose(pieces, whole, atol=1e-12)
 
 
+@pytest.mark.parametrize("degree", [0, 1, 10])
+def test_restricted_points_trace_the_curve_on_each_interval(degree):
+    """S_k(u) = Z(lo_k + (hi_k - lo_k) u) by de Casteljau at each u; the whole interval
+    gives the points back exactly."""
+    rng = np.random.default_rng(degree)
+    points = rng.normal(size=(degree + 1, 2))
+    lo = np.array([0.0, 0.0, 0.2, 0.37, 0.5])
+    hi = np.array([1.0, 0.3, 1.0, 0.81, 0.5 + 1e-7])
+    local = bezier.restricted_points(points, lo, hi)
+    assert local.shape == (lo.size, degree + 1, 2)
+    np.testing.assert_array_equal(local[0], points)
+    for k in range(lo.size):
+        for u in np.linspace(0.0, 1.0, 9):
+            expected = _de_casteljau(points, lo[k] + (hi[k] - lo[k]) * u)
+            np.testing.assert_allclose(_de_casteljau(local[k], u), expected, atol=1e-14)
+
+
 def test_derivatives_match_power_basis():
     rng = np.random.default_rng(1)
     curve = BezierCurve(rng.normal(size=(10, 2)), 3.0)

@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 
 from planner import flat
-from planner.curve import BezierCurve, sample_normalised, speed_and_turn_rate
+from planner.curve import (
+    BezierCurve,
+    PiecewiseHodograph,
+    sample_normalised,
+)
+from planner.quadrature import piecewise_rule
 
 
 def test_forward_then_reverse_is_identity():
@@ -92,19 +97,24 @@ def test_wrap_angle_range():
 @pytest.mark.parametrize(
     "points",
     [
-        # rest to rest (the hodograph vanishes at both ends: the factored form is used)
-        [[0, 0], [0, 0], [1, 0], [2, 1], [3, 3], [3, 3]],
-        # moving ends
-        [[0, 0], [1, 0.5], [2, -0.5], [4, 1]],
-        # a point: standing still
-        [[1.0, 2.0]],
+        [[0, 0], [0, 0], [1, 0], [2, 1], [3, 3], [3, 3]],  # rest to rest: factored at both ends
+        [[0, 0], [0, 0], [1, 0.5], [2, -0.5], [4, 1]],  # rest start, moving goal
+        [[0, 0], [1, 0.5], [2, -0.5], [4, 1]],  # moving ends
+        [[0, 0], [1, 1]],  # a straight line: W of degree 0
+        [[1.0, 2.0]],  # a point
     ],
 )
-def test_speed_and_turn_rate_match_the_full_sample(points):
+def test_piecewise_hodograph_matches_the_curve_at_the_rules_nodes(points):
+    """v and omega interval by interval on one unit grid are the curve's at the rule's
+    nodes lo + h u, to rounding, the graded ends' nodes 1e-10 of an interval off a break
+    included."""
     curve = BezierCurve(np.array(points, dtype=float), 2.5)
-    tau = np.concatenate([[0.0, 1e-9], np.linspace(0.0, 1.0, 101), [1.0 - 1e-9, 1.0]])
-    v, omega = speed_and_turn_rate(curve, tau)
-    full = sample_normalised(curve, tau)
-    np.testing.assert_array_equal(v, full.v)
-    np.testing.assert_array_equal(omega, full.omega)
+    breaks = np.array([0.0, 0.31, 0.64, 1.0])
+    unit, _ = piecewise_rule(np.array([0.0, 1.0]), 4, 8, 0.95, 10)
+    nodes, _ = piecewise_rule(breaks, 4, 8, 0.95, 10)
+    v, omega = PiecewiseHodograph.of(curve, breaks).speed_and_turn_rate(unit)
+    direct = sample_normalised(curve, nodes)
+    assert v.shape == omega.shape == nodes.shape
     assert np.all(np.isfinite(v)) and np.all(np.isfinite(omega))
+    np.testing.assert_allclose(v, direct.v, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(omega, direct.omega, rtol=1e-10, atol=1e-12)

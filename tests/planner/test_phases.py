@@ -159,3 +159,18 @@ def test_a_turn_must_meet_a_drive_at_rest_and_drives_join_c2():
     data = Phases((Drive(0.0, moving), Drive(1.0, second))).to_dicts()
     with pytest.raises(InvalidProblem, match="continuous velocity"):
         Phases.from_dicts(data, 2.0)
+
+
+def test_each_phase_samples_the_same_on_its_own_unit_grid():
+    """A phase at normalised times tau is the phase at plan times start + tau duration,
+    for every kind, to rounding (the judge samples each phase on one cached tau grid)."""
+    phases = polyline_phases(Problem.from_dict(LIMITED), ROUTE)
+    tau = np.linspace(0.0, 1.0, 41)
+    for phase in phases.items:
+        duration = phase.end_time - phase.start_time
+        on_grid = phase.sample_normalised(tau)
+        at_times = phase.sample(phase.start_time + tau * duration)
+        for name in ("x", "y", "theta", "v", "omega", "accel"):
+            np.testing.assert_allclose(
+                getattr(on_grid, name), getattr(at_times, name), rtol=1e-12, atol=1e-12
+            )
