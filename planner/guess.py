@@ -31,19 +31,21 @@ def _segments_clear(
     """Whether each segment from ``start`` to ``ends[i]`` keeps out of every disc; (S,).
 
     With d = b - a and r = c - a, the closest point of the segment to a centre c is at
-    u = clip(r.d / |d|^2, 0, 1), and its squared distance is |r|^2 - 2 u r.d + u^2 |d|^2;
-    everything is an (S, M) array of components, with no (S, M, 2) array (and no numpy
-    reduction over the two coordinates, which is slow).
+    u = clip(r.d / |d|^2, 0, 1), and its squared distance is
+    |r|^2 - u (2 r.d - u |d|^2); the r.d of every pair is one (S, 2) x (2, M) product, and
+    the rest is computed in place on that (S, M) array.
     """
     if centres.shape[0] == 0:
         return np.ones(ends.shape[0], dtype=bool)
-    dx, dy = ends[:, 0] - start[0], ends[:, 1] - start[1]  # d, (S,)
-    rx, ry = centres[:, 0] - start[0], centres[:, 1] - start[1]  # r, (M,)
-    length2 = np.maximum(dx * dx + dy * dy, 1e-300)[:, None]
-    dot = dx[:, None] * rx + dy[:, None] * ry  # r.d, (S, M)
+    d, r = ends - start, centres - start
+    length2 = np.maximum(np.einsum("sd,sd->s", d, d), 1e-300)[:, None]
+    dot = d @ r.T  # r.d, (S, M)
     u = np.clip(dot / length2, 0.0, 1.0)
-    dist2 = (rx * rx + ry * ry) - 2.0 * u * dot + u * u * length2
-    return np.all(dist2 > radii * radii, axis=1)
+    gap = u * length2  # then u (u |d|^2 - 2 r.d) + |r|^2 - R^2, in place
+    gap -= 2.0 * dot
+    gap *= u
+    gap += np.einsum("md,md->m", r, r) - radii * radii
+    return np.all(gap > 0.0, axis=1)
 
 
 def _shortest_path(
@@ -376,11 +378,39 @@ class _VisibilityGraph:
         return np.where(self.visible[i], lengths * self.penalty[i], np.inf)
 
 
-def time_law(tau: FloatArray, rest_start: bool, rest_end: bool) -> FloatArray:
-    """Arc-length fraction u(tau) of a guess along its path: u = 3 tau^2 - 2 tau^3 from rest
-    to rest, u = tau^2 or 1 - (1 - tau)^2 with one end at rest, u = tau with none."""
+#: The power p of the guesses' speed profile from rest to rest, u' ~ 1 - |2 tau - 1|^p
+#: (:func:`time_law`): flat in the middle with ramps at the ends, as optimal plans are
+#: (they cruise, and speed up and slow down near the ends). p = 2 is the cubic
+#: 3 tau^2 - 2 tau^3, from which the long fields' pieces took 21% more iterations and
+#: ended 0.5% dearer at the mean (docs/tuning.md).
+TIME_LAW_POWER = 6
+#: The power where the robot must turn at a rest end (:func:`turns_at_rest`), and under a
+#: turn-rate limit: the cubic's slow ends let the curve swing round almost in place, and
+#: turn onto the route within the limit, where a quick ramp heads off (docs/tuning.md).
+TURNING_LAW_POWER = 2
+
+
+def law_power(problem: Problem) -> int:
+    """The power of :func:`time_law` for a problem's guesses."""
+    turning = turns_at_rest(problem) or problem.limits.omega_max is not None
+    return TURNING_LAW_POWER if turning else TIME_LAW_POWER
+
+
+def time_law(
+    tau: FloatArray, rest_start: bool, rest_end: bool, power: int = TIME_LAW_POWER
+) -> FloatArray:
+    """Arc-length fraction u(tau) of a guess along its path: from rest to rest the
+    flat-topped profile of an even ``power`` p,
+
+    .. math:: u'(\\tau) = \\frac{p + 1}{p} \\left(1 - |2 \\tau - 1|^p\\right), \\quad
+              u(\\tau) = \\frac{(p + 1) \\tau - ((2 \\tau - 1)^{p + 1} + 1) / 2}{p}
+
+    (p = 2: 3 tau^2 - 2 tau^3); u = tau^2 or 1 - (1 - tau)^2 with one end at rest, u = tau
+    with none."""
     if rest_start and rest_end:
-        return 3 * tau**2 - 2 * tau**3
+        if power == 2:  # the cubic as it always was: its plans move with its last bits
+            return 3 * tau**2 - 2 * tau**3
+        return ((power + 1) * tau - 0.5 * ((2.0 * tau - 1.0) ** (power + 1) + 1.0)) / power
     if rest_start:
         return tau**2
     if rest_end:
@@ -388,14 +418,24 @@ def time_law(tau: FloatArray, rest_start: bool, rest_end: bool) -> FloatArray:
     return tau
 
 
+def law_peak_speed(rest_start: bool, rest_end: bool, power: int = TIME_LAW_POWER) -> float:
+    """The largest u'(tau) of :func:`time_law`: a guess's peak speed is that times L / T."""
+    if rest_start and rest_end:
+        return (power + 1) / power
+    return 2.0 if rest_start or rest_end else 1.0
+
+
 def guess_time(problem: Problem, length: float) -> float:
-    """T_f minimising E / T + w_T T for a straight rest-to-rest profile over ``length`` m,
-    E = 1.2 L^2, within the problem's time window; its longest time without a time
-    weight."""
+    """T_f minimising E / T + w_T T for a straight rest-to-rest profile over ``length`` m
+    along :func:`time_law` of :func:`law_power`, :math:`E = L^2 \\int_0^1 u'^2 d\\tau`
+    (1.077 L^2 for p = 6, 1.2 L^2 for the cubic), within the problem's time window; its
+    longest time without a time weight."""
     lo, hi = problem.time_window
     if problem.weights.time <= 0:
         return hi
-    return float(min(max(math.sqrt(1.2 * length**2 / problem.weights.time), lo), hi))
+    p = law_power(problem)
+    energy = ((p + 1) / p) ** 2 * (1.0 - 2.0 / (p + 1) + 1.0 / (2 * p + 1)) * length**2
+    return float(min(max(math.sqrt(energy / problem.weights.time), lo), hi))
 
 
 def path_length(polyline: FloatArray) -> float:

@@ -204,10 +204,9 @@ def _time_bounds(problem: Problem) -> tuple[float, float]:
 def _fit(problem: Problem, shape: SolverShape, polyline: FloatArray) -> FloatArray:
     """Decision vector whose curve follows a polyline, by least squares on the free points.
 
-    The arc-length fraction follows the end speeds: u = 3 tau^2 - 2 tau^3 from rest to rest,
-    u = tau^2 or 1 - (1 - tau)^2 with one rest end, u = tau with none. From rest to rest
-    under a speed or dv/dt limit, the final time is stretched until the curve's proven
-    peaks meet them (:func:`_path_limits`).
+    The arc-length fraction follows the end speeds (:func:`planner.guess.time_law`). From
+    rest to rest under a speed or dv/dt limit, the final time is stretched until the curve's
+    proven peaks meet them (:func:`_path_limits`).
     """
     length = guess.path_length(polyline)
     final_time = guess.guess_time(problem, length)
@@ -245,7 +244,7 @@ def _fit_at(
     _, _, e_start, e_goal = _ends(problem)
     n = shape.degree
     length = guess.path_length(polyline)
-    tau, u = _fit_grid(n, shape.rest_start, shape.rest_end)
+    tau, u = _fit_grid(n, shape.rest_start, shape.rest_end, guess.law_power(problem))
     target = guess.smooth_path(polyline, e_start, e_goal, u)
     size = shape.decision.size
     # The control points are affine in the decision vector for a fixed T: evaluate them at
@@ -272,10 +271,13 @@ def _fit_at(
 
 
 @lru_cache(maxsize=64)
-def _fit_grid(degree: int, rest_start: bool, rest_end: bool) -> tuple[FloatArray, FloatArray]:
-    """The fit's normalised times tau and arc-length fractions u(tau) (see :func:`_fit`)."""
+def _fit_grid(
+    degree: int, rest_start: bool, rest_end: bool, power: int
+) -> tuple[FloatArray, FloatArray]:
+    """The fit's normalised times tau and arc-length fractions u(tau) of the time law of
+    ``power`` (see :func:`_fit`)."""
     tau = np.linspace(0.0, 1.0, 4 * degree + 1)
-    u = guess.time_law(tau, rest_start, rest_end)
+    u = guess.time_law(tau, rest_start, rest_end, power)
     tau.setflags(write=False)
     u.setflags(write=False)
     return tau, u

@@ -119,10 +119,10 @@ def test_a_deadline_the_search_does_not_reach_changes_nothing():
 
 
 def _slow_field() -> Problem:
-    """A 20 m field of 20 discs (a route confirmed by a grid search) whose plan takes four
-    solves: the line of three pieces stalls in the interior point, and one of five pieces
-    is refined twice. Under load each solve takes longer, never more of them."""
-    data = long_field(20.0, 20, seed=2)
+    """A 20 m field of 20 discs (a route confirmed by a grid search) whose plan takes three
+    solves: one curve and a line of three pieces stall in the interior point, and a line
+    of five pieces converges. Under load each solve takes longer, never more of them."""
+    data = long_field(20.0, 20, seed=27)
     assert route_exists(data)
     return Problem.from_dict(data)
 

@@ -204,3 +204,47 @@ def test_a_giant_disc_under_the_trip_is_hugged() -> None:
     times = np.linspace(*problem.final_time_bounds, 100_001)
     bound = float(np.min(distance**2 / times + w_time * times))
     assert bound <= result.cost <= 1.03 * bound
+
+
+@pytest.mark.parametrize("power", [2, 4, 6])
+def test_the_time_law_is_flat_topped_from_rest_to_rest(power):
+    """u runs from 0 to 1 with u' = (p + 1)/p (1 - |2 tau - 1|^p) (by central differences),
+    zero at both ends and peaking mid-way at law_peak_speed; p = 2 is the cubic exactly."""
+    tau = np.linspace(0.0, 1.0, 2001)
+    u = guess.time_law(tau, True, True, power)
+    assert u[0] == pytest.approx(0.0, abs=1e-15) and u[-1] == pytest.approx(1.0, abs=1e-15)
+    slope = np.gradient(u, tau)
+    expected = (power + 1) / power * (1.0 - np.abs(2.0 * tau - 1.0) ** power)
+    np.testing.assert_allclose(slope[1:-1], expected[1:-1], atol=1e-5)
+    assert np.all(np.diff(u) > 0.0)
+    assert guess.law_peak_speed(True, True, power) == pytest.approx(expected.max())
+    if power == 2:
+        np.testing.assert_array_equal(u, 3 * tau**2 - 2 * tau**3)
+
+
+def test_the_guess_time_minimises_its_own_laws_cost():
+    """T = sqrt(E / w_T) with E = L^2 int u'^2, the minimiser of E / T + w_T T: 1.2 L^2 for the
+    cubic (where the robot turns at a rest end), 1.077 L^2 for the flat-topped law; the
+    time window clips it."""
+    ahead = Problem.from_dict({"start": {"x": 0, "y": 0}, "goal": {"x": 4, "y": 0}})
+    behind = Problem.from_dict(
+        {"start": {"x": 0, "y": 0, "theta": np.pi}, "goal": {"x": 4, "y": 0}}
+    )
+    tau = np.linspace(0.0, 1.0, 200_001)
+    for problem, power in ((ahead, guess.TIME_LAW_POWER), (behind, guess.TURNING_LAW_POWER)):
+        assert guess.law_power(problem) == power
+        slope = np.gradient(guess.time_law(tau, True, True, power), tau)
+        energy = float(np.sum((slope[1:] ** 2 + slope[:-1] ** 2) / 2 * np.diff(tau)))
+        weight = problem.weights.time
+        assert guess.guess_time(problem, 4.0) == pytest.approx(4.0 * np.sqrt(energy / weight), 1e-6)
+    assert guess.guess_time(ahead, 4.0) == pytest.approx(
+        4.0 * np.sqrt(1.0769230769 / ahead.weights.time)
+    )
+    tight = Problem.from_dict(
+        {"start": {"x": 0, "y": 0}, "goal": {"x": 4, "y": 0}, "final_time_bounds": [0.1, 1.0]}
+    )
+    assert guess.guess_time(tight, 4.0) == 1.0
+    limited = Problem.from_dict(
+        {"start": {"x": 0, "y": 0}, "goal": {"x": 4, "y": 0}, "limits": {"omega_max": 1.0}}
+    )
+    assert guess.law_power(limited) == guess.TURNING_LAW_POWER

@@ -133,9 +133,14 @@ def test_the_first_guess_is_slowed_until_its_speed_meets_the_limits(limits, alon
 
 
 def test_the_first_guess_is_not_slowed_for_the_turn_rate():
-    free_time, bound_time, curve = _first_guesses({"omega_max": 0.1})
+    """Its final time is its time law's (the cubic, under a turn-rate limit), unstretched
+    though the guess turns faster than the limit."""
+    _, bound_time, curve = _first_guesses({"omega_max": 0.1})
     assert certified_peaks(Limits(omega_max=0.1), Phases.of(curve))["omega_max"] > 0.1
-    assert bound_time == free_time
+    bound = Problem.from_dict({**GUESS_SCENE, "limits": {"omega_max": 0.1}})
+    assert guess.law_power(bound) == guess.TURNING_LAW_POWER
+    route = next(iter(guess.iter_routes(bound)))
+    assert bound_time == guess.guess_time(bound, guess.path_length(route))
 
 
 @pytest.mark.parametrize("v_start", [0.5, 1.2])

@@ -171,14 +171,15 @@ def test_pieces_rescue_a_field_one_curve_cannot_follow() -> None:
 
 @pytest.mark.slow
 def test_the_issues_corridor_is_optimal_with_the_default_options() -> None:
-    """Issue 13's corridor: infeasible with the defaults for one curve (optimal at 40.857
-    only with 20 attempts); in pieces it is optimal with the defaults, within 3% of that
-    cost, and certified."""
+    """Issue 13's corridor: infeasible with the defaults when the issue was filed (optimal
+    at 40.857 only with 20 attempts); optimal with the defaults now, within 3% of that
+    cost, and certified (one curve from the flat-topped time law's guess, pieces
+    before it)."""
     from tests.planner.test_fallback import CLUTTERED
 
     data = {key: value for key, value in CLUTTERED.items() if key != "options"}
     made = plan(Problem.from_dict(data))
-    assert made.status == "optimal" and made.options["pieces"] >= 2
+    assert made.status == "optimal"
     assert made.assessment.certified_lower_bound >= 0.0
     assert made.cost <= 1.03 * 40.857
 
@@ -232,8 +233,8 @@ def test_the_discs_near_the_route_set_when_pieces_are_tried(near: int, expected:
 def test_a_curve_that_fails_its_fast_paths_gives_way_to_pieces_at_once() -> None:
     """A 20 m field whose route passes 9 discs: one curve from the route, with the fast paths
     only, crosses a disc it cannot be refined off; pieces follow at once and are optimal,
-    in three solves where trying the curve's other guesses with Ipopt took seven."""
-    problem = Problem.from_dict(long_field(20.0, 20, 3))
+    in three solves where trying the curve's other guesses with Ipopt takes four."""
+    problem = Problem.from_dict(long_field(20.0, 20, 11))
     assert pieces.order(problem, next(guess.iter_routes(problem))) == "quick_curve_first"
     made = plan(problem)
     assert made.status == "optimal" and made.options["pieces"] >= 2
@@ -250,7 +251,7 @@ def test_a_quick_curve_left_unfinished_is_solved_again_with_ipopt(
     not charged."""
     from planner import planning
 
-    problem = Problem.from_dict(long_field(20.0, 20, 3))
+    problem = Problem.from_dict(long_field(20.0, 20, 27))
     calls: list[tuple[int, bool]] = []
     real = planning._follow
 
@@ -287,11 +288,10 @@ def test_more_pieces_grow_by_half_within_the_counts() -> None:
 def test_a_line_that_stalls_gives_way_to_more_pieces_before_ipopt(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """A 20 m field whose route passes 7 discs: its line of three pieces cannot bend round
-    the twenty discs its middle piece is given and stalls in the interior point; five
-    pieces are optimal there, with Ipopt never run, and cheaper than the best single curve
-    the planner finds there (41.008)."""
-    problem = Problem.from_dict(long_field(20.0, 20, 2))
+    """A 20 m field whose route passes 9 discs: its line of three pieces stalls in the
+    interior point; five pieces are optimal there, with Ipopt never run, and cheaper than
+    the best single curve the planner finds there (46.564)."""
+    problem = Problem.from_dict(long_field(20.0, 20, 27))
     route = next(guess.iter_routes(problem))
     assert pieces.piece_count(problem, route) == 3
 
@@ -303,7 +303,7 @@ def test_a_line_that_stalls_gives_way_to_more_pieces_before_ipopt(
     assert made is not None and made.status == "optimal"
     assert made.options["pieces"] == 5
     assert made.assessment.certified_lower_bound >= 0.0
-    assert made.cost < 41.0
+    assert made.cost < 46.5
 
 
 @pytest.mark.parametrize(

@@ -177,7 +177,9 @@ def test_service_gives_the_same_records(
 @pytest.mark.slow
 def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
     suite, out = tmp_path / "suite.jsonl", tmp_path / "records.jsonl"
-    write_suite(suite, generate(["random-dense"], seed=1, count=16))
+    # Enough plans that the interrupt lands mid-run on a busy machine too.
+    count = 48
+    write_suite(suite, generate(["random-dense"], seed=1, count=count))
     command = [str(UNIPLAN), "bench", "run", str(suite), "-o", str(out), "--workers", "1",
                "--methods", "optimal", "--no-progress"]  # fmt: skip
     first = subprocess.Popen(
@@ -191,7 +193,7 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
     assert first.returncode == 130, stderr
     assert "interrupted; rerun to resume" in stderr
     kept = read_records(out)
-    assert 2 <= len(kept) < 16
+    assert 2 <= len(kept) < count
     _by_key(kept)
 
     # A torn write at the end (as if killed mid-line) is dropped, not read or kept.
@@ -202,14 +204,14 @@ def test_interrupted_run_resumes_without_duplicates(tmp_path: Path) -> None:
         [*command, "--plots", str(plots)], cwd=ROOT, capture_output=True, text=True, timeout=300
     )
     assert second.returncode == 0, second.stderr
-    assert f"{16 - len(kept)} plans run, {len(kept)} already in" in second.stderr
+    assert f"{count - len(kept)} plans run, {len(kept)} already in" in second.stderr
     records = read_records(out)
-    assert len(records) == 16
-    assert _by_key(records).keys() == {(f"random-dense/{k:03d}", "optimal") for k in range(16)}
+    assert len(records) == count
+    assert _by_key(records).keys() == {(f"random-dense/{k:03d}", "optimal") for k in range(count)}
     assert [r["scenario"] for r in records[: len(kept)]] == [r["scenario"] for r in kept]
-    assert "| random-dense | optimal | 16 |" in second.stdout
+    assert f"| random-dense | optimal | {count} |" in second.stdout
     # Time and cost distributions, and 12 of the plans drawn over their discs (4 x 3).
-    check_png(plots / "distributions.png", (7.0, 7.0), 150, min_coloured=0.0005)  # 16 dots
+    check_png(plots / "distributions.png", (7.0, 7.0), 150, min_coloured=0.0005)  # a dot a plan
     check_png(plots / "plans.png", (4 * 2.7, 3 * 2.7 + 0.6), 150)  # + its title line
     # The summary of a records file alone is the table the run printed.
     summary = subprocess.run(
