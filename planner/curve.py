@@ -178,23 +178,27 @@ def curve_from_dict(data: dict[str, Any]) -> BezierCurve | MonomialCurve:
     return curve
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PiecewiseHodograph:
-    """A curve's reduced hodograph W (:func:`reduced_hodograph`) restricted to each interval
-    between ``breaks`` (:func:`planner.bezier.restricted_points`), for rules that repeat
-    one unit rule on every interval (:func:`planner.quadrature.piecewise_rule`): each
-    interval is evaluated on the one unit grid, whose basis is cached, where the nodes
-    between a curve's own breaks would be new to every curve.
+    """A curve's reduced hodograph W (:func:`reduced_hodograph`) and its tau-derivative W'
+    restricted to each interval between ``breaks`` (:func:`planner.bezier.restricted_points`),
+    for rules that repeat one unit rule on every interval
+    (:func:`planner.quadrature.piecewise_rule`): each interval is evaluated on the one unit
+    grid, whose basis is cached, where the nodes between a curve's own breaks would be new
+    to every curve.
 
-    With :math:`S_k(u) = W(lo_k + h_k u)` (:math:`h_k = hi_k - lo_k`),
-    :math:`W' = S_k' / h_k`.
+    On :math:`[lo_k, hi_k]`, :math:`S_k(u) = W(lo_k + h_k u)` and
+    :math:`R_k(u) = W'(lo_k + h_k u)` (:math:`h_k = hi_k - lo_k`): W' is restricted as it is,
+    not differenced from :math:`S_k` and divided by :math:`h_k`, which would lose digits on
+    a short interval and divide by zero on an empty one.
 
     Attributes
     ----------
     breaks : ndarray, shape (K + 1,)
-        Ascending, from 0 to 1.
-    local : ndarray, shape (K, k + 1, 2)
-        :math:`S_k`'s control points (none for a curve that is a point).
+        Ascending, from 0 to 1 (an empty interval, two equal breaks, is allowed).
+    values, slopes : ndarray, shape (K, k + 1, 2) and (K, max(k, 1), 2)
+        :math:`S_k`'s and :math:`R_k`'s control points, m (both empty, k + 1 = 0, for a
+        curve that is a point).
     rest_orders : tuple of int
         r0 and r1 of :math:`Z' = \\tau^{r_0} (1 - \\tau)^{r_1} W`.
     final_time : float
@@ -202,35 +206,40 @@ class PiecewiseHodograph:
     """
 
     breaks: FloatArray
-    local: FloatArray
+    values: FloatArray
+    slopes: FloatArray
     rest_orders: tuple[int, int]
     final_time: float
 
     @classmethod
     def of(cls, curve: FlatCurve, breaks: FloatArray) -> PiecewiseHodograph:
+        """W and W' of ``curve`` restricted to the intervals between ``breaks`` (K + 1,)."""
         breaks = np.asarray(breaks, dtype=float)
         points = curve.bezier_points()
-        if points.shape[0] == 1:
-            return cls(breaks, np.zeros((breaks.size - 1, 0, 2)), (0, 0), curve.final_time)
+        if points.shape[0] == 1:  # a point: no hodograph
+            empty = np.zeros((breaks.size - 1, 0, 2))
+            return cls(breaks, empty, empty, (0, 0), curve.final_time)
         w_points, r0, r1 = reduced_hodograph(points)
-        local = bezier.restricted_points(w_points, breaks[:-1], breaks[1:])
-        return cls(breaks, local, (r0, r1), curve.final_time)
+        lo, hi = breaks[:-1], breaks[1:]
+        values = bezier.restricted_points(w_points, lo, hi)
+        slopes = bezier.restricted_points(bezier.derivative_points(w_points), lo, hi)
+        return cls(breaks, values, slopes, (r0, r1), curve.final_time)
 
     def speed_and_turn_rate(self, unit_tau: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """v (m/s) and omega (rad/s) at :math:`\\tau = lo_k + h_k u` for each interval
-        and each u of ``unit_tau``, interval by interval: shape (K N,), as
-        :func:`sample_normalised` gives them."""
+        """v and omega at :math:`\\tau = lo_k + h_k u` for each interval and each u of
+        ``unit_tau`` (N,), as :func:`sample_normalised` gives them.
+
+        Returns
+        -------
+        v, omega : ndarray, shape (K N,)
+            m/s and rad/s, interval by interval.
+        """
         lo, hi = self.breaks[:-1], self.breaks[1:]
         count = lo.size * unit_tau.size
-        if self.local.shape[1] == 0:
+        if self.values.shape[1] == 0:
             return np.zeros(count), np.zeros(count)
-        degree = self.local.shape[1] - 1
-        w = np.matmul(bezier.basis_matrix(degree, unit_tau), self.local).reshape(count, 2)
-        if degree > 0:
-            slope = degree * np.diff(self.local, axis=1) / (hi - lo)[:, None, None]
-            dw = np.matmul(bezier.basis_matrix(degree - 1, unit_tau), slope).reshape(count, 2)
-        else:
-            dw = np.zeros((count, 2))
+        w = self._at(self.values, unit_tau).reshape(count, 2)
+        dw = self._at(self.slopes, unit_tau).reshape(count, 2)
         r0, r1 = self.rest_orders
         tau = (lo[:, None] + (hi - lo)[:, None] * unit_tau).ravel()
         s = tau**r0 * (1 - tau) ** r1
@@ -240,6 +249,11 @@ class PiecewiseHodograph:
             omega = (wx * dwy - wy * dwx) / norm2
         omega[norm2 == 0.0] = 0.0
         return s * np.sqrt(norm2) / self.final_time, omega / self.final_time
+
+    @staticmethod
+    def _at(points: FloatArray, unit_tau: FloatArray) -> FloatArray:
+        """Each interval's curve of ``points`` (K, m + 1, 2) at ``unit_tau``: (K, N, 2)."""
+        return np.matmul(bezier.basis_matrix(points.shape[1] - 1, unit_tau), points)
 
 
 def reduced_hodograph(points: FloatArray) -> tuple[FloatArray, int, int]:

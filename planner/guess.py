@@ -380,9 +380,8 @@ class _VisibilityGraph:
 
 #: The power p of the guesses' speed profile from rest to rest, u' ~ 1 - |2 tau - 1|^p
 #: (:func:`time_law`): flat in the middle with ramps at the ends, as optimal plans are
-#: (they cruise, and speed up and slow down near the ends). p = 2 is the cubic
-#: 3 tau^2 - 2 tau^3, from which the long fields' pieces took 21% more iterations and
-#: ended 0.5% dearer at the mean (docs/tuning.md).
+#: (they cruise, and speed up and slow down near the ends), where p = 2, the cubic
+#: 3 tau^2 - 2 tau^3, is slow for most of the trip (docs/tuning.md).
 TIME_LAW_POWER = 6
 #: The power where the robot must turn at a rest end (:func:`turns_at_rest`), and under a
 #: turn-rate limit: the cubic's slow ends let the curve swing round almost in place, and
@@ -396,9 +395,7 @@ def law_power(problem: Problem) -> int:
     return TURNING_LAW_POWER if turning else TIME_LAW_POWER
 
 
-def time_law(
-    tau: FloatArray, rest_start: bool, rest_end: bool, power: int = TIME_LAW_POWER
-) -> FloatArray:
+def time_law(tau: FloatArray, rest_start: bool, rest_end: bool, power: int) -> FloatArray:
     """Arc-length fraction u(tau) of a guess along its path: from rest to rest the
     flat-topped profile of an even ``power`` p,
 
@@ -418,7 +415,7 @@ def time_law(
     return tau
 
 
-def law_peak_speed(rest_start: bool, rest_end: bool, power: int = TIME_LAW_POWER) -> float:
+def law_peak_speed(rest_start: bool, rest_end: bool, power: int) -> float:
     """The largest u'(tau) of :func:`time_law`: a guess's peak speed is that times L / T."""
     if rest_start and rest_end:
         return (power + 1) / power
@@ -429,7 +426,8 @@ def guess_time(problem: Problem, length: float) -> float:
     """T_f minimising E / T + w_T T for a straight rest-to-rest profile over ``length`` m
     along :func:`time_law` of :func:`law_power`, :math:`E = L^2 \\int_0^1 u'^2 d\\tau`
     (1.077 L^2 for p = 6, 1.2 L^2 for the cubic), within the problem's time window; its
-    longest time without a time weight."""
+    longest time without a time weight. A moving end takes the same rest-to-rest time (its
+    own law, tau^2 or tau, is set by the end's speed more than by the trip's cost)."""
     lo, hi = problem.time_window
     if problem.weights.time <= 0:
         return hi

@@ -106,10 +106,11 @@ def test_wrap_angle_range():
 )
 def test_piecewise_hodograph_matches_the_curve_at_the_rules_nodes(points):
     """v and omega interval by interval on one unit grid are the curve's at the rule's
-    nodes lo + h u, to rounding, the graded ends' nodes 1e-10 of an interval off a break
+    nodes lo + h u, to rounding: the graded ends' nodes 1e-10 of an interval off a break,
+    an interval of 1e-10 and an empty one (two equal breaks, as two minima that merge)
     included."""
     curve = BezierCurve(np.array(points, dtype=float), 2.5)
-    breaks = np.array([0.0, 0.31, 0.64, 1.0])
+    breaks = np.array([0.0, 0.31, 0.31, 0.31 + 1e-10, 0.64, 1.0])
     unit, _ = piecewise_rule(np.array([0.0, 1.0]), 4, 8, 0.95, 10)
     nodes, _ = piecewise_rule(breaks, 4, 8, 0.95, 10)
     v, omega = PiecewiseHodograph.of(curve, breaks).speed_and_turn_rate(unit)

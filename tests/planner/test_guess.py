@@ -208,8 +208,9 @@ def test_a_giant_disc_under_the_trip_is_hugged() -> None:
 
 @pytest.mark.parametrize("power", [2, 4, 6])
 def test_the_time_law_is_flat_topped_from_rest_to_rest(power):
-    """u runs from 0 to 1 with u' = (p + 1)/p (1 - |2 tau - 1|^p) (by central differences),
-    zero at both ends and peaking mid-way at law_peak_speed; p = 2 is the cubic exactly."""
+    """u runs from 0 to 1 with u' = (p + 1)/p (1 - |2 tau - 1|^p) (by central differences
+    inside), which is zero at both ends and peaks mid-way at law_peak_speed; p = 2 is the
+    cubic exactly. With an end that moves the laws are tau^2, 1 - (1 - tau)^2 and tau."""
     tau = np.linspace(0.0, 1.0, 2001)
     u = guess.time_law(tau, True, True, power)
     assert u[0] == pytest.approx(0.0, abs=1e-15) and u[-1] == pytest.approx(1.0, abs=1e-15)
@@ -220,6 +221,13 @@ def test_the_time_law_is_flat_topped_from_rest_to_rest(power):
     assert guess.law_peak_speed(True, True, power) == pytest.approx(expected.max())
     if power == 2:
         np.testing.assert_array_equal(u, 3 * tau**2 - 2 * tau**3)
+    for rest_start, rest_end, law, peak in (
+        (True, False, tau**2, 2.0),
+        (False, True, 1 - (1 - tau) ** 2, 2.0),
+        (False, False, tau, 1.0),
+    ):
+        np.testing.assert_allclose(guess.time_law(tau, rest_start, rest_end, power), law)
+        assert guess.law_peak_speed(rest_start, rest_end, power) == peak
 
 
 def test_the_guess_time_minimises_its_own_laws_cost():
@@ -248,3 +256,21 @@ def test_the_guess_time_minimises_its_own_laws_cost():
         {"start": {"x": 0, "y": 0}, "goal": {"x": 4, "y": 0}, "limits": {"omega_max": 1.0}}
     )
     assert guess.law_power(limited) == guess.TURNING_LAW_POWER
+
+
+def test_the_segment_test_is_the_distance_to_each_disc():
+    """Against the distance from each centre to the segment by a dense sample of it: clear
+    where every disc is farther than its radius (pairs within 1e-3 m of touching, which
+    the sample cannot decide, are left out)."""
+    rng = np.random.default_rng(3)
+    start = rng.uniform(0.0, 10.0, 2)
+    ends = rng.uniform(0.0, 10.0, (300, 2))
+    centres = rng.uniform(0.0, 10.0, (12, 2))
+    radii = rng.uniform(0.2, 1.0, 12)
+    clear = guess._segments_clear(start, ends, centres, radii)
+    s = np.linspace(0.0, 1.0, 2001)[:, None, None]  # 7 mm apart at most: 3e-5 m off
+    along = start + s * (ends - start)  # (samples, S, 2)
+    gap = np.linalg.norm(along[:, :, None, :] - centres, axis=3).min(axis=0) - radii  # (S, M)
+    decided = np.all(np.abs(gap) > 1e-3, axis=1)
+    assert decided.sum() > 50 and 0 < clear[decided].sum() < decided.sum()
+    np.testing.assert_array_equal(clear[decided], np.all(gap > 0.0, axis=1)[decided])

@@ -302,7 +302,8 @@ def test_warm_start_from_a_nearby_plan(seed_problem_dict):
     # Moved along the diagonal, the disc leaves both sides equally good, so cold and warm
     # solves agree on the cost whichever side each takes (a warm start keeps its side).
     first = plan(Problem.from_dict({**seed_problem_dict, "obstacles": [DISC]}))
-    # 5 cm: a move far enough to need a new solve, near enough for the last plan to help.
+    # 5 cm along each axis: far enough to need a new solve, near enough for the last plan
+    # to help (at 10 cm each the cold guess converges as quickly, in 7 iterations).
     moved = {**DISC, "x": 2.55, "y": 2.55}
     moved = Problem.from_dict({**seed_problem_dict, "obstacles": [moved]})
     cold = plan(moved)

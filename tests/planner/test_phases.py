@@ -161,16 +161,29 @@ def test_a_turn_must_meet_a_drive_at_rest_and_drives_join_c2():
         Phases.from_dicts(data, 2.0)
 
 
-def test_each_phase_samples_the_same_on_its_own_unit_grid():
-    """A phase at normalised times tau is the phase at plan times start + tau duration,
-    for every kind, to rounding (the judge samples each phase on one cached tau grid)."""
-    phases = polyline_phases(Problem.from_dict(LIMITED), ROUTE)
+def test_each_phase_samples_on_its_own_unit_grid():
+    """A phase at normalised times tau, against de Casteljau's evaluation of its own
+    polynomials (the judge samples each phase on one cached tau grid): a curved drive's
+    position, speed |Z'| / T and heading, a turn's heading and rate theta' / d."""
     tau = np.linspace(0.0, 1.0, 41)
-    for phase in phases.items:
-        duration = phase.end_time - phase.start_time
-        on_grid = phase.sample_normalised(tau)
-        at_times = phase.sample(phase.start_time + tau * duration)
-        for name in ("x", "y", "theta", "v", "omega", "accel"):
-            np.testing.assert_allclose(
-                getattr(on_grid, name), getattr(at_times, name), rtol=1e-12, atol=1e-12
-            )
+    points = np.array([[0.0, 0.0], [1.0, 0.2], [1.5, 1.4], [3.0, 1.0], [4.0, 2.5]])
+    drive = Drive(2.0, BezierCurve(points, 3.0))
+    s = drive.sample_normalised(tau)
+    position = np.array([_de_casteljau(points, t) for t in tau])
+    velocity = np.array([_de_casteljau(4.0 * np.diff(points, axis=0), t) for t in tau]) / 3.0
+    np.testing.assert_allclose(np.column_stack([s.x, s.y]), position, atol=1e-12)
+    np.testing.assert_allclose(s.v, np.hypot(velocity[:, 0], velocity[:, 1]), atol=1e-12)
+    np.testing.assert_allclose(s.theta, np.arctan2(velocity[:, 1], velocity[:, 0]), atol=1e-12)
+    theta = np.array([0.5, 0.5, 1.7, 2.0])
+    turn = Turn(5.0, 2.0, 4.0, 2.5, theta)
+    s = turn.sample_normalised(tau)
+    rate = np.array([_de_casteljau(3.0 * np.diff(theta), t) for t in tau]) / 2.0
+    np.testing.assert_allclose(s.theta, [_de_casteljau(theta, t) for t in tau], atol=1e-12)
+    np.testing.assert_allclose(s.omega, rate, atol=1e-12)
+    assert np.all(s.x == 4.0) and np.all(s.y == 2.5) and np.all(s.v == 0.0)
+
+
+def _de_casteljau(points: np.ndarray, tau: float) -> np.ndarray:
+    while len(points) > 1:
+        points = (1.0 - tau) * points[:-1] + tau * points[1:]
+    return points[0]

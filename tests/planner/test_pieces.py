@@ -173,8 +173,8 @@ def test_pieces_rescue_a_field_one_curve_cannot_follow() -> None:
 def test_the_issues_corridor_is_optimal_with_the_default_options() -> None:
     """Issue 13's corridor: infeasible with the defaults when the issue was filed (optimal
     at 40.857 only with 20 attempts); optimal with the defaults now, within 3% of that
-    cost, and certified (one curve from the flat-topped time law's guess, pieces
-    before it)."""
+    cost, and certified, whether as one curve or in pieces (one curve since the guesses'
+    flat-topped time law; pieces before)."""
     from tests.planner.test_fallback import CLUTTERED
 
     data = {key: value for key, value in CLUTTERED.items() if key != "options"}
@@ -233,7 +233,7 @@ def test_the_discs_near_the_route_set_when_pieces_are_tried(near: int, expected:
 def test_a_curve_that_fails_its_fast_paths_gives_way_to_pieces_at_once() -> None:
     """A 20 m field whose route passes 9 discs: one curve from the route, with the fast paths
     only, crosses a disc it cannot be refined off; pieces follow at once and are optimal,
-    in three solves where trying the curve's other guesses with Ipopt takes four."""
+    in three solves."""
     problem = Problem.from_dict(long_field(20.0, 20, 11))
     assert pieces.order(problem, next(guess.iter_routes(problem))) == "quick_curve_first"
     made = plan(problem)
