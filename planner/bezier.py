@@ -144,7 +144,8 @@ def restricted_points(points: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> FloatA
     ----------
     points : array_like, shape (n + 1, d)
     lo, hi : array_like, shape (K,)
-        0 <= lo < hi <= 1.
+        0 <= lo <= hi <= 1 and hi > 0 (an empty interval gives the point Z(lo), n + 1
+        times).
 
     Returns
     -------
