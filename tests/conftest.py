@@ -48,7 +48,7 @@ def power_polynomials(curve: BezierCurve | MonomialCurve) -> tuple[TimePolynomia
     return polys[0], polys[1]
 
 
-def _de_casteljau(points: np.ndarray, tau: float) -> np.ndarray:
+def de_casteljau(points: np.ndarray, tau: float) -> np.ndarray:
     """Point of a Bezier curve by repeated linear interpolation (stable, no basis matrices)."""
     q = np.array(points, dtype=float)
     while q.shape[0] > 1:
@@ -68,8 +68,8 @@ def _time_derivatives(curve: BezierCurve | MonomialCurve):
     first = n * np.diff(curve.points, axis=0)
     second = (n - 1) * np.diff(first, axis=0)
     return (
-        lambda t: _de_casteljau(first, t / final_time) / final_time,
-        lambda t: _de_casteljau(second, t / final_time) / final_time**2,
+        lambda t: de_casteljau(first, t / final_time) / final_time,
+        lambda t: de_casteljau(second, t / final_time) / final_time**2,
     )
 
 

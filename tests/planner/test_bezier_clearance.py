@@ -2,13 +2,7 @@ import numpy as np
 import pytest
 
 from planner import BezierCurve, MonomialCurve, bezier, clearance
-from tests.conftest import power_polynomials
-
-
-def _de_casteljau(points: np.ndarray, tau: float) -> np.ndarray:
-    while len(points) > 1:
-        points = (1.0 - tau) * points[:-1] + tau * points[1:]
-    return points[0]
+from tests.conftest import de_casteljau, power_polynomials
 
 
 @pytest.mark.parametrize("degree", [0, 1, 5, 11, 17])
@@ -22,7 +16,7 @@ def test_basis_is_the_bernstein_polynomials_cached_or_not(degree, count):
         tau[-1] = 1.0
     basis = bezier.basis_matrix(degree, tau)
     unit = np.eye(degree + 1)
-    expected = np.array([[_de_casteljau(unit[k], t) for k in range(degree + 1)] for t in tau])
+    expected = np.array([[de_casteljau(unit[k], t) for k in range(degree + 1)] for t in tau])
     assert basis.shape == (count, degree + 1)
     np.testing.assert_allclose(basis, expected, rtol=0.0, atol=1e-14)
     assert basis[0, 0] == 1.0 and (count == 1 or basis[-1, -1] == 1.0)
@@ -53,8 +47,8 @@ def test_restricted_points_trace_the_curve_on_each_interval(degree):
     np.testing.assert_array_equal(local[0], points)
     for k in range(lo.size):
         for u in np.linspace(0.0, 1.0, 9):
-            expected = _de_casteljau(points, lo[k] + (hi[k] - lo[k]) * u)
-            np.testing.assert_allclose(_de_casteljau(local[k], u), expected, atol=1e-14)
+            expected = de_casteljau(points, lo[k] + (hi[k] - lo[k]) * u)
+            np.testing.assert_allclose(de_casteljau(local[k], u), expected, atol=1e-14)
 
 
 def test_derivatives_match_power_basis():

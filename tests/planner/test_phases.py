@@ -14,6 +14,7 @@ from planner import InvalidProblem, Problem
 from planner.curve import BezierCurve
 from planner.phases import Drive, Phases, Turn
 from planner.polyline import polyline_phases, straight
+from tests.conftest import de_casteljau
 
 ROUTE = np.array([[0.0, 0.0], [2.0, 0.0], [4.0, 3.0]])
 LIMITED = {
@@ -169,21 +170,15 @@ def test_each_phase_samples_on_its_own_unit_grid():
     points = np.array([[0.0, 0.0], [1.0, 0.2], [1.5, 1.4], [3.0, 1.0], [4.0, 2.5]])
     drive = Drive(2.0, BezierCurve(points, 3.0))
     s = drive.sample_normalised(tau)
-    position = np.array([_de_casteljau(points, t) for t in tau])
-    velocity = np.array([_de_casteljau(4.0 * np.diff(points, axis=0), t) for t in tau]) / 3.0
+    position = np.array([de_casteljau(points, t) for t in tau])
+    velocity = np.array([de_casteljau(4.0 * np.diff(points, axis=0), t) for t in tau]) / 3.0
     np.testing.assert_allclose(np.column_stack([s.x, s.y]), position, atol=1e-12)
     np.testing.assert_allclose(s.v, np.hypot(velocity[:, 0], velocity[:, 1]), atol=1e-12)
     np.testing.assert_allclose(s.theta, np.arctan2(velocity[:, 1], velocity[:, 0]), atol=1e-12)
     theta = np.array([0.5, 0.5, 1.7, 2.0])
     turn = Turn(5.0, 2.0, 4.0, 2.5, theta)
     s = turn.sample_normalised(tau)
-    rate = np.array([_de_casteljau(3.0 * np.diff(theta), t) for t in tau]) / 2.0
-    np.testing.assert_allclose(s.theta, [_de_casteljau(theta, t) for t in tau], atol=1e-12)
+    rate = np.array([de_casteljau(3.0 * np.diff(theta), t) for t in tau]) / 2.0
+    np.testing.assert_allclose(s.theta, [de_casteljau(theta, t) for t in tau], atol=1e-12)
     np.testing.assert_allclose(s.omega, rate, atol=1e-12)
     assert np.all(s.x == 4.0) and np.all(s.y == 2.5) and np.all(s.v == 0.0)
-
-
-def _de_casteljau(points: np.ndarray, tau: float) -> np.ndarray:
-    while len(points) > 1:
-        points = (1.0 - tau) * points[:-1] + tau * points[1:]
-    return points[0]
