@@ -48,9 +48,9 @@ from planner.result import (
     CONVERGED,
     Plan,
     SolverStats,
+    better_plan,
     objective_fooled,
     plan_of_phases,
-    plan_rank,
     solver_status,
 )
 from planner.windows import DiscWindows, disc_windows
@@ -395,7 +395,7 @@ def plan_pieces(
         if index > 0:  # the caller gave the first line its solves
             budget.max_solves += problem.options.max_attempts
         line = start_line(problem, route, pieces)
-        best = _better(best, _plan_line(problem, line, cache, budget, line_chain))
+        best = better_plan(best, _plan_line(problem, line, cache, budget, line_chain))
         if best is not None and best.status == "optimal":
             break
     return best
@@ -416,12 +416,6 @@ def more_pieces(count: int) -> tuple[int, ...]:
     return tuple(counts)
 
 
-def _better(best: Plan | None, made: Plan | None) -> Plan | None:
-    if made is None or (best is not None and plan_rank(best) <= plan_rank(made)):
-        return best
-    return made
-
-
 def _plan_line(
     problem: Problem, line: _Line, cache: SolverCache, budget: Budget, chain: SolverChain
 ) -> Plan | None:
@@ -431,7 +425,7 @@ def _plan_line(
     while budget.allows_solve() and line.refinements <= MAX_REFINEMENTS:
         solved, params = _solve(problem, line, cache, budget, chain)
         plan, points = judge(problem, solved, params, budget, line)
-        best = _better(best, plan)
+        best = better_plan(best, plan)
         if plan.status == "optimal":
             break
         line.refinements += 1

@@ -61,9 +61,9 @@ from planner.result import (
     Plan,
     SolverStats,
     assess,
+    better_plan,
     make_plan,
     objective_fooled,
-    plan_rank,
     solver_status,
 )
 from planner.seed import plan_seed
@@ -625,7 +625,7 @@ def _plan_drives(
             break
         attempt = _attempt_from(problem, base, start, *bounds)
         made = _follow(problem, attempt, guess_index, bounds, budget, cache, chain)
-        curve, best = _better(curve, made), _better(best, made)
+        curve, best = better_plan(curve, made), better_plan(best, made)
     if order == "curve_first" and problem.obstacles and not _safe(best):
         best = _in_pieces(problem, routes.first(), best, budget, cache, chain)
     best = _cheaper_slowed(problem, curve, best)
@@ -717,17 +717,10 @@ def _follow(
         budget.charge(solved)
         judged = _judge(problem, shape, solved)
         candidate = _candidate(problem, attempt, guess_index, shape, solved, judged, budget)
-        best = _better(best, candidate)
+        best = better_plan(best, candidate)
         if not _refine(problem, attempt, solved, judged):
             break
     return best
-
-
-def _better(first: Plan | None, second: Plan | None) -> Plan | None:
-    """The better of two plans by status, then cost; the first where they tie."""
-    if first is None or second is None:
-        return second if first is None else first
-    return second if plan_rank(second) < plan_rank(first) else first
 
 
 def _safe(made: Plan | None) -> bool:

@@ -687,6 +687,14 @@ def plan_rank(plan: Plan) -> tuple[int, float]:
     return STATUS_RANK[plan.status], plan.cost
 
 
+def better_plan(first: Plan | None, second: Plan | None) -> Plan | None:
+    """The better of two plans by :func:`plan_rank`; the first where they tie, the other
+    where one is None."""
+    if first is None or second is None:
+        return second if first is None else first
+    return second if plan_rank(second) < plan_rank(first) else first
+
+
 #: The solver's objective must match the accurate cost of its curve to this relative gap;
 #: beyond it the quadrature was fooled (a near-stop), and the plan is not ``optimal``.
 OBJECTIVE_GAP = 1e-4

@@ -37,7 +37,7 @@ from planner.errors import InvalidProblem
 from planner.phases import Drive, Phase, Phases, Turn
 from planner.polyline import turn_times
 from planner.problem import Pose, Problem
-from planner.result import Plan, SolverStats, plan_of_phases, plan_rank
+from planner.result import Plan, SolverStats, better_plan, plan_of_phases
 from planner.schema import MIN_TIME
 
 FloatArray = NDArray[np.float64]
@@ -125,8 +125,7 @@ class _Search:
         for warm in starts:
             planned = self._planned(sub, warm)
             own_guesses = own_guesses or warm is None
-            if best is None or (planned is not None and plan_rank(planned) < plan_rank(best)):
-                best = planned
+            best = better_plan(best, planned)
             if planned is None or planned.status == "optimal":
                 break
         if best is not None and not own_guesses:
