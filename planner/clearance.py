@@ -30,6 +30,7 @@ def certified_distance_squared(
     tolerance: float = 1e-6,
     max_depth: int = 24,
     stop_above: float = np.inf,
+    radius: float = 0.0,
 ) -> float:
     """Proven lower bound of :math:`\\min_\\tau |Z(\\tau) - c|^2`.
 
@@ -41,7 +42,8 @@ def certified_distance_squared(
         m.
     tolerance : float
         The bound is refined until it is within ``tolerance`` (m) of the smallest distance
-        seen at piece ends, in distance units, or ``max_depth`` halvings are reached.
+        seen at piece ends, in distance units, and it decides whether the curve keeps out of
+        the disc of ``radius`` (m) about c; or until ``max_depth`` halvings are reached.
     stop_above : float
         Pieces whose bound already exceeds this (m^2) are not refined further: the result is
         then a valid but looser bound, enough when only the smallest over many discs matters.
@@ -59,10 +61,11 @@ def certified_distance_squared(
         lower = coeffs.min(axis=1)
         upper = min(upper, float(coeffs[:, 0].min()), float(coeffs[:, -1].min()))
         root_upper = np.sqrt(upper)
-        # A piece is settled when its bound is within tolerance of the best true value.
-        settled = (np.sqrt(np.maximum(lower, 0.0)) >= root_upper - tolerance) | (
-            lower >= stop_above
-        )
+        # A piece is settled when its bound is within tolerance of the best true value and
+        # decides the sign of f - R^2 (see certified_clearance).
+        close = np.sqrt(np.maximum(lower, 0.0)) >= root_upper - tolerance
+        decided = (np.maximum(lower, 0.0) >= radius**2) | (upper < radius**2)
+        settled = (close & decided) | (lower >= stop_above)
         if np.any(settled):
             final_lower = min(final_lower, float(lower[settled].min()))
         pieces = pieces[~settled]
@@ -129,7 +132,9 @@ def certified_clearance(
     each piece carries the index of the disc it is measured against, so a level of the
     subdivision is one batch of array operations for all discs. A disc whose bound exceeds
     ``enough`` (m) is not tightened further: pass the smallest sampled clearance over all
-    discs to get the overall minimum to ``tolerance`` at a fraction of the work.
+    discs to get the overall minimum to ``tolerance`` at a fraction of the work. Within
+    ``tolerance`` of zero the sign is still decided: a curve that keeps 1e-7 m from a disc
+    is proven clear at a tolerance of 1e-5 m.
     """
     centre = np.asarray(centres, dtype=float).reshape(-1, 2)
     radius = np.asarray(radii, dtype=float).reshape(-1)
@@ -141,6 +146,7 @@ def certified_clearance(
         stop = np.where(enough > -radius, (radius + enough) ** 2, np.inf)
     else:
         stop = np.full(count, np.inf)
+    radius_squared = radius**2
     pieces = np.broadcast_to(points, (count, *points.shape))
     owner = np.arange(count)
     upper = np.full(count, np.inf)  # smallest true value of f per disc (at piece ends)
@@ -152,10 +158,14 @@ def certified_clearance(
         if depth == max_depth:
             np.minimum.at(final, owner, lower)
             break
-        # A piece is settled when its bound is within tolerance of its disc's best true value.
-        settled = (np.sqrt(np.maximum(lower, 0.0)) >= np.sqrt(upper[owner]) - tolerance) | (
-            lower >= stop[owner]
-        )
+        # A piece is settled when its bound is within tolerance of its disc's best true value
+        # and decides the sign of the clearance: it proves the piece clear (f >= R^2), or the
+        # curve is seen inside the disc (min f at piece ends < R^2). A bound that is within
+        # tolerance but negative while every seen point is clear is refined further.
+        close = np.sqrt(np.maximum(lower, 0.0)) >= np.sqrt(upper[owner]) - tolerance
+        floor = radius_squared[owner]
+        decided = (np.maximum(lower, 0.0) >= floor) | (upper[owner] < floor)
+        settled = (close & decided) | (lower >= stop[owner])
         np.minimum.at(final, owner[settled], lower[settled])
         pieces, owner, lower = pieces[~settled], owner[~settled], lower[~settled]
         if pieces.shape[0] == 0:

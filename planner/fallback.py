@@ -23,7 +23,7 @@ unless a caller's deadline cut the search),
 found no safe plan; the route fallback plans only between ends at rest), ``route_time``
 (the route driven within the limits needs more time than the final time allows; proven
 where the straight line at the speed limit does too) or ``route_unproven`` (a route exists,
-but through a gap too narrow to prove the clearance of the plan along it).
+but the plan along it was not proven safe: a proof out of depth, not expected in practice).
 """
 
 from __future__ import annotations
@@ -39,7 +39,6 @@ from planner.limits import stretch_factor
 from planner.polyline import least_duration, polyline_phases
 from planner.problem import Pose, Problem
 from planner.result import (
-    CLEARANCE_TOLERANCE,
     InfeasibleReason,
     Plan,
     SolverStats,
@@ -179,15 +178,15 @@ def route_time_reason(problem: Problem, route: routes.Route) -> InfeasibleReason
 
 
 def unproven_route_reason(route: routes.Route, driven: Plan) -> InfeasibleReason:
-    """``route_unproven``: a route exists, but the plan along it was not proven safe, which
-    happens where it passes a gap too narrow for the clearance proof's tolerance."""
+    """``route_unproven``: a route exists, but the plan along it was not proven safe. The
+    route keeps clear of every disc, so this is the clearance proof running out of depth
+    where the route grazes a disc, or a limit that rounding breaks."""
     broken = ", ".join(v.constraint for v in driven.violations)
     kept = routes.KEEP_SHARE * float(route.margins.min())
     return InfeasibleReason(
         "route_unproven",
         f"a route exists ({route.length:.3f} m), but the plan along it was not proven safe "
-        f"({broken}): where its gaps are narrowest it may keep only {kept:.2g} m from a disc, "
-        f"too little for the clearance proof's tolerance of {CLEARANCE_TOLERANCE:g} m",
+        f"({broken}); where its gaps are narrowest it keeps only {kept:.2g} m from a disc",
         proven=False,
     )
 

@@ -28,8 +28,8 @@ the merged segment keeps :data:`KEEP_SHARE` of the margins: few stops where ther
 The margins are first set as if every gap below :data:`COMFORT_GAP` were closed, so that they
 are :data:`MARGIN` everywhere (only gaps below twice that then close), and, only if that
 finds no route, again with every gap from :data:`GAP_FLOOR` up open. Gaps narrower than
-:data:`GAP_FLOOR` always count as closed: no plan through them could be certified at the
-clearance proof's tolerance.
+:data:`GAP_FLOOR` always count as closed: a plan through them would keep less than 1e-7 m
+from the discs, which no robot's position means.
 """
 
 from __future__ import annotations

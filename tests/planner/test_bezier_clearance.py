@@ -108,7 +108,7 @@ def test_all_discs_at_once_match_one_disc_at_a_time(seed):
     radii = np.concatenate([rng.uniform(0.2, 1.0, 5), [0.5, 1.0]])
     one_by_one = np.array(
         [
-            np.sqrt(max(clearance.certified_distance_squared(points, c, 1e-6), 0.0)) - r
+            np.sqrt(max(clearance.certified_distance_squared(points, c, 1e-6, radius=r), 0.0)) - r
             for c, r in zip(centres, radii, strict=True)
         ]
     )
@@ -126,3 +126,22 @@ def test_all_discs_at_once_match_one_disc_at_a_time(seed):
     assert np.all(loose <= one_by_one + 1e-9)
     assert loose.min() == pytest.approx(batched.min(), abs=1e-9)
     assert clearance.certified_clearance(points, np.zeros((0, 2)), []).shape == (0,)
+
+
+@pytest.mark.parametrize("offset", [3e-6, 1e-7, -3e-6])
+@pytest.mark.parametrize("ends", [(-1.0, 1.7), (-0.3, 2.9), (-1.3, 0.4)])
+def test_a_curve_that_grazes_a_disc_within_the_tolerance_gets_the_sign_right(ends, offset):
+    """A straight piece that passes ``offset`` m from a disc, far less than the 1e-5 m
+    tolerance, nearest at a tau that no halving reaches: the proof is refined until it says
+    on which side of the boundary the piece passes (before, 1e-7 m came out as -2.4e-6 m)."""
+    radius = 0.5
+    a, b = np.array([ends[0], radius + offset]), np.array([ends[1], radius + offset])
+    points = np.array([a, a, b, b])
+    proven = clearance.certified_clearance(points, [[0.0, 0.0]], [radius], 1e-5)[0]
+    assert proven <= offset + 1e-12  # never above the truth
+    if offset > 0:
+        assert proven >= 0.0
+    else:
+        assert proven == pytest.approx(offset, abs=1e-5)
+    single = clearance.certified_distance_squared(points, np.zeros(2), 1e-5, radius=radius)
+    assert (np.sqrt(single) - radius >= 0.0) == (offset > 0)

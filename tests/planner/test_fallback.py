@@ -14,7 +14,8 @@ import pytest
 
 from planner import Problem, RolloutRequest, fallback, plan, planning, rollout
 from planner.fallback import ALONG_ROUTE, SLOWED
-from planner.result import assess
+from planner.polyline import polyline_phases
+from planner.result import assess, assess_phases
 
 ROOT = Path(__file__).resolve().parents[2]
 #: A 20 m corridor whose discs the single-curve NLP does not get past with the defaults
@@ -178,3 +179,33 @@ def test_a_walled_goal_or_moving_ends_are_not_rescued():
     result = plan(Problem.from_dict(moving))
     assert result.solver.return_status not in (ALONG_ROUTE, SLOWED)
     assert result.status == "optimal" or result.infeasible_reason.code == "moving_ends"
+
+
+def test_a_route_to_a_goal_10_um_from_a_disc_is_proven_clear():
+    """The goal stands 1e-5 m from an inflated disc, so the route keeps only 2.25e-6 m from
+    it where it arrives: less than the clearance proof's tolerance, yet proven clear (the
+    proof refines until it decides the sign). Found by fuzzing: the plan had come back
+    ``infeasible`` (``route_unproven``) though the route is collision-free."""
+    data = {
+        "start": {"x": 0.9922352545389668, "y": -0.5882140029815802, "theta": 0.5283},
+        "goal": {"x": 6.268229720847694, "y": 1.2728004970248916, "theta": 1.2586},
+        "obstacles": [
+            {"x": 2.0, "y": 0.0, "radius": 0.9167699565494674},
+            {"x": 6.0, "y": 0.4416861470239217, "radius": 0.6233159677368851},
+            {"x": 1.7865952837074337, "y": 1.1961890614567263, "radius": 0.33456281589975867},
+        ],
+        "robot_radius": 0.25,
+        "limits": {"omega_max": 0.2},
+    }
+    problem = Problem.from_dict(data)
+    goal_gap = _min_clearance(data, np.array([data["goal"]["x"]]), np.array([data["goal"]["y"]]))
+    assert 0.9e-5 < goal_gap < 1.1e-5
+    route = fallback.find_route(problem)
+    phases = polyline_phases(problem, route.polyline)
+    judged = assess_phases(problem, phases)
+    assert judged.violations == ()
+    assert 0.0 <= judged.certified_lower_bound <= goal_gap
+    t = np.linspace(0.0, phases.final_time, 200001)
+    s = phases.sample(t)
+    assert _min_clearance(data, s.x, s.y) >= judged.certified_lower_bound
+    assert np.abs(s.omega).max() <= 0.2 * (1 + 1e-9)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,7 +20,7 @@ from api import models
 from planner import Problem, fallback, plan, routes
 from planner.fallback import ALONG_ROUTE
 from planner.polyline import polyline_phases
-from planner.result import plan_of_phases
+from planner.result import Violation, plan_of_phases
 from tests.planner.test_fallback import ring_of_discs
 from uniplan.cli import main as cli_main
 
@@ -97,12 +98,16 @@ def _leaves_through_the_gap(result) -> bool:
     return abs(math.atan2(s.y[crossing], s.x[crossing])) < 0.01
 
 
-def test_through_a_gap_of_a_tenth_of_a_millimetre_the_route_plan_is_feasible_and_clear():
-    """The fallback's own steps (route, polyline phases, the plan's checks) without the NLP."""
-    problem = Problem.from_dict(TIGHT)
-    centres, radii = _arrays(TIGHT["obstacles"], 0.1)
+@pytest.mark.parametrize("gap", [1e-4, 1e-5, 2e-6])
+def test_through_a_gap_of_microns_the_route_plan_is_feasible_and_clear(gap):
+    """The fallback's own steps (route, polyline phases, the plan's checks) without the NLP.
+    Below 1e-5 m the route keeps less from the discs than the clearance proof's tolerance;
+    the proof then refines until it decides the sign."""
+    data = {**TIGHT, "obstacles": ring_of_discs(gap)}
+    problem = Problem.from_dict(data)
+    centres, radii = _arrays(data["obstacles"], 0.1)
     gaps = np.hypot(*(centres - np.roll(centres, 1, axis=0)).T) - radii - np.roll(radii, 1)
-    assert gaps[0] == pytest.approx(1e-4, abs=1e-9) and np.all(gaps[1:] < 0)  # one way out
+    assert gaps[0] == pytest.approx(gap, rel=1e-6) and np.all(gaps[1:] < 0)  # one way out
     route = fallback.find_route(problem)
     assert isinstance(route, routes.Route)
     result = plan_of_phases(
@@ -110,7 +115,7 @@ def test_through_a_gap_of_a_tenth_of_a_millimetre_the_route_plan_is_feasible_and
     )
     assert result.status == "feasible" and result.violations == ()
     assert result.assessment.certified_lower_bound >= 0.0
-    assert _dense_clearance(result, TIGHT) >= 0.0
+    assert _dense_clearance(result, data) >= result.assessment.certified_lower_bound
     assert _leaves_through_the_gap(result)
 
 
@@ -301,12 +306,30 @@ def test_a_route_too_long_for_the_final_time_says_so():
 
 
 @pytest.mark.slow
-def test_a_gap_too_narrow_to_prove_is_not_driven_and_says_so():
-    """Through 1e-5 m the route exists and its plan is collision-free, but the clearance
-    proof (tolerance 1e-5 m) cannot certify it: not feasible, with the reason."""
+def test_through_a_gap_of_ten_microns_the_planner_returns_the_route_plan():
+    """1e-5 m is the clearance proof's tolerance; the plan along the route is still proven."""
     data = {**TIGHT, "obstacles": ring_of_discs(1e-5), "options": {"max_attempts": 1}}
     result = plan(Problem.from_dict(data))
-    assert result.status in ("infeasible", "timeout")
-    reason = result.infeasible_reason
+    assert result.status == "feasible" and result.violations == ()
+    assert result.solver.return_status == ALONG_ROUTE
+    assert result.assessment.certified_lower_bound >= 0.0
+    assert _dense_clearance(result, data) >= 0.0
+    assert _leaves_through_the_gap(result)
+
+
+def test_a_route_plan_left_unproven_says_where_it_is_tightest():
+    """``route_unproven`` is left for a proof that runs out of depth: the message names the
+    constraint, the route and the least clearance the route keeps."""
+    problem = Problem.from_dict({**TIGHT, "obstacles": ring_of_discs(1e-5)})
+    route = fallback.find_route(problem)
+    driven = plan_of_phases(
+        problem, "optimal", polyline_phases(problem, route.polyline), None, None, {}
+    )
+    broken = replace(
+        driven, assessment=replace(driven.assessment, violations=(Violation("obstacles.0", 1e-9),))
+    )
+    reason = fallback.unproven_route_reason(route, broken)
     assert (reason.code, reason.proven) == ("route_unproven", False)
-    assert "obstacles.0" in reason.message and "1e-05 m" in reason.message
+    assert f"({route.length:.3f} m)" in reason.message and "(obstacles.0)" in reason.message
+    kept = routes.KEEP_SHARE * float(route.margins.min())
+    assert 1e-6 < kept < 5e-6 and f"{kept:.2g} m" in reason.message
