@@ -29,14 +29,15 @@ but the plan along it was not proven safe: a proof out of depth, not expected in
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 
-from planner import routes
+from planner import routes, schema
 from planner.curve import BezierCurve
 from planner.limits import stretch_factor
-from planner.polyline import least_duration, polyline_phases
+from planner.phases import Drive, Phase, Phases
+from planner.polyline import free_run, least_duration, polyline_phases, ramp, ramp_length
 from planner.problem import Pose, Problem
 from planner.result import (
     InfeasibleReason,
@@ -66,7 +67,11 @@ def rescue(problem: Problem, best: Plan) -> Plan:
     if isinstance(route, routes.Wall):
         return _refused(best, wall_reason(route))
     if not at_rest:
-        return _refused(best, end_speed_reason(problem) or moving_reason(problem))
+        reason = end_speed_reason(problem)
+        plan = None if reason else between_ramps(problem, best)
+        if plan is not None and plan.status == "feasible":
+            return plan
+        return _refused(best, reason or moving_reason(problem))
     plan = along_route(problem, best, route)
     if plan is None:
         return _refused(best, route_time_reason(problem, route))
@@ -141,7 +146,7 @@ def _longest_final_time(problem: Problem) -> float:
 
 
 def moving_reason(problem: Problem) -> InfeasibleReason:
-    """``moving_ends``: no safe plan was found, and the route fallback needs ends at rest."""
+    """``moving_ends``: no safe plan was found, by the NLP or :func:`between_ramps`."""
     moving = [
         f"{name} (v = {pose.v:g} m/s)"
         for name, pose in (("start", problem.start), ("goal", problem.goal))
@@ -150,7 +155,9 @@ def moving_reason(problem: Problem) -> InfeasibleReason:
     return InfeasibleReason(
         "moving_ends",
         f"a route exists, but no safe plan was found that meets the moving "
-        f"{' and '.join(moving)}; the route fallback plans only between ends at rest",
+        f"{' and '.join(moving)}: neither the NLP nor the fallback, which brakes to rest "
+        "straight along the heading (within limits.a_max, in the free run ahead) and "
+        "drives the route from there, within the final time",
         proven=False,
     )
 
@@ -234,6 +241,65 @@ def along_route(problem: Problem, best: Plan, route: routes.Route | None = None)
         problem,
         best.method,
         phases,
+        None,
+        _stats(best, ALONG_ROUTE),
+        {**best.options, "fallback": "route"},
+    )
+
+
+def between_ramps(problem: Problem, best: Plan) -> Plan | None:
+    """For a moving end: a straight ramp along its heading between its speed and rest
+    (:func:`planner.polyline.ramp`), and the shortest route between the ramps' ends at rest
+    driven as for ends at rest; judged like any plan. None where a ramp does not fit in the
+    free run along its end's heading, there is no route, or the limits cannot be met in the
+    final time."""
+    centres = problem.disc_centres
+    radii = np.array(problem.inflated_radii, dtype=float)
+    ends = []
+    for pose, arriving in ((problem.start, False), (problem.goal, True)):
+        if pose.v == 0.0:
+            ends.append((pose, None))
+            continue
+        # A ramp into the goal runs along its heading, so its room is behind the goal.
+        heading = pose.theta + math.pi if arriving else pose.theta
+        length = ramp_length(problem, pose.v, free_run(_position(pose), heading, centres, radii))
+        if length is None:
+            return None
+        curve = ramp(_position(pose), pose.theta, pose.v, length, arriving=arriving)
+        rest = curve.points[0] if arriving else curve.points[-1]
+        ends.append((Pose(float(rest[0]), float(rest[1]), pose.theta), curve))
+    (inner_start, leaving), (inner_goal, arriving_ramp) = ends
+    ramps_time = sum(c.final_time for c in (leaving, arriving_ramp) if c is not None)
+    lo, hi = problem.time_window
+    if hi - ramps_time <= 0.0:
+        return None
+    inner = schema.without_checks(
+        Problem,
+        {
+            **{f.name: getattr(problem, f.name) for f in fields(Problem)},
+            "start": inner_start,
+            "goal": inner_goal,
+            "final_time": None if problem.final_time is None else hi - ramps_time,
+            "final_time_bounds": (max(lo - ramps_time, 0.0), hi - ramps_time),
+        },
+    )
+    route = find_route(inner)
+    if isinstance(route, routes.Wall):
+        return None
+    start_time = 0.0 if leaving is None else leaving.final_time
+    middle = polyline_phases(
+        inner, route.polyline, (leaving is not None, arriving_ramp is not None), start_time
+    )
+    if middle is None:
+        return None
+    items: list[Phase] = [] if leaving is None else [Drive(0.0, leaving)]
+    items.extend(middle.items)
+    if arriving_ramp is not None:
+        items.append(Drive(middle.final_time, arriving_ramp))
+    return plan_of_phases(
+        problem,
+        best.method,
+        Phases(tuple(items)),
         None,
         _stats(best, ALONG_ROUTE),
         {**best.options, "fallback": "route"},

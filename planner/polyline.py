@@ -16,6 +16,9 @@ and a turn by :math:`\\Delta\\theta` at a constant rate over :math:`\\tau` s cos
 duration within its limits; the durations are then stretched or shrunk together, never below
 a limit, to meet a fixed final time or the final-time bounds.
 
+A moving end gets a straight ramp between its speed and rest along its heading
+(:func:`ramp`), and the polyline runs between the ramps' ends at rest.
+
 The optimal planner returns this plan where its NLP found none that is safe.
 """
 
@@ -40,11 +43,69 @@ PEAK_SPEED, PEAK_ACCEL, EFFORT = 1.5, 6.0, 1.2
 MIN_TURN = 1e-3
 #: Segments shorter than this (m) are merged into the corner.
 MIN_SEGMENT = 1e-9
+#: Peak |dv/dt| of a ramp (:func:`ramp`) over v^2 / L.
+RAMP_PEAK_ACCEL = 4.0 / 3.0
+#: Peak deceleration (m/s^2) of a ramp where no ``a_max`` is set: a firm stop that a robot
+#: can track (without a limit the cost alone would make the ramp as short as it can be).
+RAMP_ACCEL = 1.0
+#: Share of the free run along a moving end's heading that its ramp takes at most, unless
+#: ``a_max`` needs more; and the share it may never reach.
+RAMP_SHARE, RAMP_REACH = 0.5, 0.9
 
 
 def straight(a: FloatArray, b: FloatArray, duration: float) -> BezierCurve:
     """The straight rest-to-rest piece from a to b: control points (a, a, b, b)."""
     return BezierCurve(np.array([a, a, b, b], dtype=float), duration)
+
+
+def ramp(
+    point: FloatArray, heading: float, speed: float, length: float, *, arriving: bool
+) -> BezierCurve:
+    """The straight piece between a moving end and rest, ``length`` m along its heading.
+
+    Leaving (``arriving`` False) it starts at ``point`` at ``speed`` (m/s > 0) and stops
+    ``length`` m ahead; arriving it starts at rest ``length`` m behind ``point`` and reaches it
+    at ``speed``. Leaving, the distance along the heading from ``point`` has the cubic
+    Bernstein coefficients :math:`(0, L/2, L, L)`; arriving, the distance still to go has them
+    in reverse order. With :math:`T = 3 L / (2 v_0)` and tau from the moving end,
+
+    .. math:: v = v_0 (1 - \\tau^2), \\quad |\\dot v| \\le \\tfrac{4}{3} v_0^2 / L, \\quad
+              \\int v^2 dt = \\tfrac{4}{5} L v_0,
+
+    with dv/dt = 0 at the moving end and omega = 0. At rest z'' is not zero, so the heading
+    there is defined as for every piece that stops (:mod:`planner.flat`).
+    """
+    direction = np.array([math.cos(heading), math.sin(heading)])
+    offsets = np.array([0.0, 0.5, 1.0, 1.0]) * length
+    if arriving:
+        offsets = -offsets[::-1]
+    points = np.asarray(point, dtype=float) + offsets[:, None] * direction
+    return BezierCurve(points, 1.5 * length / speed)
+
+
+def ramp_length(problem: Problem, speed: float, free_run: float) -> float | None:
+    """The length (m) of the ramp between ``speed`` (m/s) and rest: as short as ``a_max``
+    allows, or without it as :data:`RAMP_ACCEL` and :data:`RAMP_SHARE` of the free run (m)
+    along the heading allow; None where ``a_max`` needs :data:`RAMP_REACH` of the run."""
+    a_max = problem.limits.a_max
+    if a_max is not None:
+        length = RAMP_PEAK_ACCEL * speed**2 / a_max
+    else:
+        length = min(RAMP_PEAK_ACCEL * speed**2 / RAMP_ACCEL, RAMP_SHARE * free_run)
+    return length if MIN_SEGMENT < length < RAMP_REACH * free_run else None
+
+
+def free_run(point: FloatArray, heading: float, centres: FloatArray, radii: FloatArray) -> float:
+    """How far (m) a ray from ``point`` along ``heading`` (rad) runs before it enters a
+    disc; inf where it enters none."""
+    direction = np.array([math.cos(heading), math.sin(heading)])
+    rel = centres - np.asarray(point, dtype=float)
+    along = rel @ direction
+    # |point + s d - c|^2 = R^2 has roots s = along -+ sqrt(along^2 - |rel|^2 + R^2).
+    discriminant = along**2 - np.einsum("ij,ij->i", rel, rel) + radii**2
+    entry = along - np.sqrt(np.maximum(discriminant, 0.0))
+    hits = (discriminant > 0.0) & (along + np.sqrt(np.maximum(discriminant, 0.0)) > 0.0)
+    return float(np.maximum(entry[hits], 0.0).min()) if np.any(hits) else math.inf
 
 
 def _drive_times(length: float, problem: Problem) -> tuple[float, float]:
@@ -112,9 +173,15 @@ def _fit_durations(shortest: FloatArray, cheapest: FloatArray, problem: Problem)
 Leg = tuple[str, float, float, int]
 
 
-def _legs(problem: Problem, route: FloatArray) -> tuple[list[FloatArray], list[float], list[Leg]]:
+def _legs(
+    problem: Problem, route: FloatArray, ramps: tuple[bool, bool] = (False, False)
+) -> tuple[list[FloatArray], list[float], list[Leg]]:
     """The corners of ``route`` (K, 2) without repeats, the unwrapped heading (rad) at each
-    stop (start, every corner, goal: the shortest way round), and the phases between."""
+    stop (start, every corner, goal: the shortest way round), and the phases between.
+
+    At an end that a ramp joins (``ramps``: start, goal) a turn is kept even by 0 rad: a ramp
+    and a straight piece meet at rest with different accelerations, which only a turn in
+    place between them may do."""
     points = [np.asarray(route[0], dtype=float)]
     for point in np.asarray(route[1:], dtype=float):
         if np.linalg.norm(point - points[-1]) > MIN_SEGMENT:
@@ -125,9 +192,10 @@ def _legs(problem: Problem, route: FloatArray) -> tuple[list[FloatArray], list[f
     for heading in [*headings, problem.goal.theta]:
         stops.append(stops[-1] + math.remainder(heading - stops[-1], 2 * math.pi))
     legs: list[Leg] = []
+    last = len(stops) - 2
     for k in range(len(stops) - 1):
         angle = stops[k + 1] - stops[k]
-        if abs(angle) > 1e-12:
+        if abs(angle) > 1e-12 or (k == 0 and ramps[0]) or (k == last and ramps[1]):
             legs.append(("turn", *turn_times(angle, problem), k))
         if k < len(steps):
             length = float(np.linalg.norm(steps[k][1] - steps[k][0]))
@@ -141,14 +209,21 @@ def least_duration(problem: Problem, route: FloatArray) -> float:
     return float(sum(leg[1] for leg in _legs(problem, route)[2]))
 
 
-def polyline_phases(problem: Problem, route: FloatArray) -> Phases | None:
+def polyline_phases(
+    problem: Problem,
+    route: FloatArray,
+    ramps: tuple[bool, bool] = (False, False),
+    start_time: float = 0.0,
+) -> Phases | None:
     """The straight pieces and turns at rest along ``route`` (K, 2), from start to goal.
 
-    Returns None where the ends move or the limits cannot be met within the final time.
+    ``ramps`` tells at which ends (start, goal) a ramp joins (:func:`_legs`), and the first
+    phase begins at ``start_time`` s. Returns None where the ends move or the limits cannot
+    be met within the final time.
     """
     if problem.start.v != 0.0 or problem.goal.v != 0.0:
         return None
-    points, stops, legs = _legs(problem, route)
+    points, stops, legs = _legs(problem, route, ramps)
     if not legs:
         return None
     durations = _fit_durations(
@@ -157,7 +232,7 @@ def polyline_phases(problem: Problem, route: FloatArray) -> Phases | None:
     if not np.all(np.isfinite(durations)):
         return None
     items: list[Phase] = []
-    clock = 0.0
+    clock = start_time
     for (kind, _, _, k), duration in zip(legs, durations, strict=True):
         if kind == "turn":
             x, y = points[k]

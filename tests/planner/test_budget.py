@@ -12,6 +12,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 import planner
@@ -145,13 +146,19 @@ def test_a_timed_out_plan_reports_its_own_curves_cost():
     # Issue 14: a plan that timed out reported 109.7, its solver objective 78.3 and its
     # samples 99.8. Issue 14's a_max problem needs three solves (the limit is tightened
     # twice); cut after the first, its best attempt breaks a_max, and its reported cost is
-    # still its own curve's integral.
+    # still its own curve's integral. A disc 0.75 m ahead of the moving start (0.58 m from
+    # the plan) leaves no room for the fallback's ramp to rest within a_max (0.73 m), so the
+    # attempt itself comes back.
     data = json.loads((Path(__file__).parent / "data" / "issue14_a_max.json").read_text())
+    start = data["start"]
+    ahead = np.array([math.cos(start["theta"]), math.sin(start["theta"])]) * 1.05
+    data["obstacles"] = [{"x": start["x"] + ahead[0], "y": start["y"] + ahead[1], "radius": 0.3}]
     assert plan(Problem.from_dict(data)).solver.solves == 3
     cut = plan(Problem.from_dict({**data, "options": {"max_wall_time": 1e-6}}))
     assert cut.status == "timeout"
     assert cut.solver.solves == 1
     assert [v.constraint for v in cut.violations] == ["limits.a_max"]
+    assert cut.infeasible_reason.code == "moving_ends"
     default_omega_weight = 0.1
     truth = independent_effort(cut.curve, default_omega_weight)
     assert cut.cost_effort == pytest.approx(truth, rel=1e-9)

@@ -14,7 +14,8 @@ import pytest
 
 from planner import Problem, RolloutRequest, fallback, plan, planning, rollout
 from planner.fallback import ALONG_ROUTE, SLOWED
-from planner.polyline import polyline_phases
+from planner.phases import Phases
+from planner.polyline import RAMP_ACCEL, RAMP_PEAK_ACCEL, polyline_phases
 from planner.result import assess, assess_phases
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -155,7 +156,7 @@ def test_a_route_plan_over_http_rolls_out_from_its_phases():
 
 
 @pytest.mark.slow
-def test_a_walled_goal_or_moving_ends_are_not_rescued():
+def test_a_walled_goal_is_not_rescued_and_moving_ends_are():
     ring = [
         {"x": 5 + 1.6 * math.cos(a), "y": 5 + 1.6 * math.sin(a), "radius": 0.75}
         for a in np.linspace(0, 2 * math.pi, 10, endpoint=False)
@@ -177,8 +178,7 @@ def test_a_walled_goal_or_moving_ends_are_not_rescued():
     assert walled.infeasible_reason.obstacles == tuple(range(10))
     moving = {**CLUTTERED, "start": {**CLUTTERED["start"], "v": 0.5}}
     result = plan(Problem.from_dict(moving))
-    assert result.solver.return_status not in (ALONG_ROUTE, SLOWED)
-    assert result.status == "optimal" or result.infeasible_reason.code == "moving_ends"
+    assert result.status in ("optimal", "feasible") and result.violations == ()
 
 
 def test_a_route_to_a_goal_10_um_from_a_disc_is_proven_clear():
@@ -209,3 +209,132 @@ def test_a_route_to_a_goal_10_um_from_a_disc_is_proven_clear():
     s = phases.sample(t)
     assert _min_clearance(data, s.x, s.y) >= judged.certified_lower_bound
     assert np.abs(s.omega).max() <= 0.2 * (1 + 1e-9)
+
+
+#: A start moving at 1 m/s towards a disc 3.4 m ahead, and a goal reached at 0.5 m/s on the
+#: way back, under every limit: the fallback for moving ends, checked without the NLP.
+MOVING = {
+    "start": {"x": 0.0, "y": 0.0, "theta": 0.0, "v": 1.0},
+    "goal": {"x": -0.5, "y": 0.3, "theta": math.pi, "v": 0.5},
+    "obstacles": [{"x": 4.0, "y": 0.0, "radius": 0.5}, {"x": 1.5, "y": 1.4, "radius": 0.6}],
+    "robot_radius": 0.1,
+    "limits": {
+        "a_max": 0.5,
+        "omega_max": 1.0,
+        "v_max": 1.2,
+        "wheel_speed_max": 1.5,
+        "track_width": 0.4,
+    },
+}
+
+
+@pytest.fixture(scope="module")
+def stand_in():
+    """A plan whose method, solver record and options the fallback copies."""
+    return plan(Problem.from_dict({"start": {"x": 0, "y": 0}, "goal": {"x": 1, "y": 0}}))
+
+
+def _check_meets_everything(data: dict, result) -> None:
+    """Ends, limits, clearance and cost on a dense grid, and the joins as the wire reads them."""
+    Phases.from_dicts(result.phases.to_dicts(), result.final_time)  # tiling and joins
+    t = np.linspace(0.0, result.final_time, 400001)
+    s = result.phases.sample(t)
+    start, goal, lim = data["start"], data["goal"], data.get("limits", {})
+    assert (s.x[0], s.y[0], s.v[0]) == pytest.approx((start["x"], start["y"], start["v"]))
+    assert (s.x[-1], s.y[-1], s.v[-1]) == pytest.approx((goal["x"], goal["y"], goal["v"]))
+    for theta, end in ((s.theta[0], start), (s.theta[-1], goal)):
+        assert abs(math.remainder(theta - end["theta"], 2 * math.pi)) < 1e-9
+    assert s.v.min() >= 0.0
+    slack = 1 + 1e-6
+    if "v_max" in lim:
+        assert s.v.max() <= lim["v_max"] * slack
+    if "omega_max" in lim:
+        assert np.abs(s.omega).max() <= lim["omega_max"] * slack
+    if "a_max" in lim:
+        assert np.abs(np.diff(s.v) / np.diff(t)).max() <= lim["a_max"] * slack
+    if "wheel_speed_max" in lim:
+        half = 0.5 * lim["track_width"] * np.abs(s.omega)
+        assert (s.v + half).max() <= lim["wheel_speed_max"] * slack
+    if data.get("obstacles"):
+        assert _min_clearance(data, s.x, s.y) >= 0.0
+    effort = np.trapezoid(s.v**2 + 0.1 * s.omega**2, t)
+    assert result.cost_effort == pytest.approx(effort, rel=1e-4)
+
+
+def test_moving_ends_get_ramps_to_rest_and_the_route_between(stand_in):
+    problem = Problem.from_dict(MOVING)
+    result = fallback.between_ramps(problem, stand_in)
+    assert result is not None and result.status == "feasible" and result.violations == ()
+    assert result.solver.return_status == ALONG_ROUTE
+    _check_meets_everything(MOVING, result)
+    first, last = result.phases.items[0], result.phases.items[-1]
+    assert first.kind == "drive" and last.kind == "drive"
+    # Each ramp is straight along its end's heading, as short as a_max allows: 4/3 v^2 / a.
+    for ramp, speed, heading in ((first, 1.0, 0.0), (last, 0.5, math.pi)):
+        chord = ramp.curve.points[-1] - ramp.curve.points[0]
+        assert np.linalg.norm(chord) == pytest.approx(RAMP_PEAK_ACCEL * speed**2 / 0.5)
+        assert abs(math.remainder(math.atan2(chord[1], chord[0]) - heading, 2 * math.pi)) < 1e-12
+    assert result.phases.items[1].kind == "turn" and result.phases.items[-2].kind == "turn"
+
+
+def test_ramps_meet_a_fixed_final_time(stand_in):
+    data = {**MOVING, "final_time": 30.0}
+    result = fallback.between_ramps(Problem.from_dict(data), stand_in)
+    assert result is not None and result.status == "feasible"
+    assert result.final_time == pytest.approx(30.0, rel=1e-12)
+    _check_meets_everything(data, result)
+
+
+def test_without_a_max_a_ramp_stops_at_1_m_s2_or_in_half_the_room_ahead(stand_in):
+    """Straight back along the heading, so the zero turns join the ramps to the route."""
+    data = {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.0, "v": 2.0},
+        "goal": {"x": -3.0, "y": 0.0, "theta": 0.0, "v": 0.5},
+        "obstacles": [{"x": 2.0, "y": 0.0, "radius": 0.5}],
+    }
+    result = fallback.between_ramps(Problem.from_dict(data), stand_in)
+    assert result is not None and result.status == "feasible"
+    _check_meets_everything(data, result)
+    kinds = [p.kind for p in result.phases.items]
+    assert kinds == ["drive", "turn", "drive", "turn", "drive"]
+    stop, launch = result.phases.items[0].curve, result.phases.items[-1].curve
+    assert stop.points[-1] == pytest.approx([0.75, 0.0])  # half of the 1.5 m to the disc
+    length = RAMP_PEAK_ACCEL * 0.5**2 / RAMP_ACCEL
+    assert launch.points[0] == pytest.approx([-3.0 - length, 0.0])
+    # The route goes back from the stop past the start; the turns face it and then the goal.
+    turn_back, turn_on = result.phases.items[1], result.phases.items[3]
+    assert abs(turn_back.theta[-1] - turn_back.theta[0]) == pytest.approx(math.pi)
+    assert abs(turn_on.theta[-1] - turn_on.theta[0]) == pytest.approx(math.pi)
+
+
+def test_a_ramp_that_a_max_cannot_fit_before_a_disc_leaves_the_reason(stand_in):
+    """4/3 0.5^2 / 0.2 = 1.67 m to stop, with the disc 1.5 m ahead: no ramp, and the plan
+    comes back with the unproven ``moving_ends`` reason (a plan that turns while braking
+    may still exist)."""
+    moving = Problem.from_dict(
+        {
+            "start": {"x": 0, "y": 0, "theta": 0, "v": 0.5},
+            "goal": {"x": 5, "y": 0},
+            "obstacles": [{"x": 2.5, "y": 0, "radius": 1}],
+            "limits": {"a_max": 0.2},
+        }
+    )
+    assert fallback.between_ramps(moving, stand_in) is None
+    best = replace(stand_in, status="infeasible")
+    rescued = fallback.rescue(moving, best)
+    assert rescued.status == "infeasible" and rescued.phases is best.phases
+    reason = rescued.infeasible_reason
+    assert (reason.code, reason.proven) == ("moving_ends", False)
+    assert "start (v = 0.5 m/s)" in reason.message and "limits.a_max" in reason.message
+
+
+def test_a_goal_5_cm_behind_a_fast_moving_start_gets_a_plan():
+    """Found by fuzzing: no discs, no limits, and the NLP does not turn the robot round in
+    5 cm at 2 m/s; the answer was ``infeasible`` (``moving_ends``)."""
+    data = {
+        "start": {"x": -0.37, "y": 0.75, "theta": -1.45, "v": 2.0},
+        "goal": {"x": -0.38, "y": 0.80, "theta": -1.54, "v": 1.0},
+    }
+    result = plan(Problem.from_dict(data))
+    assert result.status in ("optimal", "feasible") and result.violations == ()
+    _check_meets_everything(data, result)

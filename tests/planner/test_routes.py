@@ -260,32 +260,6 @@ def test_a_goal_faster_than_the_speed_limit_is_infeasible_with_its_reason():
     assert reason.message == "goal.v 1 m/s is above limits.v_max 0.5 m/s"
 
 
-def test_a_moving_end_the_nlp_did_not_meet_is_not_driven_along_the_route_and_says_so():
-    """rescue's decision for a moving start with a route: the NLP's plan comes back with the
-    unproven ``moving_ends`` reason and its own status."""
-    best = plan(
-        Problem.from_dict(
-            {
-                "start": {"x": 0, "y": 0},
-                "goal": {"x": 5, "y": 0, "theta": 0, "v": 1.0},
-                "limits": {"v_max": 0.5},
-            }
-        )
-    )
-    moving = Problem.from_dict(
-        {
-            "start": {"x": 0, "y": 0, "theta": 0, "v": 0.5},
-            "goal": {"x": 5, "y": 0},
-            "obstacles": [{"x": 2.5, "y": 0, "radius": 1}],
-        }
-    )
-    rescued = fallback.rescue(moving, best)
-    assert rescued.status == best.status and rescued.phases is best.phases
-    reason = rescued.infeasible_reason
-    assert (reason.code, reason.proven) == ("moving_ends", False)
-    assert "start (v = 0.5 m/s)" in reason.message
-
-
 @pytest.mark.slow
 def test_a_route_too_long_for_the_final_time_says_so():
     result = plan(
