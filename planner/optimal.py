@@ -76,6 +76,9 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.tol": 1e-8,
     "ipopt.acceptable_tol": 1e-5,
     "ipopt.mu_strategy": "adaptive",
+    # Ipopt relaxes every bound by 1e-8 (bound_relax_factor) while it iterates; the plan's
+    # final time must still lie within the caller's bounds, so the result is put back in them.
+    "ipopt.honor_original_bounds": "yes",
 }
 #: Ipopt's warm start from given multipliers, with small pushes off the bounds.
 WARM_OPTIONS: dict[str, Any] = {

@@ -235,6 +235,19 @@ def test_fixed_and_bounded_final_time(seed_problem_dict):
     assert fixed.cost > plan(Problem.from_dict(seed_problem_dict)).cost
 
 
+def test_a_final_time_on_its_lower_bound_stays_within_it():
+    """Found by fuzzing: a 1 cm hop whose optimum wants less than the 0.1 s lower bound came
+    back with T_f 1e-8 s below it (Ipopt relaxes bounds by 1e-8 while it iterates)."""
+    hop = {
+        "start": {"x": 2.419150198819361, "y": -1.636562321028295, "theta": -2.903760111649416},
+        "goal": {"x": 2.409458910681945, "y": -1.6390278705081418, "theta": -2.8924688075126292},
+        "final_time_bounds": [0.1, 60.0],
+    }
+    result = plan(Problem.from_dict(hop))
+    assert result.status == "optimal" and result.solver.return_status == "Solve_Succeeded"
+    assert result.final_time >= 0.1 and result.final_time == pytest.approx(0.1, abs=1e-9)
+
+
 @pytest.mark.slow
 def test_walled_off_goal_is_reported_not_faked():
     ring = [
