@@ -301,7 +301,8 @@ def _search_angle(
     stationary angle); ``search.best`` keeps the cheapest plan seen.
 
     Successive parabolic interpolation: the cost at no turn (the best plan so far; a
-    quarter of the limit where that is no NLP optimum), half the limit and the limit, then
+    quarter of the limit where that is no NLP optimum), half the limit and the limit
+    (:func:`_first_angles`, which also says when the search stops at the first), then
     up to :data:`PARABOLIC_STEPS` vertices of the parabola
     through the cheapest angle and its two neighbours,
 
@@ -321,11 +322,11 @@ def _search_angle(
         optimal = made is not None and (trial[0], trial[1]) in search.drives
         return made.cost if optimal else math.inf
 
-    # No turn is the best plan so far, where it is an NLP optimum; a fallback's plan or an
-    # unsafe one is not on the same curve of costs, and a quarter turn stands in for it.
-    tried = {0.0: search.best.cost} if search.best.status == "optimal" else {}
-    for angle in (0.5 * limit, limit) if tried else (0.25 * limit, 0.5 * limit, limit):
+    tried, first, stop_without_leg = _first_angles(search, limit)
+    for angle in first:
         tried[angle] = cost(angle)
+        if stop_without_leg and not math.isfinite(tried[limit]):
+            break
     settled = False
     for step in range(PARABOLIC_STEPS + 1):  # the last pass only judges the bracket
         angles = sorted(a for a in tried if math.isfinite(tried[a]))
@@ -353,6 +354,27 @@ def _search_angle(
     angle = kept[end] if kept is not None else 0.0
     inside = ANGLE_TOLERANCE < abs(angle) < abs(limit) - ANGLE_TOLERANCE
     return angle, settled and inside
+
+
+def _first_angles(
+    search: _Search, limit: float
+) -> tuple[dict[float, float], tuple[float, ...], bool]:
+    """What an end's turn search knows before it starts (angle: cost), the angles it plans
+    first, and whether it stops where the first of them is no NLP optimum.
+
+    No turn is the best plan so far, where that is an NLP optimum; a fallback's plan or an
+    unsafe one is not on the same curve of costs, and a quarter turn stands in for it. Then,
+    but under a turn-rate limit, the turn onto the leg comes first: its drive leaves along
+    the leg, the one most likely to converge, and where even it is no optimum the search
+    stops. Under the limit each drive starts from its nearest optimal neighbour, so the
+    order matters, and smaller turns do converge where the full one did not
+    (docs/tuning.md).
+    """
+    if search.best.status == "optimal":
+        return {0.0: search.best.cost}, (0.5 * limit, limit), False
+    if search.problem.limits.omega_max is None:
+        return {}, (limit, 0.25 * limit, 0.5 * limit), True
+    return {}, (0.25 * limit, 0.5 * limit, limit), False
 
 
 def _vertex(angles: tuple[float, float, float], costs: tuple[float, float, float]) -> float | None:

@@ -169,6 +169,30 @@ def test_a_drive_not_optimal_cold_is_planned_again_warm_and_the_better_kept() ->
     )
 
 
+def test_where_no_drive_is_an_nlp_optimum_each_end_tries_only_the_turn_onto_its_leg() -> None:
+    """A goal 2 m behind a start at rest, with the same heading: both ends turn. With every
+    drive (and the plan without turns) made merely feasible, each end's search plans the
+    drive that turns onto the leg and stops there: two drives, not six."""
+    problem = Problem.from_dict(
+        {"start": {"x": 0.0, "y": 0.0, "theta": 0.0}, "goal": {"x": -2.0, "y": 0.3}}
+    )
+    start_turn, goal_turn = turns.turn_angles(problem, None)
+    assert abs(start_turn) > turns.TURN_FROM and abs(goal_turn) > turns.TURN_FROM
+    calls: list[tuple[float, float]] = []
+
+    def planner(sub: Problem, warm: Plan | None, deadline: float | None) -> Plan:
+        assert warm is None  # no optimal drive to start from
+        calls.append((sub.start.theta, sub.goal.theta))
+        made = copy.copy(_without_turns(sub))
+        made.status = "feasible"
+        return made
+
+    base = copy.copy(_without_turns(problem))
+    base.status = "feasible"
+    turns.with_turns(problem, planner, base, None)
+    np.testing.assert_allclose(calls, [(start_turn, 0.0), (0.0, -goal_turn)], atol=1e-12)
+
+
 @pytest.mark.slow
 def test_under_a_turn_rate_limit_a_drive_whose_warm_plan_fails_is_planned_cold() -> None:
     """Under omega_max, with every warm plan made merely feasible: each is followed by the
