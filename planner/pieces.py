@@ -72,6 +72,11 @@ PIECES_FIRST = 10
 PIECES_EARLY = 7
 #: Samples per disc and piece, limit samples and Gauss intervals per piece.
 PIECE_DISC_SAMPLES, PIECE_LIMIT_SAMPLES, PIECE_QUADRATURE = 8, 12, 8
+#: The scale of every limit on the first solve of a route's line: its rows hold at
+#: PIECE_LIMIT_SAMPLES instants a piece, and between them the first solve overshot the bound
+#: by 0.8-3.6% on the long fields, so that nearly every line took a second solve to tighten
+#: it (docs/tuning.md).
+FIRST_LIMIT_SCALE = 0.98
 #: A piece is given the discs within twice their radius or this share of its length.
 REACH = 0.35
 #: The speed floor of the pieces, as a share of the guess's mean speed.
@@ -453,7 +458,11 @@ def start_line(problem: Problem, route: FloatArray, pieces: int | None = None) -
         power = guess.law_power(problem)
         peak = guess.law_peak_speed(shape.rest_start, shape.rest_end, power) * length
         final_time = min(max(final_time, peak / problem.limits.v_max, lo), hi)
-    return _line(problem, route, fit(problem, shape, route, final_time), shape, final_time)
+    line = _line(problem, route, fit(problem, shape, route, final_time), shape, final_time)
+    for name in ("v_max", "omega_max", "a_max", "wheel_speed_max"):
+        if getattr(problem.limits, name) is not None:
+            line.limit_scale[name] = FIRST_LIMIT_SCALE
+    return line
 
 
 def curve_line(problem: Problem, curve: BezierCurve, pieces: int) -> _Line:

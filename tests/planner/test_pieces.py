@@ -326,6 +326,11 @@ def test_pieces_under_limits_are_the_interior_points_and_hold_them_everywhere(
     made = plan(problem, cache=SolverCache())
     assert made.status == "optimal" and len(made.phases.drives) >= 2
     assert made.solver.return_status == INTERIOR_CONVERGED
+    # Its limits start 2% under their bounds (pieces.FIRST_LIMIT_SCALE): the first solve
+    # holds them between its samples too, with no second solve to tighten them.
+    assert made.solver.solves == 1
+    bounded = [name for name in limits if name != "track_width"]
+    assert made.options["limit_scale"] == dict.fromkeys(bounded, 0.98)
     traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
     track = limits.get("track_width", 0.0)
     peaks = {
