@@ -442,7 +442,11 @@ def positive_definite_shift(
         return 0.0
     except np.linalg.LinAlgError:
         pass
-    hopeless = -float(np.linalg.eigvalsh(matrix)[0]) - 1e-8 * float(np.abs(matrix).max())
+    try:
+        least = float(np.linalg.eigvalsh(matrix)[0])
+    except np.linalg.LinAlgError:  # LAPACK did not converge: try every shift instead
+        least = 0.0
+    hopeless = -least - 1e-8 * float(np.abs(matrix).max())
     eye = np.eye(matrix.shape[0])
     shift = first
     for _ in range(attempts - 1):

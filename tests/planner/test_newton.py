@@ -185,6 +185,20 @@ def test_positive_definite_shift_is_the_first_that_factors():
     assert positive_definite_shift(np.full((3, 3), np.nan), 1e-4, 100.0, 40) is None
 
 
+def test_an_eigenvalue_solve_that_fails_leaves_every_shift_to_try(monkeypatch):
+    """LAPACK's symmetric eigenvalue solve can fail to converge (LinAlgError): the shifts
+    are then tried one by one, with the same answer as when it succeeds."""
+    matrix = np.diag([-2.0, 1.0, 3.0])
+    expected = positive_definite_shift(matrix, 1e-4, 4.0, 40)
+
+    def fails(_matrix):
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
+
+    monkeypatch.setattr(np.linalg, "eigvalsh", fails)
+    assert positive_definite_shift(matrix, 1e-4, 4.0, 40) == expected
+    assert expected == _first_shift_one_by_one(matrix, 1e-4, 4.0, 40) and expected > 2.0
+
+
 def test_a_system_singular_to_lu_is_solved_through_its_cholesky_factor(monkeypatch):
     """A barrier system met on a long field: condition near 1e17, a Cholesky factor, and
     an LU whose pivots call it singular (with this machine's LAPACK). The step comes from
