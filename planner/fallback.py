@@ -80,6 +80,20 @@ def rescue(problem: Problem, best: Plan) -> Plan:
     return plan
 
 
+def no_dearer_than_route(problem: Problem, best: Plan) -> Plan:
+    """``best``, or where it is only ``feasible`` (safe, but no solver proved it the best)
+    the plan along the route (:func:`along_route`, or :func:`between_ramps` for moving
+    ends) where that is safe and cheaper: a solve that ran out of iterations can end safe
+    but far dearer than the route."""
+    if best.status != "feasible" or "fallback" in best.options:
+        return best
+    at_rest = problem.start.v == 0.0 and problem.goal.v == 0.0
+    driven = along_route(problem, best) if at_rest else between_ramps(problem, best)
+    if driven is None or driven.status != "feasible" or not driven.cost < best.cost:
+        return best
+    return driven
+
+
 def find_route(problem: Problem) -> routes.Route | routes.Wall:
     """:func:`planner.routes.find_route` for the problem's ends and inflated discs."""
     centres = problem.disc_centres

@@ -540,7 +540,11 @@ def plan_optimal(
     if not fast_paths:
         return best
     remaining = None if deadline_s is None else deadline_s - (time.perf_counter() - began)
-    return _riding_limits(problem, best, cache, remaining)
+    best = _riding_limits(problem, best, cache, remaining)
+    routed = fallback.no_dearer_than_route(problem, best)
+    if routed is not best and routed.solver is not None:  # the route's few ms included
+        routed.solver = replace(routed.solver, wall_time_ms=1e3 * (time.perf_counter() - began))
+    return routed
 
 
 def _riding_limits(

@@ -338,3 +338,58 @@ def test_a_goal_5_cm_behind_a_fast_moving_start_gets_a_plan():
     result = plan(Problem.from_dict(data))
     assert result.status in ("optimal", "feasible") and result.violations == ()
     _check_meets_everything(data, result)
+
+
+def test_a_merely_feasible_plan_gives_way_to_a_cheaper_route_plan(stand_in):
+    """A safe plan that no solver proved the best (here a stand-in priced dear) is replaced
+    by the route's plan where that is cheaper, for ends at rest and for moving ends; an
+    optimal plan, a cheaper one, or a route plan itself is kept."""
+    for data, kind in ((RINGED, "ends at rest"), (MOVING, "moving ends")):
+        problem = Problem.from_dict(data)
+        driven = fallback.no_dearer_than_route(
+            problem, replace(stand_in, status="feasible", cost_effort=1e6)
+        )
+        assert driven.solver.return_status == ALONG_ROUTE, kind
+        assert driven.status == "feasible" and driven.options["fallback"] == "route"
+        assert driven.cost < 1e6 and driven.violations == ()
+        for kept in (
+            replace(stand_in, status="optimal", cost_effort=1e6),
+            replace(stand_in, status="feasible", cost_effort=0.0, cost_time=0.0),
+            replace(driven, cost_effort=1e6),
+        ):
+            assert fallback.no_dearer_than_route(problem, kept) is kept, kind
+
+
+#: Found by fuzzing: ends 1e-2 and 1e-4 m from discs, where the NLP's best plan is safe but
+#: not optimal (its last solve ended ``Infeasible_Problem_Detected``).
+NEAR_DISCS = {
+    "start": {"x": 1.8301989221692667, "y": 0.4482764074801031, "theta": -1.210897440370885},
+    "goal": {"x": 6.0293222857876705, "y": 1.8553774898233457, "theta": -1.598374951312618},
+    "obstacles": [
+        {"x": 2.0, "y": 0.0, "radius": 0.36935805358390106},
+        {"x": 6.0, "y": 0.79242196043119, "radius": 0.9632598891763651},
+        {"x": 2.045671624933118, "y": -0.3579599908548792, "radius": 0.24710368497273474},
+    ],
+    "robot_radius": 0.1,
+}
+
+
+@pytest.mark.slow
+def test_a_dear_nlp_plan_gives_way_to_the_route(monkeypatch):
+    """The NLP's best plan is safe but not proven the best, and costs a third more than
+    the route's plan: the route's plan is returned."""
+    problem = Problem.from_dict(NEAR_DISCS)
+    result = plan(problem)
+    assert result.status == "feasible" and result.solver.return_status == ALONG_ROUTE
+    _check_meets_everything(
+        {
+            **NEAR_DISCS,
+            "start": {**NEAR_DISCS["start"], "v": 0.0},
+            "goal": {**NEAR_DISCS["goal"], "v": 0.0},
+        },
+        result,
+    )
+    monkeypatch.setattr(fallback, "no_dearer_than_route", lambda problem, best: best)
+    alone = plan(problem)
+    assert alone.status == "feasible" and alone.solver.return_status != ALONG_ROUTE
+    assert result.cost < 0.8 * alone.cost
