@@ -47,6 +47,9 @@ def certified_distance_squared(
     stop_above : float
         Pieces whose bound already exceeds this (m^2) are not refined further: the result is
         then a valid but looser bound, enough when only the smallest over many discs matters.
+    radius : float
+        The disc's radius, m: a bound within ``tolerance`` but below ``radius^2`` is refined
+        until it clears it or a point of the curve is seen inside (0: no disc).
 
     Returns
     -------

@@ -1,26 +1,32 @@
-"""What the optimal planner returns where its NLP found no safe plan, for ends at rest.
+"""What the optimal planner returns where its NLP found no safe plan, or only a dear one.
 
-Two ways, tried in order, each judged like any plan (:mod:`planner.result`):
+Three ways, each judged like any plan (:mod:`planner.result`):
 
-1. **Slower.** Where the best curve breaks only limits, the same path with time stretched by
-   :math:`\\alpha > 1` meets them: v and omega scale by :math:`1/\\alpha` and dv/dt by
-   :math:`1/\\alpha^2`. With both ends at rest the control points do not depend on T_f, so
-   the stretched curve is the same path and keeps its clearance.
-2. **Along a route.** The shortest route on the exact tangent graph of the discs
-   (:mod:`planner.routes`, which finds one whenever start and goal lie in one connected part
-   of the free plane), as a collision-free polyline driven straight with turns in place at
-   its corners (:mod:`planner.polyline`). It meets every constraint whenever the limits fit
-   in the final time.
+1. **Slower** (ends at rest). Where the best curve breaks only limits, the same path with
+   time stretched by :math:`\\alpha > 1` meets them: v and omega scale by
+   :math:`1/\\alpha` and dv/dt by :math:`1/\\alpha^2`. With both ends at rest the control
+   points do not depend on T_f, so the stretched curve is the same path and keeps its
+   clearance.
+2. **Along a route** (ends at rest). The shortest route on the exact tangent graph of the
+   discs (:mod:`planner.routes`, which finds one whenever start and goal lie in one
+   connected part of the free plane), as a collision-free polyline driven straight with
+   turns in place at its corners (:mod:`planner.polyline`). It meets every constraint
+   whenever the limits fit in the final time.
+3. **Ramps, then the route** (moving ends, :func:`between_ramps`). A straight ramp along
+   each moving end's heading between its speed and rest, and the route of 2 between the
+   ramps' ends.
 
-A plan made this way is ``feasible``, never ``optimal``: no solver proved it the best.
+A plan made this way is ``feasible``, never ``optimal``: no solver proved it the best. The
+route's plan also replaces a ``feasible`` plan that costs more
+(:func:`no_dearer_than_route`).
 
-Where neither way gives a safe plan, the best plan comes back with its
+Where no way gives a safe plan, the best plan comes back with its
 :class:`~planner.result.InfeasibleReason`: ``no_route`` (the discs wall in the start, the
 goal, or each in its own pocket: the plan is then ``infeasible``, whatever the NLP said,
 unless a caller's deadline cut the search),
 ``end_speed`` (an end's speed is above a speed limit, or too far from the other's for
-``a_max`` within the final time: also proven), ``moving_ends`` (an end moves and the NLP
-found no safe plan; the route fallback plans only between ends at rest), ``route_time``
+``a_max`` within the final time: also proven), ``moving_ends`` (an end moves, and neither
+the NLP nor the ramps gave a safe plan), ``route_time``
 (the route driven within the limits needs more time than the final time allows; proven
 where the straight line at the speed limit does too) or ``route_unproven`` (a route exists,
 but the plan along it was not proven safe: a proof out of depth, not expected in practice).
@@ -30,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -83,9 +90,9 @@ def rescue(problem: Problem, best: Plan) -> Plan:
 def no_dearer_than_route(problem: Problem, best: Plan) -> Plan:
     """``best``, or where it is only ``feasible`` (safe, but no solver proved it the best)
     the plan along the route (:func:`along_route`, or :func:`between_ramps` for moving
-    ends) where that is safe and cheaper: a solve that ran out of iterations can end safe
-    but far dearer than the route."""
-    if best.status != "feasible" or "fallback" in best.options:
+    ends) where that is safe and cheaper: a solve that ran out of iterations, or a curve
+    slowed to its limits (:func:`slowed`), can end safe but far dearer than the route."""
+    if best.status != "feasible" or best.options.get("fallback") == "route":
         return best
     at_rest = problem.start.v == 0.0 and problem.goal.v == 0.0
     driven = along_route(problem, best) if at_rest else between_ramps(problem, best)
@@ -257,7 +264,7 @@ def along_route(problem: Problem, best: Plan, route: routes.Route | None = None)
         phases,
         None,
         _stats(best, ALONG_ROUTE),
-        {**best.options, "fallback": "route"},
+        _route_options(problem),
     )
 
 
@@ -269,7 +276,7 @@ def between_ramps(problem: Problem, best: Plan) -> Plan | None:
     final time."""
     centres = problem.disc_centres
     radii = np.array(problem.inflated_radii, dtype=float)
-    ends = []
+    ends: list[tuple[Pose, BezierCurve | None]] = []
     for pose, arriving in ((problem.start, False), (problem.goal, True)):
         if pose.v == 0.0:
             ends.append((pose, None))
@@ -316,8 +323,14 @@ def between_ramps(problem: Problem, best: Plan) -> Plan | None:
         Phases(tuple(items)),
         None,
         _stats(best, ALONG_ROUTE),
-        {**best.options, "fallback": "route"},
+        _route_options(problem),
     )
+
+
+def _route_options(problem: Problem) -> dict[str, Any]:
+    """A route plan's ``planner.options``: the problem's, and the fallback's word (none of
+    the NLP plan's own: its pieces, limit scales or turn angles are not this plan's)."""
+    return {**vars(problem.options), "fallback": "route"}
 
 
 def _stats(best: Plan, status: str) -> SolverStats:

@@ -459,10 +459,23 @@ def start_line(problem: Problem, route: FloatArray, pieces: int | None = None) -
         peak = guess.law_peak_speed(shape.rest_start, shape.rest_end, power) * length
         final_time = min(max(final_time, peak / problem.limits.v_max, lo), hi)
     line = _line(problem, route, fit(problem, shape, route, final_time), shape, final_time)
-    for name in ("v_max", "omega_max", "a_max", "wheel_speed_max"):
-        if getattr(problem.limits, name) is not None:
-            line.limit_scale[name] = FIRST_LIMIT_SCALE
+    line.limit_scale.update(first_limit_scales(problem))
     return line
+
+
+def first_limit_scales(problem: Problem) -> dict[str, float]:
+    """The scale of each limit set on a route line's first solve: :data:`FIRST_LIMIT_SCALE`,
+    but never below an end's speed over a speed or wheel-speed bound (an end at the bound
+    must still meet its own row)."""
+    fastest = max(problem.start.v, problem.goal.v)
+    scales = {}
+    for name in ("v_max", "omega_max", "a_max", "wheel_speed_max"):
+        bound = getattr(problem.limits, name)
+        if bound is None:
+            continue
+        at_an_end = fastest / bound if name in ("v_max", "wheel_speed_max") else 0.0
+        scales[name] = min(1.0, max(FIRST_LIMIT_SCALE, at_an_end))
+    return scales
 
 
 def curve_line(problem: Problem, curve: BezierCurve, pieces: int) -> _Line:

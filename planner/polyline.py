@@ -48,6 +48,9 @@ RAMP_PEAK_ACCEL = 4.0 / 3.0
 #: Peak deceleration (m/s^2) of a ramp where no ``a_max`` is set: a firm stop that a robot
 #: can track (without a limit the cost alone would make the ramp as short as it can be).
 RAMP_ACCEL = 1.0
+#: Shortest ramp, m: far longer than a segment (:data:`MIN_SEGMENT`), far shorter than a
+#: robot.
+MIN_RAMP = 1e-6
 #: Share of the free run along a moving end's heading that its ramp takes at most, unless
 #: ``a_max`` needs more; and the share it may never reach.
 RAMP_SHARE, RAMP_REACH = 0.5, 0.9
@@ -92,7 +95,9 @@ def ramp_length(problem: Problem, speed: float, free_run: float) -> float | None
         length = RAMP_PEAK_ACCEL * speed**2 / a_max
     else:
         length = min(RAMP_PEAK_ACCEL * speed**2 / RAMP_ACCEL, RAMP_SHARE * free_run)
-    return length if MIN_SEGMENT < length < RAMP_REACH * free_run else None
+    # A creeping end's ramp would be shorter than a segment: a longer one brakes gentler.
+    length = max(length, MIN_RAMP)
+    return length if length < RAMP_REACH * free_run else None
 
 
 def free_run(point: FloatArray, heading: float, centres: FloatArray, radii: FloatArray) -> float:

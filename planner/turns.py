@@ -14,11 +14,12 @@ heading (its own optimal NLP, of one curve or of pieces), and a turn at the goal
 .. math:: J(a, b) = c_0(a) + J_{drive}(\\theta_0 + a, \\theta_f - b) + c_f(b).
 
 Where an end's heading points away from the route's first (or last) leg by more than
-:data:`TURN_FROM`, :func:`with_turns` minimises J over the start's turn a, then the goal's
-turn b, each by parabolic interpolation between no turn and a turn onto the leg, and keeps the
-cheaper of that plan and the plan without turns. Its status is ``optimal`` when the drive's
-NLP converged and the search settled inside its interval (a stationary turn angle) at one
-end; a plan that turns at both ends is ``feasible``.
+:func:`turn_threshold` (:data:`TURN_FROM`, less on a short trip), :func:`with_turns`
+minimises J over the start's turn a, then the goal's turn b, each by parabolic
+interpolation between no turn and a turn onto the leg, and keeps the cheaper of that plan
+and the plan without turns. Its status is ``optimal`` when the drive's NLP converged and the
+search settled inside its interval (a stationary turn angle) at one end; a plan that turns
+at both ends is ``feasible``.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ from numpy.typing import NDArray
 from planner.curve import BezierCurve
 from planner.errors import InvalidProblem
 from planner.phases import Drive, Phase, Phases, Turn
-from planner.polyline import turn_times
+from planner.polyline import EFFORT, turn_times
 from planner.problem import Pose, Problem
 from planner.result import Plan, SolverStats, better_plan, plan_of_phases
 from planner.schema import MIN_TIME
@@ -179,16 +180,39 @@ def turn_angles(problem: Problem, route: FloatArray | None) -> tuple[float, floa
     """The largest turns worth trying at the start and at the goal (rad, signed, 0 for
     none): onto the first and last legs of ``route`` (K, 2) (the straight line where it is
     None), the shorter way round, where the end is at rest and its heading points away from
-    the leg by more than :data:`TURN_FROM`."""
+    the leg by more than :func:`turn_threshold`."""
     if route is None:
         route = np.array([[problem.start.x, problem.start.y], [problem.goal.x, problem.goal.y]])
     first, last = route[1] - route[0], route[-1] - route[-2]
     start_turn = math.remainder(math.atan2(first[1], first[0]) - problem.start.theta, 2 * math.pi)
     goal_turn = math.remainder(problem.goal.theta - math.atan2(last[1], last[0]), 2 * math.pi)
+    threshold = turn_threshold(problem)
     return (
-        start_turn if problem.start.v == 0.0 and abs(start_turn) > TURN_FROM else 0.0,
-        goal_turn if problem.goal.v == 0.0 and abs(goal_turn) > TURN_FROM else 0.0,
+        start_turn if problem.start.v == 0.0 and abs(start_turn) > threshold else 0.0,
+        goal_turn if problem.goal.v == 0.0 and abs(goal_turn) > threshold else 0.0,
     )
+
+
+def turn_threshold(problem: Problem) -> float:
+    r"""How far (rad) an end's heading must point from its leg for a turn to be tried:
+    :data:`TURN_FROM`, or less on a short trip.
+
+    A turn in place by :math:`\Delta` costs :math:`2 \sqrt{w_\omega w_T} |\Delta|` at its
+    best duration; a curve that turns by :math:`\Delta` over a trip of length D, in about
+    the straight drive's best time :math:`D \sqrt{1.2 / w_T}`, pays about
+    :math:`w_\omega \Delta^2 \sqrt{w_T} / (D \sqrt{1.2})`. The turn costs less once
+
+    .. math:: |\Delta| > 2 \sqrt{1.2}\, D / \sqrt{w_\omega},
+
+    which is below 90 degrees on trips shorter than about 0.23 m (w_omega 0.1): a 1 cm
+    hop 90 degrees off cost 1.7 times as much as one curve (docs/tuning.md). Not under a
+    turn-rate or wheel limit, whose slower turns cost more than this reckons.
+    """
+    w_omega, lim = problem.weights.omega, problem.limits
+    if w_omega <= 0.0 or lim.omega_max is not None or lim.wheel_speed_max is not None:
+        return TURN_FROM  # a rate-limited turn costs more than this reckons
+    distance = math.hypot(problem.goal.x - problem.start.x, problem.goal.y - problem.start.y)
+    return min(TURN_FROM, 2.0 * math.sqrt(EFFORT) * distance / math.sqrt(w_omega))
 
 
 def with_turns(
@@ -301,8 +325,8 @@ def _search_angle(
     stationary angle); ``search.best`` keeps the cheapest plan seen.
 
     Successive parabolic interpolation: the cost at no turn (the best plan so far; a
-    quarter of the limit where that is no NLP optimum), half the limit and the limit
-    (:func:`_first_angles`, which also says when the search stops at the first), then
+    quarter of the limit where that is no NLP optimum), half the limit and the limit, in
+    the order of :func:`_first_angles` (which also says when the search stops there), then
     up to :data:`PARABOLIC_STEPS` vertices of the parabola
     through the cheapest angle and its two neighbours,
 
@@ -364,7 +388,7 @@ def _first_angles(
 
     No turn is the best plan so far, where that is an NLP optimum; a fallback's plan or an
     unsafe one is not on the same curve of costs, and a quarter turn stands in for it. Then,
-    but under a turn-rate limit, the turn onto the leg comes first: its drive leaves along
+    except under a turn-rate limit, the turn onto the leg comes first: its drive leaves along
     the leg, the one most likely to converge, and where even it is no optimum the search
     stops. Under the limit each drive starts from its nearest optimal neighbour, so the
     order matters, and smaller turns do converge where the full one did not

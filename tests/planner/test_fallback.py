@@ -307,6 +307,17 @@ def test_without_a_max_a_ramp_stops_at_1_m_s2_or_in_half_the_room_ahead(stand_in
     assert abs(turn_on.theta[-1] - turn_on.theta[0]) == pytest.approx(math.pi)
 
 
+def test_a_creeping_end_gets_a_ramp_of_a_micron(stand_in):
+    """4/3 v^2 / a_max is far below a micron at 1e-5 m/s: the ramp is a micron long
+    (braking gentler than a_max allows), not refused."""
+    data = {**MOVING, "start": {**MOVING["start"], "v": 1e-5}}
+    result = fallback.between_ramps(Problem.from_dict(data), stand_in)
+    assert result is not None and result.status == "feasible"
+    stop = result.phases.items[0].curve
+    assert np.linalg.norm(stop.points[-1] - stop.points[0]) == pytest.approx(1e-6)
+    _check_meets_everything(data, result)
+
+
 def test_a_ramp_that_a_max_cannot_fit_before_a_disc_leaves_the_reason(stand_in):
     """4/3 0.5^2 / 0.2 = 1.67 m to stop, with the disc 1.5 m ahead: no ramp, and the plan
     comes back with the unproven ``moving_ends`` reason (a plan that turns while braking
@@ -341,17 +352,22 @@ def test_a_goal_5_cm_behind_a_fast_moving_start_gets_a_plan():
 
 
 def test_a_merely_feasible_plan_gives_way_to_a_cheaper_route_plan(stand_in):
-    """A safe plan that no solver proved the best (here a stand-in priced dear) is replaced
-    by the route's plan where that is cheaper, for ends at rest and for moving ends; an
-    optimal plan, a cheaper one, or a route plan itself is kept."""
+    """A safe plan that no solver proved the best (here a stand-in priced dear, and one
+    slowed to its limits) is replaced by the route's plan where that is cheaper, for ends at
+    rest and for moving ends; an optimal plan, a cheaper one, or a route plan is kept."""
+    slowed = {**stand_in.options, "fallback": "slowed"}
     for data, kind in ((RINGED, "ends at rest"), (MOVING, "moving ends")):
         problem = Problem.from_dict(data)
-        driven = fallback.no_dearer_than_route(
-            problem, replace(stand_in, status="feasible", cost_effort=1e6)
-        )
-        assert driven.solver.return_status == ALONG_ROUTE, kind
-        assert driven.status == "feasible" and driven.options["fallback"] == "route"
-        assert driven.cost < 1e6 and driven.violations == ()
+        for dear in (
+            replace(stand_in, status="feasible", cost_effort=1e6),
+            replace(stand_in, status="feasible", cost_effort=1e6, options=slowed),
+        ):
+            driven = fallback.no_dearer_than_route(problem, dear)
+            assert driven.solver.return_status == ALONG_ROUTE, kind
+            assert driven.status == "feasible" and driven.options["fallback"] == "route"
+            assert driven.cost < 1e6 and driven.violations == ()
+            # The plan's options are the problem's, none of the stand-in's own.
+            assert driven.options == {**vars(problem.options), "fallback": "route"}
         for kept in (
             replace(stand_in, status="optimal", cost_effort=1e6),
             replace(stand_in, status="feasible", cost_effort=0.0, cost_time=0.0),

@@ -326,11 +326,11 @@ def test_pieces_under_limits_are_the_interior_points_and_hold_them_everywhere(
     made = plan(problem, cache=SolverCache())
     assert made.status == "optimal" and len(made.phases.drives) >= 2
     assert made.solver.return_status == INTERIOR_CONVERGED
-    # Its limits start 2% under their bounds (pieces.FIRST_LIMIT_SCALE): the first solve
-    # holds them between its samples too, with no second solve to tighten them.
+    # Its limits start under their bounds (pieces.FIRST_LIMIT_SCALE): the first solve holds
+    # them between its samples too, with no second solve to tighten them.
     assert made.solver.solves == 1
     bounded = [name for name in limits if name != "track_width"]
-    assert made.options["limit_scale"] == dict.fromkeys(bounded, 0.98)
+    assert made.options["limit_scale"] == dict.fromkeys(bounded, pieces.FIRST_LIMIT_SCALE)
     traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
     track = limits.get("track_width", 0.0)
     peaks = {
@@ -348,6 +348,26 @@ def test_pieces_under_limits_are_the_interior_points_and_hold_them_everywhere(
     centres = np.array([(d.x, d.y) for d in problem.obstacles])
     gap = np.hypot(traj.x[:, None] - centres[:, 0], traj.y[:, None] - centres[:, 1])
     assert (gap - np.asarray(problem.inflated_radii)).min() >= -1e-9
+
+
+def test_a_moving_end_near_the_speed_limit_keeps_its_row_on_the_first_solve(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """An end faster than FIRST_LIMIT_SCALE times v_max: the first solve's scale is the
+    end's speed over the bound, so that the end meets its own row, and the plan costs what
+    it does without the scale (at 0.98 it came out 8% dearer)."""
+    speed = 0.79
+    data = {**long_field(20.0, 20, 0), "limits": {"v_max": 0.8}}
+    data["start"] = {**data["start"], "v": speed}
+    problem = Problem.from_dict(data)
+    assert pieces.first_limit_scales(problem) == {"v_max": speed / 0.8}
+    made = plan(problem, cache=SolverCache())
+    assert made.status == "optimal" and made.violations == ()
+    traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
+    assert traj.v[0] == pytest.approx(speed) and traj.v.max() <= 0.8 * (1 + 1e-6)
+    monkeypatch.setattr(pieces, "first_limit_scales", lambda problem: {})
+    unscaled = plan(problem, cache=SolverCache())
+    assert unscaled.status == "optimal" and made.cost <= 1.005 * unscaled.cost
 
 
 def _one_curve_plan(problem: Problem) -> Plan:

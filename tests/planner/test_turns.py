@@ -313,6 +313,55 @@ def test_no_turn_where_the_heading_points_along_the_route(scene: str) -> None:
     assert made.phases.single_curve is not None and "turns_in_place" not in made.options
 
 
+@pytest.mark.parametrize(
+    ("distance", "omega_weight", "threshold"),
+    [
+        (3.0, 0.1, math.pi / 2),
+        (0.3, 0.1, math.pi / 2),
+        (0.1, 0.1, 2.0 * math.sqrt(1.2) * 0.1 / math.sqrt(0.1)),
+        (0.01, 0.1, 2.0 * math.sqrt(1.2) * 0.01 / math.sqrt(0.1)),
+        (0.01, 1.0, 2.0 * math.sqrt(1.2) * 0.01),
+        (0.01, 0.0, math.pi / 2),
+    ],
+)
+def test_a_short_trip_tries_turns_from_a_smaller_angle(
+    distance: float, omega_weight: float, threshold: float
+) -> None:
+    """A turn in place costs 2 sqrt(w_omega w_T) |angle|, the curve's turn over D about
+    w_omega angle^2 sqrt(w_T) / (D sqrt(1.2)): below about 0.23 m turns are tried from
+    2 sqrt(1.2) D / sqrt(w_omega) rad on."""
+    problem = Problem.from_dict(
+        {
+            "start": {"x": 0.0, "y": 0.0},
+            "goal": {"x": distance, "y": 0.0},
+            "weights": {"omega": omega_weight, "time": 1.0},
+        }
+    )
+    assert turns.turn_threshold(problem) == pytest.approx(threshold, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_a_1_cm_hop_90_degrees_off_its_heading_turns_in_place(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Found by fuzzing: a goal 1 cm away, 90 degrees off the start's heading (and facing
+    back). With turns tried only beyond 90 degrees the plan was one curve, 1.7 times the
+    cost of turning in place first."""
+    data = {
+        "start": {"x": -0.6960567275252219, "y": -0.2667962055983022, "theta": -0.5311407112361728},
+        "goal": {"x": -0.7011218997832802, "y": -0.27541850401555706, "theta": 1.0396556155587238},
+    }
+    made = plan(Problem.from_dict(data))
+    assert made.status == "optimal" and made.violations == ()
+    assert made.phases.items[0].kind == "turn"
+    traj = _dense(made)
+    assert (traj.x[-1], traj.y[-1]) == pytest.approx((data["goal"]["x"], data["goal"]["y"]))
+    assert abs(math.remainder(traj.theta[-1] - data["goal"]["theta"], 2 * math.pi)) < 1e-9
+    monkeypatch.setattr(turns, "turn_threshold", lambda problem: turns.TURN_FROM)
+    curve = plan(Problem.from_dict(data))
+    assert curve.phases.single_curve is not None and made.cost < 0.7 * curve.cost
+
+
 @pytest.mark.slow
 def test_moving_end_never_turns_in_place() -> None:
     moving = {**TURN_AROUND, "start": {**TURN_AROUND["start"], "v": 0.5}}
