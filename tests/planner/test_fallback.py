@@ -339,6 +339,7 @@ def test_a_ramp_that_a_max_cannot_fit_before_a_disc_leaves_the_reason(stand_in):
     assert "start (v = 0.5 m/s)" in reason.message and "limits.a_max" in reason.message
 
 
+@pytest.mark.slow
 def test_a_goal_5_cm_behind_a_fast_moving_start_gets_a_plan():
     """Found by fuzzing: no discs, no limits, and the NLP does not turn the robot round in
     5 cm at 2 m/s; the answer was ``infeasible`` (``moving_ends``)."""
