@@ -467,15 +467,20 @@ def first_limit_scales(problem: Problem) -> dict[str, float]:
     """The scale of each limit set on a route line's first solve: :data:`FIRST_LIMIT_SCALE`,
     but never below an end's speed over a speed or wheel-speed bound (an end at the bound
     must still meet its own row)."""
-    fastest = max(problem.start.v, problem.goal.v)
-    scales = {}
-    for name in ("v_max", "omega_max", "a_max", "wheel_speed_max"):
-        bound = getattr(problem.limits, name)
-        if bound is None:
-            continue
-        at_an_end = fastest / bound if name in ("v_max", "wheel_speed_max") else 0.0
-        scales[name] = min(1.0, max(FIRST_LIMIT_SCALE, at_an_end))
-    return scales
+    return {
+        name: min(1.0, max(FIRST_LIMIT_SCALE, end_speed_floor(problem, name)))
+        for name in ("v_max", "omega_max", "a_max", "wheel_speed_max")
+        if getattr(problem.limits, name) is not None
+    }
+
+
+def end_speed_floor(problem: Problem, name: str) -> float:
+    """The least scale of limit ``name`` at which a moving end still meets its own row: its
+    speed over a speed or wheel-speed bound (0 for the other limits)."""
+    bound = getattr(problem.limits, name)
+    if name not in ("v_max", "wheel_speed_max") or not bound:
+        return 0.0
+    return max(problem.start.v, problem.goal.v) / bound
 
 
 def curve_line(problem: Problem, curve: BezierCurve, pieces: int) -> _Line:
@@ -599,8 +604,11 @@ def refine(
             bound = getattr(problem.limits, name)
             if bound:
                 scale = line.limit_scale.get(name, 1.0)
-                line.limit_scale[name] = max(0.5 * scale, scale * (1 - 1.5 * v.amount / bound))
-                changed = True
+                tightened = max(0.5 * scale, scale * (1 - 1.5 * v.amount / bound))
+                floor = min(scale, end_speed_floor(problem, name))  # a moving end's own row
+                if max(tightened, floor) < scale:
+                    line.limit_scale[name] = max(tightened, floor)
+                    changed = True
     objective = solved.f if np.isfinite(solved.f) else None
     if objective_fooled(objective, plan.cost):
         line.shape = replace(line.shape, quadrature_intervals=2 * line.shape.quadrature_intervals)

@@ -89,7 +89,8 @@ def ramp(
 def ramp_length(problem: Problem, speed: float, free_run: float) -> float | None:
     """The length (m) of the ramp between ``speed`` (m/s) and rest: as short as ``a_max``
     allows, or without it as :data:`RAMP_ACCEL` and :data:`RAMP_SHARE` of the free run (m)
-    along the heading allow; None where ``a_max`` needs :data:`RAMP_REACH` of the run."""
+    along the heading allow, and at least :data:`MIN_RAMP`; None where that needs
+    :data:`RAMP_REACH` of the run or more."""
     a_max = problem.limits.a_max
     if a_max is not None:
         length = RAMP_PEAK_ACCEL * speed**2 / a_max

@@ -205,12 +205,14 @@ def turn_threshold(problem: Problem) -> float:
     .. math:: |\Delta| > 2 \sqrt{1.2}\, D / \sqrt{w_\omega},
 
     which is below 90 degrees on trips shorter than about 0.23 m (w_omega 0.1): a 1 cm
-    hop 90 degrees off cost 1.7 times as much as one curve (docs/tuning.md). Not under a
-    turn-rate or wheel limit, whose slower turns cost more than this reckons.
+    hop 90 degrees off cost 1.7 times as much as one curve (docs/tuning.md). Only with a
+    free final time and both weights positive, and not under a turn-rate or wheel limit,
+    whose slower turns cost more than this reckons.
     """
     w_omega, lim = problem.weights.omega, problem.limits
-    if w_omega <= 0.0 or lim.omega_max is not None or lim.wheel_speed_max is not None:
-        return TURN_FROM  # a rate-limited turn costs more than this reckons
+    reckoned = w_omega > 0.0 and problem.weights.time > 0.0 and problem.final_time is None
+    if not reckoned or lim.omega_max is not None or lim.wheel_speed_max is not None:
+        return TURN_FROM  # a rate-limited turn, or a time not its own, costs otherwise
     distance = math.hypot(problem.goal.x - problem.start.x, problem.goal.y - problem.start.y)
     return min(TURN_FROM, 2.0 * math.sqrt(EFFORT) * distance / math.sqrt(w_omega))
 

@@ -361,6 +361,8 @@ def test_a_moving_end_near_the_speed_limit_keeps_its_row_on_the_first_solve(
     data["start"] = {**data["start"], "v": speed}
     problem = Problem.from_dict(data)
     assert pieces.first_limit_scales(problem) == {"v_max": speed / 0.8}
+    # Later tightenings stop there too: below it the end's own row cannot hold.
+    assert pieces.end_speed_floor(problem, "v_max") == speed / 0.8
     made = plan(problem, cache=SolverCache())
     assert made.status == "optimal" and made.violations == ()
     traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
