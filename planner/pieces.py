@@ -605,9 +605,10 @@ def refine(
             if bound:
                 scale = line.limit_scale.get(name, 1.0)
                 tightened = max(0.5 * scale, scale * (1 - 1.5 * v.amount / bound))
-                floor = min(scale, end_speed_floor(problem, name))  # a moving end's own row
-                if max(tightened, floor) < scale:
-                    line.limit_scale[name] = max(tightened, floor)
+                # Never below a moving end's own row: the NLP would have no point left.
+                tightened = max(tightened, end_speed_floor(problem, name))
+                if tightened < scale:
+                    line.limit_scale[name] = tightened
                     changed = True
     objective = solved.f if np.isfinite(solved.f) else None
     if objective_fooled(objective, plan.cost):
