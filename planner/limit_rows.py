@@ -14,7 +14,7 @@ and both ends), multiplied out by T or :math:`T^2`. With :math:`Z' = s W` (rest 
 all :math:`\\ge 0`, with :math:`\\Omega = (W \\times W') / |W|^2` and b half the track
 width. Each row is a sum of a term in T and terms in :math:`u_m = (W, W')(\\tau_m)`, and
 :math:`u_m = u_{0,m} + B_m x` is affine in x (the control points are). So a row's
-derivatives are those of four features of u, the same for every limit,
+derivatives are those of five features of u, the same for every limit,
 
 .. math::
     |W|^2, \\quad |W|, \\quad \\Omega, \\quad W \\cdot W' / |W|,
@@ -38,9 +38,9 @@ from planner.nlp import SolverShape, hodograph_bases, sample_times
 FloatArray = NDArray[np.float64]
 
 #: The features of u = (Wx, Wy, W'x, W'y) that the rows combine, in this order.
-FEATURES = ("norm2", "norm", "rate", "along")
-_NORM2, _NORM, _RATE, _ALONG = range(len(FEATURES))
-_ALL = (_NORM2, _NORM, _RATE, _ALONG)
+FEATURES = ("norm2", "norm", "rate", "along", "dot")
+_NORM2, _NORM, _RATE, _ALONG, _DOT = range(len(FEATURES))
+_ALL = (_NORM2, _NORM, _RATE, _ALONG, _DOT)
 
 
 @dataclass(frozen=True)
@@ -141,6 +141,55 @@ class LimitPoint:
     time_curvature: FloatArray
 
 
+def shift_speed_rows(shape: SolverShape, fixed: FloatArray) -> None:
+    """Set, in the problem-wide parameters ``fixed`` (limits already scaled), how far
+    inside the curve the speed row stands at each end: :data:`END_SPEED_SHIFT` of the
+    first sample's tau at a moving end whose speed is at the (scaled) ``v_max`` or above
+    it, 0 elsewhere.
+
+    At an end of the plan's own the speed is the given one (rest or ``v``): the row
+    :math:`(v_{max} T)^2 - |Z'|^2` is a constant times :math:`T^2` there. Positive, it
+    costs nothing; zero, where a moving end drives at the bound, it leaves the interior
+    point no interior (its gradient in the curve vanishes), and negative, once the
+    planner tightens the bound below the end's speed, no point at all. There the row takes
+    :math:`|Z'|^2` at :math:`\\tau + h` instead, to first order,
+
+    .. math:: |Z'|^2 + h \\frac{d |Z'|^2}{d\\tau}
+              = (s^2 + 2 h s s') |W|^2 + 2 h s^2\\, W \\cdot W',
+
+    (h < 0 at the goal), which asks an end at the bound not to speed up, and one over a
+    tightened bound to slow down to it by :math:`\\tau + h`. The judge proves the speed
+    for every t either way. The wheel rows stay at the ends: they hold the end's turn rate,
+    which at the wheel bound must be zero, an equality no interior point can meet (the
+    planner's fallback takes such an end).
+    """
+    if not shape.limits[0] or not shape.constraint_samples:
+        return
+    layout = shape.parameters
+    bound = fixed[layout.index("v_max")]
+    shift = END_SPEED_SHIFT * float(sample_times(shape)[0])
+    for end, sign in (("start", 1.0), ("goal", -1.0)):
+        speed = fixed[layout.index(f"v_{end}")]
+        at_bound = speed > 0.0 and speed >= bound * (1.0 - AT_BOUND)
+        fixed[layout.index(f"speed_shift_{end}")] = sign * shift if at_bound else 0.0
+
+
+def end_instants(instants: int, own_ends: tuple[bool, bool]) -> tuple[FloatArray, FloatArray]:
+    """Indicators of the first and of the last of ``instants`` limit instants, each where
+    that end is the plan's own (a piece's join is not), for the speed row's shifts."""
+    first, last = np.zeros(instants), np.zeros(instants)
+    first[0] = 1.0 if own_ends[0] else 0.0
+    last[-1] = 1.0 if own_ends[1] else 0.0
+    return first, last
+
+
+#: Where the speed row stands at a moving end at the bound, as a share of the first
+#: sample's tau (:func:`shift_speed_rows`).
+END_SPEED_SHIFT = 0.5
+#: An end's speed counts as at the bound from this far (relative) under it.
+AT_BOUND = 1e-9
+
+
 def limit_instants(shape: SolverShape) -> FloatArray:
     """The normalised instants of the limit rows: 0, the constraint samples, 1."""
     return np.concatenate([[0.0], sample_times(shape), [1.0]])
@@ -217,8 +266,14 @@ def _blocks(
     layout = shape.parameters
     blocks: list[tuple[float, float, dict[int, FloatArray]]] = []
     has_v, has_omega, has_a, has_wheel = shape.limits
-    if has_v:  # (v_max T)^2 - s^2 |W|^2
-        blocks.append((float(layout.get(params, "v_max")) ** 2, 2.0, {_NORM2: -(s**2)}))
+    if has_v:  # (v_max T)^2 - |Z'|^2, taken h inside an end (shift_speed_rows)
+        first, last = end_instants(s.size, (True, True))
+        h = first * layout.get(params, "speed_shift_start")
+        h = h + last * layout.get(params, "speed_shift_goal")
+        terms = {_NORM2: -(s**2 + 2 * h * s * ds)}
+        if np.any(h * s):  # a moving end at the bound
+            terms[_DOT] = -2 * h * s**2
+        blocks.append((float(layout.get(params, "v_max")) ** 2, 2.0, terms))
     if has_omega:  # omega_max T -+ Omega
         omega_max = float(layout.get(params, "omega_max"))
         blocks += [(omega_max, 1.0, {_RATE: np.full_like(s, -sign)}) for sign in (1.0, -1.0)]
@@ -251,6 +306,7 @@ def feature_values(u: FloatArray, used: tuple[int, ...] = _ALL) -> FloatArray:
         _NORM: lambda: norm,
         _RATE: lambda: (wx * dwy - wy * dwx) / norm2,
         _ALONG: lambda: (wx * dwx + wy * dwy) / norm,
+        _DOT: lambda: wx * dwx + wy * dwy,
     }
     return np.stack([every[f]() for f in used])
 
@@ -268,7 +324,7 @@ def feature_derivatives(
     gradient is :math:`\\sum_p g_p v_p` and its Hessian
     :math:`\\sum_p g_p C_p + \\sum_{pq} b_{pq} v_p v_q^T`, by the chain and quotient rules:
 
-    - N: g = (1, 0, 0), b = 0;
+    - N: g = (1, 0, 0), b = 0; d: g = (0, 0, 1), b = 0;
     - r: g = (1/(2r), 0, 0), :math:`b_{NN} = -1/(4r^3)`;
     - :math:`\\Omega = c/N`: g = (-c/N^2, 1/N, 0), :math:`b_{cN} = b_{Nc} = -1/N^2`,
       :math:`b_{NN} = 2c/N^3`;
@@ -288,6 +344,9 @@ def feature_derivatives(
     for row, feature in enumerate(used):
         if feature == _NORM2:
             values[row], slopes[row, 0] = norm2, 1.0
+            continue
+        if feature == _DOT:
+            values[row], slopes[row, 2] = wx * dwx + wy * dwy, 1.0
             continue
         if feature == _RATE:
             inv = 1.0 / norm2

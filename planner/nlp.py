@@ -257,6 +257,10 @@ PROBLEM_PARAMETERS: tuple[tuple[str, int], ...] = (
     ("a_max", 1),
     ("wheel_speed_max", 1),
     ("half_track", 1),
+    # How far inside the curve (tau) the speed row stands at the start and at the goal
+    # (planner.limit_rows.shift_speed_rows): 0 but for a moving end at the bound.
+    ("speed_shift_start", 1),
+    ("speed_shift_goal", 1),
 )
 _OFFSETS: dict[str, tuple[int, int]] = {}
 _at = 0

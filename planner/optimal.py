@@ -44,6 +44,7 @@ from numpy.typing import NDArray
 
 from planner import bezier, quadrature
 from planner.derivatives import HessianCallback, PieceDerivatives
+from planner.limit_rows import end_instants
 from planner.newton import NewtonObjective, newton_objective
 from planner.nlp import (
     EDGE_TIMES,
@@ -218,7 +219,7 @@ def _build_pieces(shape: SolverShape) -> CompiledSolver:
         speed_integral, turn_integral = _effort(shape, points, curve)
         objective += (speed_integral + params.get(p, "w_omega") * turn_integral) / durations[k]
         discs = _disc_rows(shape, p, points, range(k * shape.slots, (k + 1) * shape.slots))
-        limits = _limit_rows(shape, durations[k], p, curve)
+        limits = _limit_rows(shape, durations[k], p, curve, (k == 0, k == shape.pieces - 1))
         # |W(tau_j)| >= w_min T_k: the piece's speed ramps, never stops.
         floor = [_piece_floor(shape, p, curve, durations[k], k)] if shape.speed_floor else []
         constraints += discs + limits + floor
@@ -374,9 +375,17 @@ def _disc_rows(shape: SolverShape, p: Any, points: Any, slots: range | None = No
     return rows
 
 
-def _limit_rows(shape: SolverShape, final_time: Any, p: Any, curve: _Hodograph) -> list[Any]:
+def _limit_rows(
+    shape: SolverShape,
+    final_time: Any,
+    p: Any,
+    curve: _Hodograph,
+    own_ends: tuple[bool, bool] = (True, True),
+) -> list[Any]:
     """The limits at the samples and at both ends of a curve of duration ``final_time``,
-    each multiplied out by T (or T^2)."""
+    each multiplied out by T (or T^2). ``own_ends`` says which ends are the plan's own
+    (a piece's join is not): there the speed row may stand a little inside the curve, to
+    first order (:func:`planner.limit_rows.shift_speed_rows`)."""
     has_v, has_omega, has_a, has_wheel = shape.limits
     if not any(shape.limits):
         return []
@@ -386,8 +395,12 @@ def _limit_rows(shape: SolverShape, final_time: Any, p: Any, curve: _Hodograph) 
     norm = ca.sqrt(norm2)
     rate = (w[:, 0] * dw[:, 1] - w[:, 1] * dw[:, 0]) / norm2  # Omega = T omega
     rows = []
-    if has_v:  # (v_max T)^2 - |Z'|^2 >= 0
-        rows.append((params.get(p, "v_max") * final_time) ** 2 - ca.DM(s**2) * norm2)
+    if has_v:  # (v_max T)^2 - |Z'|^2 >= 0, |Z'|^2 taken h inside the plan's own ends
+        first, last = (ca.DM(e) for e in end_instants(tau_all.size, own_ends))
+        h = first * params.get(p, "speed_shift_start") + last * params.get(p, "speed_shift_goal")
+        dot = w[:, 0] * dw[:, 0] + w[:, 1] * dw[:, 1]
+        speed2 = (ca.DM(s**2) + 2 * h * ca.DM(s * ds)) * norm2 + 2 * h * ca.DM(s**2) * dot
+        rows.append((params.get(p, "v_max") * final_time) ** 2 - speed2)
     if has_omega:  # omega_max T -+ Omega >= 0
         omega_max = params.get(p, "omega_max")
         rows += [omega_max * final_time - rate, omega_max * final_time + rate]

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from planner import bezier, clearance, guess
 from planner.curve import BezierCurve
+from planner.limit_rows import shift_speed_rows
 from planner.limits import certified_peaks
 from planner.nlp import (
     PROBLEM_PARAMETER_SIZE,
@@ -322,6 +323,7 @@ def parameters(problem: Problem, shape: SolverShape, line: _Line) -> FloatArray:
     fixed[layout.index("w_min")] = SPEED_FLOOR * min(line.mean_speed, 0.5 * speed_cap)
     for name, scale in limit_scale.items():
         fixed[layout.index(name)] *= scale
+    shift_speed_rows(shape, fixed)
     per_piece, count = shape.slots, shape.slots * shape.pieces
     all_centres, all_radii = _discs(problem)
     centres, radii = np.zeros((count, 2)), np.ones(count)
@@ -465,22 +467,31 @@ def start_line(problem: Problem, route: FloatArray, pieces: int | None = None) -
 
 def first_limit_scales(problem: Problem) -> dict[str, float]:
     """The scale of each limit set on a route line's first solve: :data:`FIRST_LIMIT_SCALE`,
-    but never below an end's speed over a speed or wheel-speed bound (an end at the bound
-    must still meet its own row)."""
+    but never below a moving end's speed over a speed or wheel-speed bound
+    (:func:`end_speed_share`): under it the end's wheel rows cannot hold, and the plan
+    must slow down at once (at 0.98, a start at v_max came out 0.5% dearer)."""
     return {
-        name: min(1.0, max(FIRST_LIMIT_SCALE, end_speed_floor(problem, name)))
+        name: min(1.0, max(FIRST_LIMIT_SCALE, end_speed_share(problem, name)))
         for name in ("v_max", "omega_max", "a_max", "wheel_speed_max")
         if getattr(problem.limits, name) is not None
     }
 
 
-def end_speed_floor(problem: Problem, name: str) -> float:
-    """The least scale of limit ``name`` at which a moving end still meets its own row: its
-    speed over a speed or wheel-speed bound (0 for the other limits)."""
+def end_speed_share(problem: Problem, name: str) -> float:
+    """A moving end's speed over the bound of limit ``name``, for a speed or wheel-speed
+    bound (0 for the other limits)."""
     bound = getattr(problem.limits, name)
     if name not in ("v_max", "wheel_speed_max") or not bound:
         return 0.0
     return max(problem.start.v, problem.goal.v) / bound
+
+
+def end_speed_floor(problem: Problem, name: str) -> float:
+    """The least scale of limit ``name`` at which a moving end still meets its own rows:
+    :func:`end_speed_share` for the wheel-speed bound, whose rows at an end also hold its
+    turn rate; 0 for the others (the speed row stands inside the curve at an end,
+    :func:`planner.limit_rows.shift_speed_rows`)."""
+    return end_speed_share(problem, name) if name == "wheel_speed_max" else 0.0
 
 
 def curve_line(problem: Problem, curve: BezierCurve, pieces: int) -> _Line:

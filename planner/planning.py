@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from planner import bezier, fallback, guess, interior, newton, optimal, pieces, turns
 from planner.cubic import plan_cubic
 from planner.curve import BezierCurve
+from planner.limit_rows import shift_speed_rows
 from planner.limits import certified_peaks, stretch_factor
 from planner.nlp import (
     Multipliers,
@@ -173,6 +174,8 @@ def _problem_parameters(problem: Problem) -> FloatArray:
             "a_max": inactive if lim.a_max is None else lim.a_max,
             "wheel_speed_max": inactive if lim.wheel_speed_max is None else lim.wheel_speed_max,
             "half_track": 0.5 * (lim.track_width if lim.track_width is not None else 0.0),
+            "speed_shift_start": 0.0,
+            "speed_shift_goal": 0.0,
         }
     )
 
@@ -191,6 +194,7 @@ def _parameters(
     for name, scale in limit_scale.items():
         index = layout.index(name)
         fixed[index] = fixed[index] * scale
+    shift_speed_rows(shape, fixed)
     count = len(problem.obstacles)
     centres = problem.disc_centres
     radii = np.array([d.radius for d in problem.obstacles]) + problem.robot_radius

@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from benchmarks.reference import multiple_shooting
 from planner import Problem, guess, interior, limit_rows, plan
 from planner.curve import sample_normalised
 from planner.nlp import Nlp, has_fast_path
@@ -50,6 +51,11 @@ ROW_SCENES = {
         "goal": {"x": 4.0, "y": -1.0, "theta": -0.2, "v": 0.6},
         "limits": {"omega_max": 0.8, "a_max": 0.4},
     },
+    "moving both at v_max, shifted speed rows": {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.3, "v": 0.8},
+        "goal": {"x": 4.0, "y": -1.0, "theta": -0.2, "v": 0.8},
+        "limits": {"v_max": 0.8, "a_max": 0.5, "wheel_speed_max": 1.2, "track_width": 0.4},
+    },
     "moving both, fixed time, every limit": {
         "start": {"x": 0.0, "y": 0.0, "theta": 0.3, "v": 0.5},
         "goal": {"x": 4.0, "y": -1.0, "theta": -0.2, "v": 0.6},
@@ -88,6 +94,12 @@ def test_limit_rows_value_jacobian_and_curvature_match_casadi(name):
     limits are scaled as the planner's refinement scales them."""
     scale = {"v_max": 0.97, "omega_max": 0.99, "a_max": 0.95, "wheel_speed_max": 0.98}
     nlp, x0 = _nlp(ROW_SCENES[name], scale)
+    layout = nlp.shape.parameters
+    shifts = [layout.get(nlp.params, f"speed_shift_{end}") for end in ("start", "goal")]
+    if "shifted" in name:  # both ends over the scaled v_max: their speed rows stand inside
+        assert shifts[0] > 0.0 > shifts[1]
+    else:
+        assert shifts == [0.0, 0.0]
     rows = _rows(nlp)
     first = rows.first_row
     assert first + rows.count == nlp.constraint_count  # the limit rows close the vector
@@ -107,8 +119,9 @@ def test_limit_rows_value_jacobian_and_curvature_match_casadi(name):
 
 
 def test_feature_derivatives_against_finite_differences():
-    """|W|^2, |W|, Omega and W.W'/|W| with their gradients and Hessians in u (combined from
-    the factored form), against central differences of the values and of the gradients."""
+    """|W|^2, |W|, Omega, W.W'/|W| and W.W' with their gradients and Hessians in u
+    (combined from the factored form), against central differences of the values and of
+    the gradients."""
     rng = np.random.default_rng(8)
     u = rng.normal(size=(5, 4)) + np.array([2.0, 0.0, 0.0, 0.0])
     values, grads, second = limit_rows.feature_derivatives(u)
@@ -257,3 +270,33 @@ def test_interior_rows_and_system_with_limits_and_a_fixed_time():
         - limit_curvature[np.ix_(free.index, free.index)]
     )
     np.testing.assert_allclose(cons.system(lam, sigma), expected, rtol=1e-12, atol=1e-9)
+
+
+#: A moving end driving at v_max, on the open exam problem and with its disc.
+AT_THE_BOUND = {
+    "open, start": {"start": {**SEED["start"], "v": 0.8}, "goal": SEED["goal"]},
+    "open, goal": {"start": SEED["start"], "goal": {**SEED["goal"], "v": 0.8}},
+    "disc, start": {**SEED, "start": {**SEED["start"], "v": 0.8}, "obstacles": [DISC]},
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(AT_THE_BOUND))
+def test_a_moving_end_at_v_max_gets_an_optimal_plan_near_the_reference(name):
+    """An end that moves at v_max: its speed row at the end was the constant 0, so no
+    interior point existed, and the first tightening of v_max left none at all; the plan
+    fell back to the route (19.59 on the open problem, 32% above the optimum). With the
+    row shifted inside the curve (limit_rows.shift_speed_rows) the plan is the NLP's,
+    within 1% of the dense multiple-shooting reference, its speed at the end the given one
+    and under v_max on a dense grid."""
+    problem = Problem.from_dict({**AT_THE_BOUND[name], "limits": {"v_max": 0.8}})
+    made = plan(problem, cache=SolverCache())
+    assert made.status == "optimal" and made.violations == ()
+    assert "fallback" not in made.options
+    traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
+    moving = 0 if "start" in name else -1
+    assert traj.v[moving] == pytest.approx(0.8, rel=1e-9)
+    assert traj.v.max() <= 0.8 * (1 + LIMIT_TOLERANCE)
+    reference = multiple_shooting(problem, made)
+    assert reference.status == "ok"
+    assert reference.cost * (1 - 1e-3) <= made.cost <= 1.01 * reference.cost

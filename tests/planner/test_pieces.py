@@ -350,23 +350,27 @@ def test_pieces_under_limits_are_the_interior_points_and_hold_them_everywhere(
     assert (gap - np.asarray(problem.inflated_radii)).min() >= -1e-9
 
 
-def test_a_moving_end_near_the_speed_limit_keeps_its_row_on_the_first_solve(
-    monkeypatch: pytest.MonkeyPatch,
+@pytest.mark.parametrize("speed", [0.79, 0.8], ids=["near", "at"])
+def test_a_moving_end_at_or_near_the_speed_limit_gets_an_optimal_plan(
+    monkeypatch: pytest.MonkeyPatch, speed: float
 ) -> None:
-    """An end faster than FIRST_LIMIT_SCALE times v_max: the first solve's scale is the
-    end's speed over the bound, so that the end meets its own row, and the plan costs what
-    it does without the scale (at 0.98 it came out 8% dearer)."""
-    speed = 0.79
+    """A start at or just under v_max on a long field: the speed row at the start stands
+    a little inside the curve (limit_rows.shift_speed_rows). At the bound the row had
+    no interior, and a tightening under the end's speed left no point at all: the plan
+    took 30 solves and 45 s and fell back to the route (cost 52.4 against 49.7). The first
+    solve's scale is the end's speed over the bound (at 0.98 it came out 0.5% dearer),
+    and later tightenings may go below it."""
     data = {**long_field(20.0, 20, 0), "limits": {"v_max": 0.8}}
     data["start"] = {**data["start"], "v": speed}
     problem = Problem.from_dict(data)
     assert pieces.first_limit_scales(problem) == {"v_max": speed / 0.8}
-    # Later tightenings stop there too: below it the end's own row cannot hold.
-    assert pieces.end_speed_floor(problem, "v_max") == speed / 0.8
+    assert pieces.end_speed_floor(problem, "v_max") == 0.0
     made = plan(problem, cache=SolverCache())
     assert made.status == "optimal" and made.violations == ()
+    assert "fallback" not in made.options and made.solver.solves <= 4
     traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
     assert traj.v[0] == pytest.approx(speed) and traj.v.max() <= 0.8 * (1 + 1e-6)
+    assert made.assessment.limit_margins["v_max"]["certified_peak"] >= traj.v.max() - 1e-12
     monkeypatch.setattr(pieces, "first_limit_scales", lambda problem: {})
     unscaled = plan(problem, cache=SolverCache())
     assert unscaled.status == "optimal" and made.cost <= 1.005 * unscaled.cost
@@ -530,3 +534,4 @@ def test_a_line_without_ipopt_builds_no_warm_shape() -> None:
     assert made.solver.solves >= 4  # the one curve's two, then the pieces' two
     shapes = [shape for shape in cache.shapes() if shape.pieces > 1]
     assert len(shapes) == 1 and not shapes[0].warm
+
