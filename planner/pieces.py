@@ -97,6 +97,11 @@ MIN_DURATION = 0.2
 MAX_REFINEMENTS = 6
 #: Lines of more pieces tried where the first stalls (:func:`plan_pieces`).
 ESCALATIONS = 2
+#: A limit exceeded by more than this share of its bound, between the samples of a line
+#: that a line of more pieces follows, ends the line instead of tightening the bound: the
+#: tightened plan cruises that much under the bound (a start at 0.97 v_max on a long
+#: field, 6.3% over: 49.67 at 0.887 v_max against 42.40 in 10 pieces; docs/tuning.md).
+RESAMPLE_EXCESS = 0.03
 #: A limit binds where its certified margin is below this share of its bound.
 BINDING = 0.01
 #: The limits that an optimum rides over a stretch, where pieces come closer to it than
@@ -368,6 +373,8 @@ class _Line:
     refinements: int = 0
     #: The last converged solve's multipliers, while the constraint rows stay the same.
     warm: Multipliers | None = None
+    #: Whether a line of more pieces follows where this one stalls (:func:`plan_pieces`).
+    escalates: bool = False
 
 
 def plan_pieces(
@@ -402,6 +409,7 @@ def plan_pieces(
         if index > 0:  # the caller gave the first line its solves
             budget.max_solves += problem.options.max_attempts
         line = start_line(problem, route, pieces)
+        line.escalates = index + 1 < len(lines) and lines[index + 1][0] > pieces
         best = better_plan(best, _plan_line(problem, line, cache, budget, line_chain))
         if best is not None and best.status == "optimal":
             break
@@ -605,14 +613,17 @@ def refine(
     A piece that crosses a disc it was not given gets it; one that crosses a disc it has
     gets that disc's window moved to the crossing, or its margin grown by
     :data:`MARGIN_STEP` times the deficit where the crossing lies inside the window. A limit
-    exceeded is tightened by 1.5 times its excess. The quadrature nodes double where the
-    solver's objective was not the accurate cost.
+    exceeded is tightened by 1.5 times its excess, but one exceeded by more than
+    :data:`RESAMPLE_EXCESS` ends a line that a line of more pieces follows (False). The
+    quadrature nodes double where the solver's objective was not the accurate cost.
     """
     changed = _refine_discs(problem, line, points)
     for v in plan.assessment.violations:
         if v.constraint.startswith("limits."):
             name = v.constraint.split(".", 1)[1]
             bound = getattr(problem.limits, name)
+            if bound and line.escalates and v.amount > RESAMPLE_EXCESS * bound:
+                return False  # pieces too long for their samples: more pieces serve better
             if bound:
                 scale = line.limit_scale.get(name, 1.0)
                 tightened = max(0.5 * scale, scale * (1 - 1.5 * v.amount / bound))

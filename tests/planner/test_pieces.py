@@ -535,3 +535,22 @@ def test_a_line_without_ipopt_builds_no_warm_shape() -> None:
     shapes = [shape for shape in cache.shapes() if shape.pieces > 1]
     assert len(shapes) == 1 and not shapes[0].warm
 
+
+@pytest.mark.slow
+def test_a_line_far_over_a_limit_gives_way_to_more_pieces(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A start at 0.97 v_max on a 64-disc field: the first line's 4 pieces overshoot v_max
+    by 6.3% between their samples. Tightened by 1.5 times that, the line's plan cruised at
+    0.887 v_max (49.67); past RESAMPLE_EXCESS the line goes on to more pieces instead,
+    which need only a few percent and cost 13% less."""
+    data = {**long_field(20.0, 64, 0), "limits": {"v_max": 0.8}}
+    data["start"] = {**data["start"], "v": 0.97 * 0.8}
+    problem = Problem.from_dict(data)
+    made = plan(problem, cache=SolverCache())
+    assert made.status == "optimal" and made.violations == ()
+    assert made.options["pieces"] > 4 and made.options["limit_scale"]["v_max"] > 0.95
+    traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
+    assert traj.v.max() <= 0.8 * (1 + 1e-6)
+    monkeypatch.setattr(pieces, "RESAMPLE_EXCESS", math.inf)
+    tightened = plan(problem, cache=SolverCache())
+    assert tightened.status == "optimal" and tightened.options["pieces"] == 4
+    assert made.cost < 0.9 * tightened.cost
