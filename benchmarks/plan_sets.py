@@ -16,6 +16,11 @@ The sets:
 - ``long-limits`` (96 problems, 2-8 minutes): the planner benchmark's 24 long fields under
   each of four limit kinds (``bench_planner.LONG_LIMIT_CASES``), each planned cold (its
   solvers built) and then warm; ``ms`` is the warm plan, ``cold_ms`` the first.
+- ``moving-ends`` (216 problems, 5-15 minutes): a moving start or goal at 0.5, 0.97 and
+  1.0 of 0.8 m/s under v_max 0.8 m/s (alone, with ``omega_max`` 1 and with ``a_max``
+  0.5) or the wheel-speed bound 0.8 m/s, on the exam's problem open and with its disc, 4
+  random 10 m fields and the first 20 m field of 20 and 64 discs and 30 m of 20 discs;
+  each planned once, its wall time capped at 20 s.
 
 The records are JSON lines; ``compare`` lists each plan whose status or cost moved and
 each group's times and solves.
@@ -45,6 +50,8 @@ def problems(which: str = "turns") -> dict[str, dict[str, Any]]:
     """The problems of set ``which`` (module docstring), by a unique name."""
     if which == "long-limits":
         return _long_limits()
+    if which == "moving-ends":
+        return _moving_ends()
     from benchmarks.turns_at_rest import _sweep
     from uniplan.suites import generate
 
@@ -71,6 +78,36 @@ def _long_limits() -> dict[str, dict[str, Any]]:
             for label, limits in LONG_LIMIT_CASES:
                 name = f"{length:.0f} m / {count} discs / {seed}, {label}"
                 out[name] = {**problem.to_dict(), "limits": limits}
+    return out
+
+
+#: The limit sets of ``moving-ends``: each bounds the speed (or the wheels) at 0.8 m/s.
+MOVING_LIMITS = {
+    "v": {"v_max": 0.8},
+    "v+w": {"v_max": 0.8, "omega_max": 1.0},
+    "a": {"v_max": 0.8, "a_max": 0.5},
+    "wheel": {"wheel_speed_max": 0.8, "track_width": 0.3},
+}
+
+
+def _moving_ends() -> dict[str, dict[str, Any]]:
+    from benchmarks.bench_planner import _long_fields
+    from benchmarks.scenes import named_scenes, random_fields
+
+    scenes = named_scenes()
+    bases = {"seed+disc": scenes["seed + 1 disc"], "open": scenes["seed"]}
+    bases.update({f"rf{i}": d for i, d in enumerate(random_fields(4, seed=7))})
+    groups = _long_fields(1)
+    bases.update({f"long{i}": groups[i][2][0].to_dict() for i in (0, 2, 4)})
+    out: dict[str, dict[str, Any]] = {}
+    for base_name, base in bases.items():
+        for label, limits in MOVING_LIMITS.items():
+            for end in ("start", "goal"):
+                for share in (0.5, 0.97, 1.0):
+                    data = json.loads(json.dumps(base))
+                    data["limits"], data[end] = limits, {**data[end], "v": 0.8 * share}
+                    data.setdefault("options", {})["max_wall_time"] = 20.0
+                    out[f"{base_name}/{label}/{end}/{share}"] = data
     return out
 
 
@@ -141,7 +178,8 @@ def main() -> None:
     sub = parser.add_subparsers(dest="command", required=True)
     rec = sub.add_parser("record")
     rec.add_argument("path", type=Path)
-    rec.add_argument("--set", dest="which", choices=("turns", "long-limits"), default="turns")
+    sets = ("turns", "long-limits", "moving-ends")
+    rec.add_argument("--set", dest="which", choices=sets, default="turns")
     rec.add_argument("--every", type=int, default=1, help="record every N-th problem")
     rec.add_argument("--match", default="", help="only the problems whose name holds this")
     cmp = sub.add_parser("compare")

@@ -320,6 +320,19 @@ def test_the_long_limits_set_is_the_long_fields_under_each_limit_kind():
 
 
 @pytest.mark.slow
+def test_the_moving_ends_set_moves_one_end_under_each_speed_bound():
+    from benchmarks.plan_sets import MOVING_LIMITS, problems
+    from planner import Problem
+
+    moving = problems("moving-ends")
+    assert len(moving) == 9 * len(MOVING_LIMITS) * 2 * 3 == 216
+    at_bound = Problem.from_dict(moving["long2/wheel/goal/1.0"])
+    assert at_bound.goal.v == at_bound.limits.wheel_speed_max == 0.8 and at_bound.start.v == 0
+    assert len(at_bound.obstacles) == 64 and at_bound.options.max_wall_time == 20.0
+    assert Problem.from_dict(moving["open/v+w/start/0.97"]).start.v == pytest.approx(0.776)
+
+
+@pytest.mark.slow
 def test_a_cold_plan_runs_in_a_fresh_process_and_reports_its_builds():
     """The cold-plan benchmark's child process plans the exam's problem from scratch: it
     builds its solvers (a positive build time, less than the whole plan's), and the plan
