@@ -12,12 +12,14 @@ and both ends), multiplied out by T or :math:`T^2`. With :math:`Z' = s W` (rest 
     w_{max} T \\mp (s |W| \\pm b\\, \\Omega),
 
 all :math:`\\ge 0`, with :math:`\\Omega = (W \\times W') / |W|^2` and b half the track
-width. Each row is a sum of a term in T and terms in :math:`u_m = (W, W')(\\tau_m)`, and
-:math:`u_m = u_{0,m} + B_m x` is affine in x (the control points are). So a row's
+width; at a moving end at the bound the speed row stands a little inside the curve
+(:func:`shift_speed_rows`), which adds a term in :math:`W \\cdot W'`. Each row is a sum of a
+term in T and terms in :math:`u_m = (W, W')(\\tau_m)`, and :math:`u_m = u_{0,m} + B_m x` is
+affine in x (the control points are). So a row's
 derivatives are those of five features of u, the same for every limit,
 
 .. math::
-    |W|^2, \\quad |W|, \\quad \\Omega, \\quad W \\cdot W' / |W|,
+    |W|^2, \\quad |W|, \\quad \\Omega, \\quad W \\cdot W' / |W|, \\quad W \\cdot W',
 
 combined with constant coefficients (:attr:`LimitRows.coefficients`), then chained through
 :math:`B_m`: the Jacobian is :math:`\\partial_u c\\, B_m` plus the T column, and the Hessian
@@ -394,7 +396,7 @@ class SecondOrder:
         """:math:`\\sum_f w_{f,m} \\nabla^2 \\text{feature}_f` at each instant m, shape
         (M, 4, 4), for ``weights`` (F, M)."""
         constant = np.einsum("fm,fpm->mp", weights, self.slopes) @ _HESSIANS.reshape(3, 16)
-        if not self.pairs.any():  # |W|^2 alone: constant Hessians
+        if not self.pairs.any():  # |W|^2 and W.W' alone: constant Hessians
             return constant.reshape(-1, 4, 4)
         pair = np.einsum("fm,fpqm->mpq", weights, self.pairs)  # (M, 3, 3)
         v = np.ascontiguousarray(self.vectors.transpose(1, 0, 2))  # (M, 3, 4)

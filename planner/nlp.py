@@ -240,8 +240,8 @@ class PieceLayout:
 
 #: The problem-wide parameters in the order they sit in p, with their lengths:
 #: start and goal positions (m), end headings as unit vectors, end speeds (m/s), the weights
-#: w_omega and w_T, the speed floor's scale w_min (m), the limits (1.0 where inactive), and
-#: half the track width (m).
+#: w_omega and w_T, the speed floor's scale w_min (m), the limits (1.0 where inactive),
+#: half the track width (m), and the shifts of the speed rows at the two ends (tau).
 PROBLEM_PARAMETERS: tuple[tuple[str, int], ...] = (
     ("start", 2),
     ("goal", 2),

@@ -100,7 +100,7 @@ ESCALATIONS = 2
 #: A limit exceeded by more than this share of its bound, between the samples of a line
 #: that a line of more pieces follows, ends the line instead of tightening the bound: the
 #: tightened plan cruises that much under the bound (a start at 0.97 v_max on a long
-#: field, 6.3% over: 49.67 at 0.887 v_max against 42.40 in 10 pieces; docs/tuning.md).
+#: field, 6.3% over: 49.67 at 0.887 v_max against 43.02 in 6 pieces; docs/tuning.md).
 RESAMPLE_EXCESS = 0.03
 #: A limit binds where its certified margin is below this share of its bound.
 BINDING = 0.01
@@ -627,7 +627,8 @@ def refine(
             if bound:
                 scale = line.limit_scale.get(name, 1.0)
                 tightened = max(0.5 * scale, scale * (1 - 1.5 * v.amount / bound))
-                # Never below a moving end's own row: the NLP would have no point left.
+                # Never below a moving end's wheel rows (the speed row is shifted instead):
+                # the NLP would have no point left.
                 tightened = max(tightened, end_speed_floor(problem, name))
                 if tightened < scale:
                     line.limit_scale[name] = tightened
