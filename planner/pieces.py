@@ -98,9 +98,10 @@ MAX_REFINEMENTS = 6
 #: Lines of more pieces tried where the first stalls (:func:`plan_pieces`).
 ESCALATIONS = 2
 #: A limit exceeded by more than this share of its bound, between the samples of a line
-#: that a line of more pieces follows, ends the line instead of tightening the bound: the
-#: tightened plan cruises that much under the bound (a start at 0.97 v_max on a long
-#: field, 6.3% over: 49.67 at 0.887 v_max against 43.02 in 6 pieces; docs/tuning.md).
+#: that a line of more pieces follows, pauses the line (tightened) until those lines have
+#: had their turn: its tightened plan cruises that much under the bound (a start at 0.97
+#: v_max on a long field, 6.3% over: 49.67 at 0.887 v_max against 43.02 in 6 pieces;
+#: docs/tuning.md).
 RESAMPLE_EXCESS = 0.03
 #: A limit binds where its certified margin is below this share of its bound.
 BINDING = 0.01
@@ -375,6 +376,9 @@ class _Line:
     warm: Multipliers | None = None
     #: Whether a line of more pieces follows where this one stalls (:func:`plan_pieces`).
     escalates: bool = False
+    #: Set where a limit was far over its bound (:data:`RESAMPLE_EXCESS`): the line waits,
+    #: refined, until the lines of more pieces have had their turn.
+    paused: bool = False
 
 
 def plan_pieces(
@@ -392,8 +396,9 @@ def plan_pieces(
     cannot, its line stalls however its margins grow. So the line of
     :func:`piece_count` pieces is first solved with the interior point alone, and where
     that gives no optimal plan, lines of more pieces (:func:`more_pieces`) follow, each with
-    ``max_attempts`` solves more; only then does Ipopt take the first line's NLPs, whose
-    solves on a stalled line run for seconds.
+    ``max_attempts`` solves more; a line paused far over a limit (:func:`refine`) goes on
+    after them; only then does Ipopt take the first line's NLPs, whose solves on a stalled
+    line run for seconds.
     """
     if chain is None:
         from planner.planning import SolverChain  # planning imports this module
@@ -405,12 +410,38 @@ def plan_pieces(
         quick = replace(chain, ipopt=False)
         lines = [(k, quick) for k in (count, *more_pieces(count))] + lines
     best: Plan | None = None
+    paused: list[tuple[_Line, SolverChain]] = []
     for index, (pieces, line_chain) in enumerate(lines):
+        if line_chain.ipopt and paused:  # more pieces gave no optimal plan: resume those
+            best = _resume(problem, paused, best, cache, budget)
+            if best is not None and best.status == "optimal":
+                break
         if index > 0:  # the caller gave the first line its solves
             budget.max_solves += problem.options.max_attempts
         line = start_line(problem, route, pieces)
         line.escalates = index + 1 < len(lines) and lines[index + 1][0] > pieces
         best = better_plan(best, _plan_line(problem, line, cache, budget, line_chain))
+        if best is not None and best.status == "optimal":
+            break
+        if line.paused:
+            paused.append((line, line_chain))
+    return best
+
+
+def _resume(
+    problem: Problem,
+    paused: list[tuple[_Line, SolverChain]],
+    best: Plan | None,
+    cache: SolverCache,
+    budget: Budget,
+) -> Plan | None:
+    """Go on with the lines paused far over a limit (already tightened), each with
+    ``max_attempts`` solves more, until one is optimal; the best plan so far."""
+    while paused:
+        line, chain = paused.pop(0)
+        line.paused = line.escalates = False
+        budget.max_solves += problem.options.max_attempts
+        best = better_plan(best, _plan_line(problem, line, cache, budget, chain))
         if best is not None and best.status == "optimal":
             break
     return best
@@ -452,6 +483,8 @@ def _plan_line(
             break  # it broke down, or nothing can be tightened
         line.x = solved.x
         line.warm = solved.multipliers if line.shape.slots == rows else None
+        if line.paused:  # far over a limit: the lines of more pieces first
+            break
     return best
 
 
@@ -613,9 +646,10 @@ def refine(
     A piece that crosses a disc it was not given gets it; one that crosses a disc it has
     gets that disc's window moved to the crossing, or its margin grown by
     :data:`MARGIN_STEP` times the deficit where the crossing lies inside the window. A limit
-    exceeded is tightened by 1.5 times its excess, but one exceeded by more than
-    :data:`RESAMPLE_EXCESS` ends a line that a line of more pieces follows (False). The
-    quadrature nodes double where the solver's objective was not the accurate cost.
+    exceeded is tightened by 1.5 times its excess; one exceeded by more than
+    :data:`RESAMPLE_EXCESS` also pauses a line that a line of more pieces follows
+    (:func:`plan_pieces` resumes it where those give no optimal plan). The quadrature nodes
+    double where the solver's objective was not the accurate cost.
     """
     changed = _refine_discs(problem, line, points)
     for v in plan.assessment.violations:
@@ -623,7 +657,7 @@ def refine(
             name = v.constraint.split(".", 1)[1]
             bound = getattr(problem.limits, name)
             if bound and line.escalates and v.amount > RESAMPLE_EXCESS * bound:
-                return False  # pieces too long for their samples: more pieces serve better
+                line.paused = True  # pieces too long for their samples: more pieces first
             if bound:
                 scale = line.limit_scale.get(name, 1.0)
                 tightened = max(0.5 * scale, scale * (1 - 1.5 * v.amount / bound))

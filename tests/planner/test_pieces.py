@@ -554,3 +554,30 @@ def test_a_line_far_over_a_limit_gives_way_to_more_pieces(monkeypatch: pytest.Mo
     tightened = plan(problem, cache=SolverCache())
     assert tightened.status == "optimal" and tightened.options["pieces"] == 4
     assert made.cost < 0.9 * tightened.cost
+
+
+@pytest.mark.slow
+def test_a_paused_line_resumes_where_more_pieces_give_no_plan(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The same start at 0.97 v_max: where the lines of more pieces give nothing, the
+    paused 4-piece line goes on from its tightened bound with the interior point, before
+    Ipopt takes the first line's NLPs, and ends optimal."""
+    data = {**long_field(20.0, 64, 0), "limits": {"v_max": 0.8}}
+    data["start"] = {**data["start"], "v": 0.97 * 0.8}
+    problem = Problem.from_dict(data)
+    plan_line = pieces._plan_line
+    seen: list[tuple[int, bool]] = []
+
+    def fewer_pieces_only(problem, line, cache, budget, chain):
+        seen.append((line.shape.pieces, chain.ipopt))
+        return None if line.shape.pieces > 4 else plan_line(problem, line, cache, budget, chain)
+
+    monkeypatch.setattr(pieces, "_plan_line", fewer_pieces_only)
+    made = plan(problem, cache=SolverCache())
+    assert seen[:4] == [(4, False), (6, False), (10, False), (4, False)]
+    assert made.status == "optimal" and made.options["pieces"] == 4
+    assert made.options["limit_scale"]["v_max"] < 0.9  # tightened by 1.5 times 6.3%
+    assert made.solver.return_status == "Interior_Point_Converged"
+    traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
+    assert traj.v.max() <= 0.8 * (1 + 1e-6)
