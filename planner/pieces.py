@@ -652,12 +652,12 @@ def refine(
     double where the solver's objective was not the accurate cost.
     """
     changed = _refine_discs(problem, line, points)
+    far_over = False  # pieces too long for their samples: more pieces first
     for v in plan.assessment.violations:
         if v.constraint.startswith("limits."):
             name = v.constraint.split(".", 1)[1]
             bound = getattr(problem.limits, name)
-            if bound and line.escalates and v.amount > RESAMPLE_EXCESS * bound:
-                line.paused = True  # pieces too long for their samples: more pieces first
+            far_over = far_over or (bool(bound) and v.amount > RESAMPLE_EXCESS * bound)
             if bound:
                 scale = line.limit_scale.get(name, 1.0)
                 tightened = max(0.5 * scale, scale * (1 - 1.5 * v.amount / bound))
@@ -673,6 +673,7 @@ def refine(
         changed = True
     if line.slots.per_piece > line.shape.slots:
         line.shape = replace(line.shape, slots=slots_for(_with_spare(line.slots.per_piece)))
+    line.paused = changed and far_over and line.escalates
     return changed
 
 
