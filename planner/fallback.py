@@ -14,7 +14,8 @@ Three ways, each judged like any plan (:mod:`planner.result`):
    whenever the limits fit in the final time.
 3. **Ramps, then the route** (moving ends, :func:`between_ramps`). A straight ramp along
    each moving end's heading between its speed and rest, and the route of 2 between the
-   ramps' ends.
+   ramps' ends, or where the caller can plan it and it costs less (free final time), the
+   optimal planner's own plan between them, at rest at both of its ends.
 
 A plan made this way is ``feasible``, never ``optimal``: no solver proved it the best. The
 route's plan also replaces a ``feasible`` plan that costs more
@@ -35,6 +36,7 @@ but the plan along it was not proven safe: a proof out of depth, not expected in
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import fields, replace
 from typing import Any
 
@@ -43,8 +45,15 @@ import numpy as np
 from planner import routes, schema
 from planner.curve import BezierCurve
 from planner.limits import stretch_factor
-from planner.phases import Drive, Phase, Phases
-from planner.polyline import free_run, least_duration, polyline_phases, ramp, ramp_length
+from planner.phases import Drive, Phase, Phases, Turn
+from planner.polyline import (
+    MIN_TURN,
+    free_run,
+    least_duration,
+    polyline_phases,
+    ramp,
+    ramp_length,
+)
 from planner.problem import Pose, Problem
 from planner.result import (
     InfeasibleReason,
@@ -58,13 +67,19 @@ from planner.result import (
 SLOWED = "Slowed_To_Limits"
 #: ``return_status`` of a plan driven along a polyline route.
 ALONG_ROUTE = "Polyline_Route"
+#: ``return_status`` of a moving end's ramps with the optimal planner's plan between them
+#: (``planner.options.fallback`` ``"ramps"``).
+RAMPS_THEN_PLAN = "Ramps_Then_Plan"
 #: How much faster than the limits a slowed plan still moves, at most (relative).
 STRETCH_SLACK = 1e-6
 
 
-def rescue(problem: Problem, best: Plan) -> Plan:
+def rescue(
+    problem: Problem, best: Plan, plan_inner: Callable[[Problem], Plan] | None = None
+) -> Plan:
     """A feasible plan for a problem whose best NLP plan is not safe, or ``best`` with the
-    reason none could be made (module docstring)."""
+    reason none could be made (module docstring). ``plan_inner`` plans a problem at rest at
+    both ends (the optimal planner), for the stretch between a moving end's ramps."""
     at_rest = problem.start.v == 0.0 and problem.goal.v == 0.0
     if at_rest:
         plan = slowed(problem, best)
@@ -75,7 +90,7 @@ def rescue(problem: Problem, best: Plan) -> Plan:
         return _refused(best, wall_reason(route))
     if not at_rest:
         reason = end_speed_reason(problem)
-        plan = None if reason else between_ramps(problem, best)
+        plan = None if reason else between_ramps(problem, best, plan_inner)
         if plan is not None and plan.status == "feasible":
             return plan
         return _refused(best, reason or moving_reason(problem))
@@ -92,7 +107,7 @@ def no_dearer_than_route(problem: Problem, best: Plan) -> Plan:
     the plan along the route (:func:`along_route`, or :func:`between_ramps` for moving
     ends) where that is safe and cheaper: a solve that ran out of iterations, or a curve
     slowed to its limits (:func:`slowed`), can end safe but far dearer than the route."""
-    if best.status != "feasible" or best.options.get("fallback") == "route":
+    if best.status != "feasible" or best.options.get("fallback") in ("route", "ramps"):
         return best
     at_rest = problem.start.v == 0.0 and problem.goal.v == 0.0
     driven = along_route(problem, best) if at_rest else between_ramps(problem, best)
@@ -268,12 +283,44 @@ def along_route(problem: Problem, best: Plan, route: routes.Route | None = None)
     )
 
 
-def between_ramps(problem: Problem, best: Plan) -> Plan | None:
+def between_ramps(
+    problem: Problem, best: Plan, plan_inner: Callable[[Problem], Plan] | None = None
+) -> Plan | None:
     """For a moving end: a straight ramp along its heading between its speed and rest
     (:func:`planner.polyline.ramp`), and the shortest route between the ramps' ends at rest
-    driven as for ends at rest; judged like any plan. None where a ramp does not fit in the
-    free run along its end's heading, there is no route, or the limits cannot be met in the
-    final time."""
+    driven as for ends at rest; judged like any plan. With ``plan_inner`` and a free final
+    time, also that planner's plan between the ramps' ends, where it is safe and cheaper.
+    None where a ramp does not fit in the free run along its end's heading, there is no
+    route, or the limits cannot be met in the final time."""
+    ramps = _ramps(problem)
+    if ramps is None:
+        return None
+    leaving, inner_start, inner_goal, arriving = ramps
+    ramps_time = sum(c.final_time for c in (leaving, arriving) if c is not None)
+    if problem.time_window[1] - ramps_time <= 0.0:
+        return None
+    inner = _inner_problem(problem, inner_start, inner_goal, ramps_time)
+    route = find_route(inner)
+    if isinstance(route, routes.Wall):
+        return None
+    start_time = 0.0 if leaving is None else leaving.final_time
+    middle = polyline_phases(
+        inner, route.polyline, (leaving is not None, arriving is not None), start_time
+    )
+    plans = [] if middle is None else [_ramped(problem, best, (leaving, middle, arriving))]
+    if plan_inner is not None and problem.final_time is None:
+        planned = _planned_middle(problem, inner_start, inner_goal, leaving, arriving, plan_inner)
+        if planned is not None:
+            plans.append(_ramped(problem, best, (leaving, planned, arriving), "ramps"))
+    safe = [p for p in plans if p.status == "feasible"]
+    return min(safe, key=lambda p: p.cost) if safe else (plans[0] if plans else None)
+
+
+def _ramps(
+    problem: Problem,
+) -> tuple[BezierCurve | None, Pose, Pose, BezierCurve | None] | None:
+    """The leaving and arriving ramps (None at an end at rest) and the poses at rest where
+    they meet the stretch between; None where a ramp does not fit."""
     centres = problem.disc_centres
     radii = np.array(problem.inflated_radii, dtype=float)
     ends: list[tuple[Pose, BezierCurve | None]] = []
@@ -290,40 +337,81 @@ def between_ramps(problem: Problem, best: Plan) -> Plan | None:
         rest = curve.points[0] if arriving else curve.points[-1]
         ends.append((Pose(float(rest[0]), float(rest[1]), pose.theta), curve))
     (inner_start, leaving), (inner_goal, arriving_ramp) = ends
-    ramps_time = sum(c.final_time for c in (leaving, arriving_ramp) if c is not None)
+    return leaving, inner_start, inner_goal, arriving_ramp
+
+
+def _inner_problem(problem: Problem, start: Pose, goal: Pose, taken: float) -> Problem:
+    """The problem between ``start`` and ``goal`` at rest, in the time left after
+    ``taken`` s (built without the schema's checks: its ends may sit a micron from a
+    disc, as the ramps leave them)."""
     lo, hi = problem.time_window
-    if hi - ramps_time <= 0.0:
-        return None
-    inner = schema.without_checks(
+    return schema.without_checks(
         Problem,
         {
             **{f.name: getattr(problem, f.name) for f in fields(Problem)},
-            "start": inner_start,
-            "goal": inner_goal,
-            "final_time": None if problem.final_time is None else hi - ramps_time,
-            "final_time_bounds": (max(lo - ramps_time, 0.0), hi - ramps_time),
+            "start": start,
+            "goal": goal,
+            "final_time": None if problem.final_time is None else hi - taken,
+            "final_time_bounds": (max(lo - taken, 0.0), hi - taken),
         },
     )
-    route = find_route(inner)
-    if isinstance(route, routes.Wall):
+
+
+def _planned_middle(
+    problem: Problem,
+    start: Pose,
+    goal: Pose,
+    leaving: BezierCurve | None,
+    arriving: BezierCurve | None,
+    plan_inner: Callable[[Problem], Plan],
+) -> Phases | None:
+    """``plan_inner``'s plan from ``start`` to ``goal`` at rest, its phases shifted to
+    follow the leaving ramp, with a turn of 0 rad (:data:`MIN_TURN` s) wherever a ramp
+    meets one of its drives: they meet at rest with different accelerations, which only a
+    turn in place between them may do. None where that plan is not safe."""
+    joins = MIN_TURN * sum(c is not None for c in (leaving, arriving))
+    taken = sum(c.final_time for c in (leaving, arriving) if c is not None) + joins
+    made = plan_inner(_inner_problem(problem, start, goal, taken))
+    if made.status not in ("optimal", "feasible") or made.phases is None:
         return None
-    start_time = 0.0 if leaving is None else leaving.final_time
-    middle = polyline_phases(
-        inner, route.polyline, (leaving is not None, arriving_ramp is not None), start_time
-    )
-    if middle is None:
-        return None
+    items: list[Phase] = []
+    clock = 0.0 if leaving is None else leaving.final_time
+    if leaving is not None:
+        items.append(_still(clock, start))
+        clock += MIN_TURN
+    items.extend(replace(phase, start_time=phase.start_time + clock) for phase in made.phases.items)
+    clock += made.phases.final_time
+    if arriving is not None:
+        items.append(_still(clock, goal))
+    return Phases(tuple(items))
+
+
+def _still(start_time: float, pose: Pose) -> Turn:
+    """A turn in place by 0 rad at ``pose``, :data:`MIN_TURN` s long."""
+    return Turn(start_time, MIN_TURN, pose.x, pose.y, np.array([pose.theta, pose.theta]))
+
+
+def _ramped(
+    problem: Problem,
+    best: Plan,
+    parts: tuple[BezierCurve | None, Phases, BezierCurve | None],
+    word: str = "route",
+) -> Plan:
+    """The plan of the leaving ramp, the middle and the arriving ramp (``parts``; a ramp is
+    None at an end at rest), judged; ``word`` is its ``planner.options.fallback``."""
+    leaving, middle, arriving = parts
     items: list[Phase] = [] if leaving is None else [Drive(0.0, leaving)]
     items.extend(middle.items)
-    if arriving_ramp is not None:
-        items.append(Drive(middle.final_time, arriving_ramp))
+    if arriving is not None:
+        items.append(Drive(middle.final_time, arriving))
+    status = ALONG_ROUTE if word == "route" else RAMPS_THEN_PLAN
     return plan_of_phases(
         problem,
         best.method,
         Phases(tuple(items)),
         None,
-        _stats(best, ALONG_ROUTE),
-        _route_options(problem),
+        _stats(best, status),
+        {**_route_options(problem), "fallback": word},
     )
 
 

@@ -639,7 +639,11 @@ def _plan_drives(
     best = _cheaper_slowed(problem, curve, best)
     assert best is not None
     if best.status not in ("optimal", "feasible"):
-        best = fallback.rescue(problem, best)  # a safe plan, or best with the reason
+
+        def plan_at_rest(inner: Problem) -> Plan:  # between a moving end's ramps
+            return plan_optimal(inner, cache=cache, fast_paths=fast_paths, deadline_s=deadline_s)
+
+        best = fallback.rescue(problem, best, plan_at_rest)  # a safe plan, or best, why not
     if budget.cut:
         best.status = "timeout"  # the caller's deadline stopped the search before a proof
     # Report the work of the whole call, whichever attempt won.

@@ -277,6 +277,50 @@ def test_moving_ends_get_ramps_to_rest_and_the_route_between(stand_in):
     assert result.phases.items[1].kind == "turn" and result.phases.items[-2].kind == "turn"
 
 
+@pytest.mark.slow
+def test_between_the_ramps_the_planner_plans_where_it_is_cheaper(stand_in):
+    """Given the optimal planner, the stretch between the ramps is its plan at rest at both
+    ends where that is safe and costs less than the route; 0-rad turns join it to the
+    ramps, and the whole plan meets everything on a dense grid."""
+    problem = Problem.from_dict(MOVING)
+    route = fallback.between_ramps(problem, stand_in)
+    planned = fallback.between_ramps(problem, stand_in, plan)
+    assert route is not None and planned is not None
+    assert planned.status == "feasible" and planned.violations == ()
+    assert planned.options["fallback"] == "ramps"
+    assert planned.solver.return_status == fallback.RAMPS_THEN_PLAN
+    assert planned.cost < 0.95 * route.cost  # 16.81 against 18.74
+    _check_meets_everything(MOVING, planned)
+    items = planned.phases.items
+    assert [p.kind for p in (items[0], items[1], items[-2], items[-1])] == [
+        "drive",
+        "turn",
+        "turn",
+        "drive",
+    ]
+    for join in (items[1], items[-2]):
+        assert join.duration == fallback.MIN_TURN and join.theta[0] == join.theta[-1]
+
+
+@pytest.mark.slow
+def test_a_moving_end_at_the_wheel_bound_brakes_then_gets_the_planners_plan():
+    """A start at the wheel-speed bound: its turn rate must be zero there, which the NLP
+    cannot meet, so the plan brakes straight to rest and the optimal planner plans on from
+    there: 16.10 on the open exam problem, where the route with its corners cost 19.59."""
+    data = {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.0, "v": 0.8},
+        "goal": {"x": 5.0, "y": 5.0, "theta": 0.0, "v": 0.0},
+        "limits": {"wheel_speed_max": 0.8, "track_width": 0.3},
+    }
+    problem = Problem.from_dict(data)
+    result = plan(problem)
+    assert result.status == "feasible" and result.options["fallback"] == "ramps"
+    _check_meets_everything(data, result)
+    route = fallback.between_ramps(problem, result)
+    assert route is not None and route.options["fallback"] == "route"
+    assert result.cost < 0.9 * route.cost
+
+
 def test_ramps_meet_a_fixed_final_time(stand_in):
     data = {**MOVING, "final_time": 30.0}
     result = fallback.between_ramps(Problem.from_dict(data), stand_in)
