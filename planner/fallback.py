@@ -75,7 +75,7 @@ STRETCH_SLACK = 1e-6
 
 
 def rescue(
-    problem: Problem, best: Plan, plan_inner: Callable[[Problem], Plan] | None = None
+    problem: Problem, best: Plan, plan_inner: Callable[[Problem], Plan | None] | None = None
 ) -> Plan:
     """A feasible plan for a problem whose best NLP plan is not safe, or ``best`` with the
     reason none could be made (module docstring). ``plan_inner`` plans a problem at rest at
@@ -284,7 +284,7 @@ def along_route(problem: Problem, best: Plan, route: routes.Route | None = None)
 
 
 def between_ramps(
-    problem: Problem, best: Plan, plan_inner: Callable[[Problem], Plan] | None = None
+    problem: Problem, best: Plan, plan_inner: Callable[[Problem], Plan | None] | None = None
 ) -> Plan | None:
     """For a moving end: a straight ramp along its heading between its speed and rest
     (:func:`planner.polyline.ramp`), and the shortest route between the ramps' ends at rest
@@ -363,16 +363,17 @@ def _planned_middle(
     goal: Pose,
     leaving: BezierCurve | None,
     arriving: BezierCurve | None,
-    plan_inner: Callable[[Problem], Plan],
+    plan_inner: Callable[[Problem], Plan | None],
 ) -> Phases | None:
     """``plan_inner``'s plan from ``start`` to ``goal`` at rest, its phases shifted to
     follow the leaving ramp, with a turn of 0 rad (:data:`MIN_TURN` s) wherever a ramp
     meets one of its drives: they meet at rest with different accelerations, which only a
-    turn in place between them may do. None where that plan is not safe."""
+    turn in place between them may do. None where that plan is not safe, or
+    ``plan_inner`` gives none (no time left)."""
     joins = MIN_TURN * sum(c is not None for c in (leaving, arriving))
     taken = sum(c.final_time for c in (leaving, arriving) if c is not None) + joins
     made = plan_inner(_inner_problem(problem, start, goal, taken))
-    if made.status not in ("optimal", "feasible") or made.phases is None:
+    if made is None or made.status not in ("optimal", "feasible") or made.phases is None:
         return None
     items: list[Phase] = []
     clock = 0.0 if leaving is None else leaving.final_time

@@ -640,8 +640,11 @@ def _plan_drives(
     assert best is not None
     if best.status not in ("optimal", "feasible"):
 
-        def plan_at_rest(inner: Problem) -> Plan:  # between a moving end's ramps
-            return plan_optimal(inner, cache=cache, fast_paths=fast_paths, deadline_s=deadline_s)
+        def plan_at_rest(inner: Problem) -> Plan | None:  # between a moving end's ramps
+            left = _time_left(budget)
+            if left is not None and left <= 0.0:
+                return None
+            return plan_optimal(inner, cache=cache, fast_paths=fast_paths, deadline_s=left)
 
         best = fallback.rescue(problem, best, plan_at_rest)  # a safe plan, or best, why not
     if budget.cut:
@@ -656,6 +659,19 @@ def _plan_drives(
         build_time_ms=budget.build_ms,
     )
     return best
+
+
+def _time_left(budget: Budget) -> float | None:
+    """Seconds left before the budget's nearer deadline, or None without one."""
+    left = [
+        t
+        for t in (
+            None if budget.max_wall_time is None else budget.max_wall_time - budget.spent(),
+            None if budget.ends_at is None else budget.ends_at - time.perf_counter(),
+        )
+        if t is not None
+    ]
+    return min(left) if left else None
 
 
 def _in_pieces(

@@ -321,6 +321,29 @@ def test_a_moving_end_at_the_wheel_bound_brakes_then_gets_the_planners_plan():
     assert result.cost < 0.9 * route.cost
 
 
+def test_past_its_deadline_the_fallback_does_not_plan_between_the_ramps(
+    monkeypatch: pytest.MonkeyPatch,
+):
+    """With no time left the stretch between the ramps is the route: the planner is not
+    asked for a plan that the caller's deadline has no room for."""
+    data = {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.0, "v": 0.8},
+        "goal": {"x": 5.0, "y": 5.0, "theta": 0.0},
+        "limits": {"wheel_speed_max": 0.8, "track_width": 0.3},
+        "options": {"max_wall_time": 1e-4},
+    }
+    plan_optimal, asked = planning.plan_optimal, []
+
+    def counted(problem, **kwargs):
+        asked.append(problem.start.v)
+        return plan_optimal(problem, **kwargs)
+
+    monkeypatch.setattr(planning, "plan_optimal", counted)
+    result = planning.plan(Problem.from_dict(data))
+    assert result.status == "timeout" and result.options["fallback"] == "route"
+    assert result.violations == () and asked == [0.8]  # the problem's own call alone
+
+
 def test_ramps_meet_a_fixed_final_time(stand_in):
     data = {**MOVING, "final_time": 30.0}
     result = fallback.between_ramps(Problem.from_dict(data), stand_in)
