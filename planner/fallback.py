@@ -372,6 +372,8 @@ def _planned_middle(
     ``plan_inner`` gives none (no time left)."""
     joins = MIN_TURN * sum(c is not None for c in (leaving, arriving))
     taken = sum(c.final_time for c in (leaving, arriving) if c is not None) + joins
+    if problem.time_window[1] - taken <= 0.0:
+        return None
     made = plan_inner(_inner_problem(problem, start, goal, taken))
     if made is None or made.status not in ("optimal", "feasible") or made.phases is None:
         return None

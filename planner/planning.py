@@ -643,8 +643,15 @@ def _plan_drives(
         def plan_at_rest(inner: Problem) -> Plan | None:  # between a moving end's ramps
             left = _time_left(budget)
             if left is not None and left <= 0.0:
+                budget.cut = True  # the deadline refused a plan the fallback wanted
                 return None
-            return plan_optimal(inner, cache=cache, fast_paths=fast_paths, deadline_s=left)
+            made = plan_optimal(inner, cache=cache, fast_paths=fast_paths, deadline_s=left)
+            assert made.solver is not None
+            budget.solves += made.solver.solves  # its work is this plan's
+            budget.iterations += made.solver.iterations
+            budget.build_ms += made.solver.build_time_ms
+            budget.cut = budget.cut or made.status == "timeout"
+            return made
 
         best = fallback.rescue(problem, best, plan_at_rest)  # a safe plan, or best, why not
     if budget.cut:

@@ -344,6 +344,37 @@ def test_past_its_deadline_the_fallback_does_not_plan_between_the_ramps(
     assert result.violations == () and asked == [0.8]  # the problem's own call alone
 
 
+def test_the_plan_between_the_ramps_is_billed_and_fits_the_time_left(
+    monkeypatch: pytest.MonkeyPatch,
+):
+    """The inner plan's solves and iterations are the whole plan's; where the ramps and
+    their 0-rad joins leave no time, no inner plan is asked for (its bounds would be
+    empty)."""
+    data = {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.0, "v": 0.8},
+        "goal": {"x": 5.0, "y": 5.0, "theta": 0.0},
+        "limits": {"wheel_speed_max": 0.8, "track_width": 0.3},
+    }
+    plan_optimal, inner = planning.plan_optimal, []
+
+    def recorded(problem, **kwargs):
+        made = plan_optimal(problem, **kwargs)
+        if problem.start.v == 0.0:
+            inner.append(made.solver)
+        return made
+
+    monkeypatch.setattr(planning, "plan_optimal", recorded)
+    result = planning.plan(Problem.from_dict(data))
+    assert result.options["fallback"] == "ramps" and len(inner) == 1
+    assert result.solver.solves > inner[0].solves > 0
+    assert result.solver.iterations > inner[0].iterations > 0
+    problem = Problem.from_dict(data)
+    ramp_time = result.phases.items[0].duration
+    tight = replace(problem, final_time_bounds=(0.1, ramp_time + 0.5 * fallback.MIN_TURN))
+    inner.clear()
+    assert fallback.between_ramps(tight, result, planning.plan_optimal) is None or not inner
+
+
 def test_ramps_meet_a_fixed_final_time(stand_in):
     data = {**MOVING, "final_time": 30.0}
     result = fallback.between_ramps(Problem.from_dict(data), stand_in)
