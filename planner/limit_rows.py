@@ -143,11 +143,12 @@ class LimitPoint:
     time_curvature: FloatArray
 
 
-def shift_speed_rows(shape: SolverShape, fixed: FloatArray) -> None:
+def shift_speed_rows(shape: SolverShape, fixed: FloatArray, v_max: float | None) -> None:
     """Set, in the problem-wide parameters ``fixed`` (limits already scaled), how far
     inside the curve the speed row stands at each end: :data:`END_SPEED_SHIFT` of the
-    first sample's tau at a moving end whose speed is at the (scaled) ``v_max`` or above
-    it, 0 elsewhere.
+    first sample's tau at a moving end whose speed is at the scaled ``v_max`` or above it
+    but within the problem's own ``v_max`` (m/s), 0 elsewhere. An end faster than that has
+    no plan (``end_speed``), and its row's negative constant ends the solve at once.
 
     At an end of the plan's own the speed is the given one (rest or ``v``): the row
     :math:`(v_{max} T)^2 - |Z'|^2` is a constant times :math:`T^2` there. Positive, it
@@ -165,14 +166,14 @@ def shift_speed_rows(shape: SolverShape, fixed: FloatArray) -> None:
     which at the wheel bound must be zero, an equality no interior point can meet (the
     planner's fallback takes such an end).
     """
-    if not shape.limits[0] or not shape.constraint_samples:
+    if not shape.limits[0] or not shape.constraint_samples or v_max is None:
         return
     layout = shape.parameters
     bound = fixed[layout.index("v_max")]
     shift = END_SPEED_SHIFT * float(sample_times(shape)[0])
     for end, sign in (("start", 1.0), ("goal", -1.0)):
         speed = fixed[layout.index(f"v_{end}")]
-        at_bound = speed > 0.0 and speed >= bound * (1.0 - AT_BOUND)
+        at_bound = 0.0 < speed <= v_max and speed >= bound * (1.0 - AT_BOUND)
         fixed[layout.index(f"speed_shift_{end}")] = sign * shift if at_bound else 0.0
 
 

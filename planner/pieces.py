@@ -329,7 +329,7 @@ def parameters(problem: Problem, shape: SolverShape, line: _Line) -> FloatArray:
     fixed[layout.index("w_min")] = SPEED_FLOOR * min(line.mean_speed, 0.5 * speed_cap)
     for name, scale in limit_scale.items():
         fixed[layout.index(name)] *= scale
-    shift_speed_rows(shape, fixed)
+    shift_speed_rows(shape, fixed, problem.limits.v_max)
     per_piece, count = shape.slots, shape.slots * shape.pieces
     all_centres, all_radii = _discs(problem)
     centres, radii = np.zeros((count, 2)), np.ones(count)

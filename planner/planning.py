@@ -194,7 +194,7 @@ def _parameters(
     for name, scale in limit_scale.items():
         index = layout.index(name)
         fixed[index] = fixed[index] * scale
-    shift_speed_rows(shape, fixed)
+    shift_speed_rows(shape, fixed, problem.limits.v_max)
     count = len(problem.obstacles)
     centres = problem.disc_centres
     radii = np.array([d.radius for d in problem.obstacles]) + problem.robot_radius

@@ -344,6 +344,7 @@ def test_past_its_deadline_the_fallback_does_not_plan_between_the_ramps(
     assert result.violations == () and asked == [0.8]  # the problem's own call alone
 
 
+@pytest.mark.slow
 def test_the_plan_between_the_ramps_is_billed_and_fits_the_time_left(
     monkeypatch: pytest.MonkeyPatch,
 ):

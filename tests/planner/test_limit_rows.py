@@ -300,3 +300,16 @@ def test_a_moving_end_at_v_max_gets_an_optimal_plan_near_the_reference(name):
     reference = multiple_shooting(problem, made)
     assert reference.status == "ok"
     assert reference.cost * (1 - 1e-3) <= made.cost <= 1.01 * reference.cost
+
+
+def test_an_end_faster_than_v_max_keeps_its_row_at_the_end():
+    """Over the problem's own v_max no plan exists (end_speed): the speed row stays at the
+    end, whose negative constant ends the solve at once, instead of standing inside."""
+    over = {**AT_THE_BOUND["open, start"], "limits": {"v_max": 0.8}}
+    over["start"] = {**over["start"], "v": 0.9}
+    nlp, _ = _nlp(over)
+    layout = nlp.shape.parameters
+    assert layout.get(nlp.params, "speed_shift_start") == 0.0
+    at = {**AT_THE_BOUND["open, start"], "limits": {"v_max": 0.8}}
+    nlp, _ = _nlp(at)
+    assert nlp.shape.parameters.get(nlp.params, "speed_shift_start") > 0.0

@@ -350,6 +350,7 @@ def test_pieces_under_limits_are_the_interior_points_and_hold_them_everywhere(
     assert (gap - np.asarray(problem.inflated_radii)).min() >= -1e-9
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("speed", [0.79, 0.8], ids=["near", "at"])
 def test_a_moving_end_at_or_near_the_speed_limit_gets_an_optimal_plan(
     monkeypatch: pytest.MonkeyPatch, speed: float
