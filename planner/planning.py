@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Any
@@ -638,22 +638,8 @@ def _plan_drives(
         best = _in_pieces(problem, routes.first(), best, budget, cache, chain)
     best = _cheaper_slowed(problem, curve, best)
     assert best is not None
-    if best.status not in ("optimal", "feasible"):
-
-        def plan_at_rest(inner: Problem) -> Plan | None:  # between a moving end's ramps
-            left = _time_left(budget)
-            if left is not None and left <= 0.0:
-                budget.cut = True  # the deadline refused a plan the fallback wanted
-                return None
-            made = plan_optimal(inner, cache=cache, fast_paths=fast_paths, deadline_s=left)
-            assert made.solver is not None
-            budget.solves += made.solver.solves  # its work is this plan's
-            budget.iterations += made.solver.iterations
-            budget.build_ms += made.solver.build_time_ms
-            budget.cut = budget.cut or made.status == "timeout"
-            return made
-
-        best = fallback.rescue(problem, best, plan_at_rest)  # a safe plan, or best, why not
+    if best.status not in ("optimal", "feasible"):  # a safe plan, or best with the reason
+        best = fallback.rescue(problem, best, _planner_at_rest(budget, cache, fast_paths))
     if budget.cut:
         best.status = "timeout"  # the caller's deadline stopped the search before a proof
     # Report the work of the whole call, whichever attempt won.
@@ -666,6 +652,29 @@ def _plan_drives(
         build_time_ms=budget.build_ms,
     )
     return best
+
+
+def _planner_at_rest(
+    budget: Budget, cache: SolverCache, fast_paths: bool
+) -> Callable[[Problem], Plan | None]:
+    """The optimal planner for the stretch between a moving end's ramps
+    (:func:`planner.fallback.between_ramps`), within the time ``budget`` leaves and billed
+    to it; None, and the budget cut, where no time is left."""
+
+    def plan_at_rest(inner: Problem) -> Plan | None:
+        left = _time_left(budget)
+        if left is not None and left <= 0.0:
+            budget.cut = True  # the deadline refused a plan the fallback wanted
+            return None
+        made = plan_optimal(inner, cache=cache, fast_paths=fast_paths, deadline_s=left)
+        assert made.solver is not None
+        budget.solves += made.solver.solves  # its work is this plan's
+        budget.iterations += made.solver.iterations
+        budget.build_ms += made.solver.build_time_ms
+        budget.cut = budget.cut or made.status == "timeout"
+        return made
+
+    return plan_at_rest
 
 
 def _time_left(budget: Budget) -> float | None:
