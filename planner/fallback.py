@@ -56,6 +56,7 @@ from planner.polyline import (
 )
 from planner.problem import Pose, Problem
 from planner.result import (
+    LIMIT_TOLERANCE,
     InfeasibleReason,
     Plan,
     SolverStats,
@@ -72,6 +73,9 @@ ALONG_ROUTE = "Polyline_Route"
 RAMPS_THEN_PLAN = "Ramps_Then_Plan"
 #: How much faster than the limits a slowed plan still moves, at most (relative).
 STRETCH_SLACK = 1e-6
+#: A moving end this close to the wheel bound (relative) is at it: the certificate's own
+#: tolerance on limits, within which no turn rate is left at that end.
+WHEEL_BOUND_SHARE = 1.0 - LIMIT_TOLERANCE
 
 
 def rescue(
@@ -90,7 +94,7 @@ def rescue(
         return _refused(best, wall_reason(route))
     if not at_rest:
         reason = end_speed_reason(problem)
-        plan = None if reason else between_ramps(problem, best, plan_inner)
+        plan = None if reason else between_ramps(problem, best.solver, plan_inner)
         if plan is not None and plan.status == "feasible":
             return plan
         return _refused(best, reason or moving_reason(problem))
@@ -110,7 +114,7 @@ def no_dearer_than_route(problem: Problem, best: Plan) -> Plan:
     if best.status != "feasible" or best.options.get("fallback") in ("route", "ramps"):
         return best
     at_rest = problem.start.v == 0.0 and problem.goal.v == 0.0
-    driven = along_route(problem, best) if at_rest else between_ramps(problem, best)
+    driven = along_route(problem, best) if at_rest else between_ramps(problem, best.solver)
     if driven is None or driven.status != "feasible" or not driven.cost < best.cost:
         return best
     return driven
@@ -174,6 +178,21 @@ def end_speed_reason(problem: Problem) -> InfeasibleReason | None:
             proven=True,
         )
     return None
+
+
+def at_wheel_bound(problem: Problem) -> bool:
+    """Whether an end moves at the wheel bound (within :data:`WHEEL_BOUND_SHARE`).
+
+    There :math:`|v| + \\tfrac{b}{2} |\\omega| \\le w_{max}` with :math:`v = w_{max}`
+    leaves that end no turn rate: :math:`\\omega = 0`, an equality that no interior
+    point meets, and the NLP's solves all fail. The ramps of :func:`between_ramps` meet it
+    (straight, at the end's speed), so the planner takes them without a solve.
+    """
+    bound = problem.limits.wheel_speed_max
+    if bound is None:
+        return False
+    ends = (problem.start.v, problem.goal.v)
+    return any(0.0 < v <= bound and v >= WHEEL_BOUND_SHARE * bound for v in ends)
 
 
 def _longest_final_time(problem: Problem) -> float:
@@ -284,12 +303,15 @@ def along_route(problem: Problem, best: Plan, route: routes.Route | None = None)
 
 
 def between_ramps(
-    problem: Problem, best: Plan, plan_inner: Callable[[Problem], Plan | None] | None = None
+    problem: Problem,
+    solver: SolverStats | None,
+    plan_inner: Callable[[Problem], Plan | None] | None = None,
 ) -> Plan | None:
     """For a moving end: a straight ramp along its heading between its speed and rest
     (:func:`planner.polyline.ramp`), and the shortest route between the ramps' ends at rest
     driven as for ends at rest; judged like any plan. With ``plan_inner`` and a free final
     time, also that planner's plan between the ramps' ends, where it is safe and cheaper.
+    ``solver`` is the NLP's work so far (None before any solve), which the plan reports.
     None where a ramp does not fit in the free run along its end's heading, there is no
     route, or the limits cannot be met in the final time."""
     ramps = _ramps(problem)
@@ -307,11 +329,11 @@ def between_ramps(
     middle = polyline_phases(
         inner, route.polyline, (leaving is not None, arriving is not None), start_time
     )
-    plans = [] if middle is None else [_ramped(problem, best, (leaving, middle, arriving))]
+    plans = [] if middle is None else [_ramped(problem, solver, (leaving, middle, arriving))]
     if plan_inner is not None and problem.final_time is None:
         planned = _planned_middle(problem, inner_start, inner_goal, leaving, arriving, plan_inner)
         if planned is not None:
-            plans.append(_ramped(problem, best, (leaving, planned, arriving), "ramps"))
+            plans.append(_ramped(problem, solver, (leaving, planned, arriving), "ramps"))
     safe = [p for p in plans if p.status == "feasible"]
     return min(safe, key=lambda p: p.cost) if safe else (plans[0] if plans else None)
 
@@ -396,12 +418,14 @@ def _still(start_time: float, pose: Pose) -> Turn:
 
 def _ramped(
     problem: Problem,
-    best: Plan,
+    solver: SolverStats | None,
     parts: tuple[BezierCurve | None, Phases, BezierCurve | None],
     word: str = "route",
 ) -> Plan:
     """The plan of the leaving ramp, the middle and the arriving ramp (``parts``; a ramp is
     None at an end at rest), judged; ``word`` is its ``planner.options.fallback``."""
+    if solver is None:  # no solve before it: the work is billed by the caller
+        solver = SolverStats(iterations=0, wall_time_ms=0.0, return_status="", solves=0)
     leaving, middle, arriving = parts
     items: list[Phase] = [] if leaving is None else [Drive(0.0, leaving)]
     items.extend(middle.items)
@@ -410,10 +434,10 @@ def _ramped(
     status = ALONG_ROUTE if word == "route" else RAMPS_THEN_PLAN
     return plan_of_phases(
         problem,
-        best.method,
+        "optimal",  # the optimal planner's fallback
         Phases(tuple(items)),
         None,
-        _stats(best, status),
+        replace(solver, return_status=status, objective=None),
         {**_route_options(problem), "fallback": word},
     )
 

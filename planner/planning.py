@@ -608,13 +608,42 @@ def _plan_drives(
     routes: _Routes | None = None,
 ) -> Plan:
     """The solve loop of :func:`plan_optimal`, without turns in place, from ``routes`` (the
-    problem's own by default)."""
+    problem's own by default); for an end at the wheel bound, the ramps without a solve
+    where they give a safe plan (:func:`planner.fallback.at_wheel_bound`)."""
     cache = DEFAULT_CACHE if cache is None else cache
-    base = shape_of(problem)
-    bounds = _bounds(problem, base)
     budget = Budget(problem.options.max_attempts, problem.options.max_wall_time)
     if deadline_s is not None:
         budget.ends_at = budget.began + deadline_s
+    best = None
+    if fallback.at_wheel_bound(problem):
+        best = fallback.between_ramps(problem, None, _planner_at_rest(budget, cache, fast_paths))
+    if best is None or best.status != "feasible":
+        best = _solved_drives(problem, warm_start, routes, budget, cache, fast_paths)
+    if budget.cut:
+        best.status = "timeout"  # the caller's deadline stopped the search before a proof
+    # Report the work of the whole call, whichever attempt won.
+    assert best.solver is not None
+    best.solver = replace(
+        best.solver,
+        iterations=budget.iterations,
+        solves=budget.solves,
+        wall_time_ms=1e3 * (time.perf_counter() - budget.began),
+        build_time_ms=budget.build_ms,
+    )
+    return best
+
+
+def _solved_drives(
+    problem: Problem,
+    warm_start: Plan | None,
+    routes: _Routes | None,
+    budget: Budget,
+    cache: SolverCache,
+    fast_paths: bool,
+) -> Plan:
+    """The NLP's best plan within ``budget``, or the fallback's (:func:`_plan_drives`)."""
+    base = shape_of(problem)
+    bounds = _bounds(problem, base)
     chain = SolverChain(fast_paths, newton_first=not guess.turns_at_rest(problem))
     if routes is None:
         routes = _routes_for(problem, fast_paths)
@@ -640,17 +669,6 @@ def _plan_drives(
     assert best is not None
     if best.status not in ("optimal", "feasible"):  # a safe plan, or best with the reason
         best = fallback.rescue(problem, best, _planner_at_rest(budget, cache, fast_paths))
-    if budget.cut:
-        best.status = "timeout"  # the caller's deadline stopped the search before a proof
-    # Report the work of the whole call, whichever attempt won.
-    assert best.solver is not None
-    best.solver = replace(
-        best.solver,
-        iterations=budget.iterations,
-        solves=budget.solves,
-        wall_time_ms=1e3 * (time.perf_counter() - budget.began),
-        build_time_ms=budget.build_ms,
-    )
     return best
 
 

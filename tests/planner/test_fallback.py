@@ -263,7 +263,7 @@ def _check_meets_everything(data: dict, result) -> None:
 
 def test_moving_ends_get_ramps_to_rest_and_the_route_between(stand_in):
     problem = Problem.from_dict(MOVING)
-    result = fallback.between_ramps(problem, stand_in)
+    result = fallback.between_ramps(problem, stand_in.solver)
     assert result is not None and result.status == "feasible" and result.violations == ()
     assert result.solver.return_status == ALONG_ROUTE
     _check_meets_everything(MOVING, result)
@@ -283,8 +283,8 @@ def test_between_the_ramps_the_planner_plans_where_it_is_cheaper(stand_in):
     ends where that is safe and costs less than the route; 0-rad turns join it to the
     ramps, and the whole plan meets everything on a dense grid."""
     problem = Problem.from_dict(MOVING)
-    route = fallback.between_ramps(problem, stand_in)
-    planned = fallback.between_ramps(problem, stand_in, plan)
+    route = fallback.between_ramps(problem, stand_in.solver)
+    planned = fallback.between_ramps(problem, stand_in.solver, plan)
     assert route is not None and planned is not None
     assert planned.status == "feasible" and planned.violations == ()
     assert planned.options["fallback"] == "ramps"
@@ -302,23 +302,53 @@ def test_between_the_ramps_the_planner_plans_where_it_is_cheaper(stand_in):
         assert join.duration == fallback.MIN_TURN and join.theta[0] == join.theta[-1]
 
 
-@pytest.mark.slow
-def test_a_moving_end_at_the_wheel_bound_brakes_then_gets_the_planners_plan():
+def test_a_moving_end_at_the_wheel_bound_brakes_then_gets_the_planners_plan(
+    monkeypatch: pytest.MonkeyPatch,
+):
     """A start at the wheel-speed bound: its turn rate must be zero there, which the NLP
     cannot meet, so the plan brakes straight to rest and the optimal planner plans on from
-    there: 16.10 on the open exam problem, where the route with its corners cost 19.59."""
+    there: 16.10 on the open exam problem, where the route with its corners cost 19.59. No
+    NLP is tried on the problem with the moving start; only the stretch at rest is solved."""
     data = {
         "start": {"x": 0.0, "y": 0.0, "theta": 0.0, "v": 0.8},
         "goal": {"x": 5.0, "y": 5.0, "theta": 0.0, "v": 0.0},
         "limits": {"wheel_speed_max": 0.8, "track_width": 0.3},
     }
     problem = Problem.from_dict(data)
+    solved = []
+    solved_drives = planning._solved_drives
+
+    def recorded(sub: Problem, *args, **kwargs):
+        solved.append(sub.start.v)
+        return solved_drives(sub, *args, **kwargs)
+
+    monkeypatch.setattr(planning, "_solved_drives", recorded)
     result = plan(problem)
     assert result.status == "feasible" and result.options["fallback"] == "ramps"
+    assert solved and solved == [0.0] * len(solved)  # the inner plans', at rest
+    assert 0 < result.solver.solves <= 10  # those plans' solves, billed to this one
     _check_meets_everything(data, result)
-    route = fallback.between_ramps(problem, result)
+    route = fallback.between_ramps(problem, result.solver)
     assert route is not None and route.options["fallback"] == "route"
     assert result.cost < 0.9 * route.cost
+
+
+@pytest.mark.parametrize(
+    ("share", "at_bound"), [(1.0, True), (1.0 - 1e-7, True), (0.999, False), (0.0, False)]
+)
+@pytest.mark.parametrize("end", ["start", "goal"])
+def test_an_end_is_at_the_wheel_bound_within_the_certificates_tolerance(
+    share: float, at_bound: bool, end: str
+):
+    data = {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
+        "goal": {"x": 5.0, "y": 5.0, "theta": 0.0},
+        "limits": {"wheel_speed_max": 0.8, "track_width": 0.3},
+    }
+    data[end]["v"] = 0.8 * share
+    assert fallback.at_wheel_bound(Problem.from_dict(data)) is at_bound
+    del data["limits"]  # without a wheel bound no end is at it
+    assert fallback.at_wheel_bound(Problem.from_dict(data)) is False
 
 
 def test_past_its_deadline_the_fallback_does_not_plan_between_the_ramps(
@@ -344,11 +374,10 @@ def test_past_its_deadline_the_fallback_does_not_plan_between_the_ramps(
     assert result.violations == () and asked == [0.8]  # the problem's own call alone
 
 
-@pytest.mark.slow
 def test_the_plan_between_the_ramps_is_billed_and_fits_the_time_left(
     monkeypatch: pytest.MonkeyPatch,
 ):
-    """The inner plan's solves and iterations are the whole plan's; where the ramps and
+    """The inner plan's solves and iterations are billed to the whole plan; where the ramps and
     their 0-rad joins leave no time, no inner plan is asked for (its bounds would be
     empty)."""
     data = {
@@ -367,18 +396,19 @@ def test_the_plan_between_the_ramps_is_billed_and_fits_the_time_left(
     monkeypatch.setattr(planning, "plan_optimal", recorded)
     result = planning.plan(Problem.from_dict(data))
     assert result.options["fallback"] == "ramps" and len(inner) == 1
-    assert result.solver.solves > inner[0].solves > 0
-    assert result.solver.iterations > inner[0].iterations > 0
+    # The start is at the wheel bound, so the inner plan's are the plan's only solves.
+    assert result.solver.solves == inner[0].solves > 0
+    assert result.solver.iterations == inner[0].iterations > 0
     problem = Problem.from_dict(data)
     ramp_time = result.phases.items[0].duration
     tight = replace(problem, final_time_bounds=(0.1, ramp_time + 0.5 * fallback.MIN_TURN))
     inner.clear()
-    assert fallback.between_ramps(tight, result, planning.plan_optimal) is None or not inner
+    assert fallback.between_ramps(tight, result.solver, planning.plan_optimal) is None or not inner
 
 
 def test_ramps_meet_a_fixed_final_time(stand_in):
     data = {**MOVING, "final_time": 30.0}
-    result = fallback.between_ramps(Problem.from_dict(data), stand_in)
+    result = fallback.between_ramps(Problem.from_dict(data), stand_in.solver)
     assert result is not None and result.status == "feasible"
     assert result.final_time == pytest.approx(30.0, rel=1e-12)
     _check_meets_everything(data, result)
@@ -391,7 +421,7 @@ def test_without_a_max_a_ramp_stops_at_1_m_s2_or_in_half_the_room_ahead(stand_in
         "goal": {"x": -3.0, "y": 0.0, "theta": 0.0, "v": 0.5},
         "obstacles": [{"x": 2.0, "y": 0.0, "radius": 0.5}],
     }
-    result = fallback.between_ramps(Problem.from_dict(data), stand_in)
+    result = fallback.between_ramps(Problem.from_dict(data), stand_in.solver)
     assert result is not None and result.status == "feasible"
     _check_meets_everything(data, result)
     kinds = [p.kind for p in result.phases.items]
@@ -410,7 +440,7 @@ def test_a_creeping_end_gets_a_ramp_of_a_micron(stand_in):
     """4/3 v^2 / a_max is far below a micron at 1e-5 m/s: the ramp is a micron long
     (braking gentler than a_max allows), not refused."""
     data = {**MOVING, "start": {**MOVING["start"], "v": 1e-5}}
-    result = fallback.between_ramps(Problem.from_dict(data), stand_in)
+    result = fallback.between_ramps(Problem.from_dict(data), stand_in.solver)
     assert result is not None and result.status == "feasible"
     stop = result.phases.items[0].curve
     assert np.linalg.norm(stop.points[-1] - stop.points[0]) == pytest.approx(1e-6)
@@ -429,7 +459,7 @@ def test_a_ramp_that_a_max_cannot_fit_before_a_disc_leaves_the_reason(stand_in):
             "limits": {"a_max": 0.2},
         }
     )
-    assert fallback.between_ramps(moving, stand_in) is None
+    assert fallback.between_ramps(moving, stand_in.solver) is None
     best = replace(stand_in, status="infeasible")
     rescued = fallback.rescue(moving, best)
     assert rescued.status == "infeasible" and rescued.phases is best.phases
