@@ -47,12 +47,26 @@ MAX_DEPTH, MAX_PIECES = 14, 4096
 
 def _elevate(c: FloatArray, degree: int) -> FloatArray:
     """The same polynomial in the Bernstein basis of a higher degree."""
-    while c.size - 1 < degree:
-        n = c.size - 1
+    if c.size - 1 >= degree:
+        return c
+    return _elevation_matrix(c.size - 1, degree) @ c
+
+
+@lru_cache(maxsize=128)
+def _elevation_matrix(low: int, degree: int) -> FloatArray:
+    """The map of Bernstein coefficients of degree ``low`` to ``degree``: one step from n
+    to n + 1 keeps the ends and takes :math:`c'_k = \\frac{k}{n+1} c_{k-1} +
+    (1 - \\frac{k}{n+1}) c_k` between them."""
+    matrix = np.eye(low + 1)
+    for n in range(low, degree):
         k = np.arange(1, n + 1)
-        inner = (k / (n + 1)) * c[:-1] + (1 - k / (n + 1)) * c[1:]
-        c = np.concatenate([[c[0]], inner, [c[-1]]])
-    return c
+        step = np.zeros((n + 2, n + 1))
+        step[0, 0] = step[n + 1, n] = 1.0
+        step[k, k - 1] = k / (n + 1)
+        step[k, k] = 1 - k / (n + 1)
+        matrix = step @ matrix
+    matrix.setflags(write=False)
+    return matrix
 
 
 def _add(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -108,12 +122,15 @@ Bound = Callable[[list[FloatArray]], FloatArray]
 
 
 def certified_peak(polynomials: list[FloatArray], upper: Bound, value: Bound) -> float:
-    """Proven maximum over tau in [0, 1] of a quantity of some polynomials.
+    """Proven maximum over tau in [0, 1] of a quantity of some polynomials, over several
+    pieces at once.
 
     Parameters
     ----------
-    polynomials : list of ndarray
-        Bernstein coefficients of each polynomial the quantity depends on.
+    polynomials : list of ndarray, each shape (degree + 1,) or (pieces, degree + 1)
+        Bernstein coefficients of each polynomial the quantity depends on; a row per piece,
+        where the peak over several pieces is wanted (one branch and bound for all of them,
+        whose largest value seen prunes every piece's intervals).
     upper : callable
         Upper bounds of the quantity on intervals, from the polynomials' coefficients on
         them (each an array of shape (intervals, degree + 1)).
@@ -123,11 +140,12 @@ def certified_peak(polynomials: list[FloatArray], upper: Bound, value: Bound) ->
     Returns
     -------
     float
-        An upper bound of the quantity for every tau, within :data:`TOLERANCE` of its
-        true maximum unless :data:`MAX_DEPTH` or :data:`MAX_PIECES` stopped the refinement
-        (inf where a bound is not finite).
+        An upper bound of the quantity for every tau (and piece), within :data:`TOLERANCE`
+        of its true maximum unless :data:`MAX_DEPTH` or :data:`MAX_PIECES` intervals a piece
+        stopped the refinement (inf where a bound is not finite).
     """
-    pieces = [np.asarray(p, dtype=float)[None] for p in polynomials]
+    pieces = [np.atleast_2d(np.asarray(p, dtype=float)) for p in polynomials]
+    most = MAX_PIECES * pieces[0].shape[0]
     seen = float(np.max(value([p[:, 0] for p in pieces])))
     seen = max(seen, float(np.max(value([p[:, -1] for p in pieces]))))
     settled = -np.inf  # the largest bound of intervals that need no refinement
@@ -135,7 +153,7 @@ def certified_peak(polynomials: list[FloatArray], upper: Bound, value: Bound) ->
         bounds = upper(pieces)
         open_ = bounds > seen + TOLERANCE * max(1.0, abs(seen))
         settled = max(settled, float(np.max(bounds[~open_], initial=-np.inf)))
-        if not np.any(open_) or int(open_.sum()) * SPLIT > MAX_PIECES:
+        if not np.any(open_) or int(open_.sum()) * SPLIT > most:
             break
         pieces = [_parts(p[open_]) for p in pieces]
         # The ends of the parts are points of the curve: their exact values.
@@ -182,8 +200,59 @@ def _ratio(numerator: FloatArray, denominator: FloatArray) -> FloatArray:
 
 def speed_peak(poly: PiecePolynomials) -> float:
     """Proven max of :math:`|Z'| = s|W|` (v times T), m."""
-    return certified_peak(
-        [poly.speed2],
+    return _peak("v_max", [poly], [1.0], 0.0)
+
+
+def turn_rate_peak(poly: PiecePolynomials) -> float:
+    """Proven max of :math:`|C| / N` (|omega| times T), rad."""
+    return _peak("omega_max", [poly], [1.0], 0.0)
+
+
+def accel_peak(poly: PiecePolynomials) -> float:
+    """Proven max of :math:`|D| / \\sqrt{N}` (|dv/dt| times T^2), m, as the square root of
+    the peak of the polynomial ratio :math:`D^2 / N`."""
+    return _peak("a_max", [poly], [1.0], 0.0)
+
+
+def wheel_peak(poly: PiecePolynomials, half_track: float) -> float:
+    """Proven max of :math:`s|W| + (b/2)|C|/N` (v + (b/2)|omega|, times T), m
+    (:func:`_wheel_bounds`)."""
+    return _peak("wheel_speed_max", [poly], [1.0], half_track)
+
+
+def _peak(
+    name: str, polys: list[PiecePolynomials], durations: list[float], half_track: float
+) -> float:
+    """The proven peak of limit ``name`` (SI units) over drive pieces ``polys`` of
+    ``durations`` s: each piece's polynomials scaled by its duration (:func:`_terms`), all
+    of one degree, in one branch and bound (:func:`certified_peak`)."""
+    terms = [_terms(name, poly, duration) for poly, duration in zip(polys, durations, strict=True)]
+    degree = max(t.size for piece in terms for t in piece) - 1
+    stacked = [
+        np.vstack([_elevate(piece[i], degree) for piece in terms]) for i in range(len(terms[0]))
+    ]
+    upper, value = _BOUNDS[name](half_track)
+    return certified_peak(stacked, upper, value)
+
+
+def _terms(name: str, poly: PiecePolynomials, duration: float) -> list[FloatArray]:
+    """The polynomials whose quantity is limit ``name`` on a piece of ``duration`` T s:
+    :math:`v^2 = s^2 N / T^2`, :math:`|\\omega| = |C / T| / N`,
+    :math:`\\dot v^2 = (D^2 / T^4) / N`, and for the wheels the speed's, the turn rate's
+    and :math:`s^2 N^2 / T^2` (:func:`_wheel_bounds`)."""
+    if name == "v_max":
+        return [poly.speed2 / duration**2]
+    if name == "omega_max":
+        return [poly.cross / duration, poly.norm2]
+    if name == "a_max":
+        return [bezier.product(poly.accel, poly.accel) / duration**4, poly.norm2]
+    speed2 = poly.speed2 / duration**2
+    return [speed2, poly.cross / duration, poly.norm2, bezier.product(speed2, poly.norm2)]
+
+
+def _speed_bounds(_: float) -> tuple[Bound, Bound]:
+    """Upper bounds and values of :math:`\\sqrt{S}` from the coefficients of S."""
+    return (
         lambda p: np.sqrt(np.maximum(p[0].max(axis=1), 0.0)),
         lambda v: np.sqrt(np.maximum(v[0], 0.0)),
     )
@@ -219,9 +288,8 @@ def _finite(values: FloatArray) -> FloatArray:
     return np.where(np.isfinite(values), values, 0.0)
 
 
-def turn_rate_peak(poly: PiecePolynomials) -> float:
-    """Proven max of :math:`|C| / N` (|omega| times T), rad."""
-    cross = _elevate(poly.cross, poly.norm2.size - 1)
+def _turn_rate_bounds(_: float) -> tuple[Bound, Bound]:
+    """Upper bounds and values of :math:`|C| / N` from the coefficients of C and N."""
 
     def upper(p: list[FloatArray]) -> FloatArray:
         cross_, norm2 = p
@@ -232,15 +300,12 @@ def turn_rate_peak(poly: PiecePolynomials) -> float:
         apart = _ratio(np.abs(cross_).max(axis=1), _positive_floor(norm2))
         return np.minimum(by_level, apart)
 
-    return certified_peak([cross, poly.norm2], upper, lambda v: _ratio(np.abs(v[0]), v[1]))
+    return upper, lambda v: _ratio(np.abs(v[0]), v[1])
 
 
-def accel_peak(poly: PiecePolynomials) -> float:
-    """Proven max of :math:`|D| / \\sqrt{N}` (|dv/dt| times T^2), m, as the square root of
-    the peak of the polynomial ratio :math:`D^2 / N`."""
-    accel2 = bezier.product(poly.accel, poly.accel)
-    degree = max(accel2.size, poly.norm2.size) - 1
-    accel2, norm2 = _elevate(accel2, degree), _elevate(poly.norm2, degree)
+def _accel_bounds(_: float) -> tuple[Bound, Bound]:
+    """Upper bounds and values of :math:`\\sqrt{D^2 / N}` from the coefficients of
+    :math:`D^2` and N."""
 
     def upper(p: list[FloatArray]) -> FloatArray:
         accel2_, norm2_ = p
@@ -249,26 +314,21 @@ def accel_peak(poly: PiecePolynomials) -> float:
         apart = _ratio(accel2_.max(axis=1), _positive_floor(norm2_))
         return np.sqrt(np.maximum(np.minimum(by_level, apart), 0.0))
 
-    return certified_peak(
-        [accel2, norm2], upper, lambda v: np.sqrt(np.maximum(_ratio(v[0], v[1]), 0.0))
-    )
+    return upper, lambda v: np.sqrt(np.maximum(_ratio(v[0], v[1]), 0.0))
 
 
-def wheel_peak(poly: PiecePolynomials, half_track: float) -> float:
-    """Proven max of :math:`s|W| + (b/2)|C|/N` (v + (b/2)|omega|, times T), m.
+def _wheel_bounds(half_track: float) -> tuple[Bound, Bound]:
+    """Upper bounds and values of :math:`\\sqrt{S} + (b/2)|C|/N` from the coefficients of
+    S, C, N and SN.
 
     Besides the sum of the two terms' separate bounds, each interval takes the tangent bound
     of the square root, :math:`\\sqrt{S} \\le S / (2\\alpha) + \\alpha / 2` for any
-    :math:`\\alpha > 0` (:math:`S = s^2 N`), with :math:`\\alpha = \\sqrt{S}` at the
-    interval's start, which makes the whole quantity one ratio over N
-    (:func:`_level_bound`):
+    :math:`\\alpha > 0`, with :math:`\\alpha = \\sqrt{S}` at the interval's start, which
+    makes the whole quantity one ratio over N (:func:`_level_bound`):
 
-    .. math:: v T + \\frac{b}{2}|\\omega| T \\le \\lambda + \\max_\\pm
+    .. math:: v + \\frac{b}{2}|\\omega| \\le \\lambda + \\max_\\pm
               \\frac{S N / (2\\alpha) + (\\alpha / 2 - \\lambda) N \\pm (b/2) C}{N}.
     """
-    speed_norm = bezier.product(poly.speed2, poly.norm2)
-    degree = speed_norm.size - 1
-    speed2, cross, norm2 = (_elevate(c, degree) for c in (poly.speed2, poly.cross, poly.norm2))
 
     def value(v: list[FloatArray]) -> FloatArray:
         return np.sqrt(np.maximum(v[0], 0.0)) + half_track * _ratio(np.abs(v[1]), v[2])
@@ -288,7 +348,16 @@ def wheel_peak(poly: PiecePolynomials, half_track: float) -> float:
         )
         return np.minimum(np.where(alpha > 0.0, by_level, np.inf), apart)
 
-    return certified_peak([speed2, cross, norm2, speed_norm], upper, value)
+    return upper, value
+
+
+#: Each limit's upper bounds and values on intervals, given half the track width.
+_BOUNDS: dict[str, Callable[[float], tuple[Bound, Bound]]] = {
+    "v_max": _speed_bounds,
+    "omega_max": _turn_rate_bounds,
+    "a_max": _accel_bounds,
+    "wheel_speed_max": _wheel_bounds,
+}
 
 
 #: Each limit's name, and how its peak scales with a drive piece's duration T: v, omega and
@@ -323,29 +392,21 @@ def certified_peaks(limits: Limits, phases: Phases) -> dict[str, float]:
     if limits.track_width is None and "wheel_speed_max" in names:
         names.remove("wheel_speed_max")
     peaks = dict.fromkeys(names, 0.0)
+    drives: list[PiecePolynomials] = []
+    durations: list[float] = []
     for phase in phases.items:
         if isinstance(phase, Turn):
             rate = _turn_rate_bound(phase)
             turn_peaks = {"omega_max": rate, "wheel_speed_max": half_track * rate}
             for name in names:
                 peaks[name] = max(peaks[name], turn_peaks.get(name, 0.0))
-            continue
-        poly = PiecePolynomials.of(phase.curve.bezier_points())
+        else:
+            drives.append(PiecePolynomials.of(phase.curve.bezier_points()))
+            durations.append(phase.duration)
+    if drives:
         for name in names:
-            peak = _piece_peak(name, poly, half_track) / phase.duration ** _POWERS[name]
-            peaks[name] = max(peaks[name], peak)
+            peaks[name] = max(peaks[name], _peak(name, drives, durations, half_track))
     return peaks
-
-
-def _piece_peak(name: str, poly: PiecePolynomials, half_track: float) -> float:
-    """The proven peak of limit ``name`` on a piece, times T (or T^2 for dv/dt)."""
-    if name == "v_max":
-        return speed_peak(poly)
-    if name == "omega_max":
-        return turn_rate_peak(poly)
-    if name == "a_max":
-        return accel_peak(poly)
-    return wheel_peak(poly, half_track)
 
 
 def _turn_rate_bound(turn: Turn) -> float:

@@ -18,7 +18,7 @@ from planner.limits import (
     turn_rate_peak,
     wheel_peak,
 )
-from planner.phases import Phases, Turn
+from planner.phases import Drive, Phases, Turn
 from planner.planning import _fit, _points_of, shape_of
 from planner.problem import Limits
 
@@ -52,6 +52,35 @@ def test_certified_peaks_bound_the_sampled_ones_tightly(curve):
         assert proven >= sampled * (1 - 1e-12)
         # Dense sampling misses the true peak by at most a little: the bound is tight.
         assert proven <= sampled * (1 + 1e-4) + 1e-9
+
+
+def test_the_peak_over_pieces_is_the_largest_of_their_own_in_one_branch_and_bound():
+    """Pieces of different degrees of their hodographs (at rest at one end or none) and
+    durations: the plan's proven peak is the largest piece's, against the pieces' own
+    peaks scaled by their durations, and bounds the densely sampled plan."""
+    curves = list(_curves())
+    phases, clock = [], 0.0
+    for curve in curves:
+        phases.append(Drive(clock, curve))
+        clock += curve.final_time
+    limits = Limits(v_max=1.0, omega_max=1.0, a_max=1.0, wheel_speed_max=1.0, track_width=0.6)
+    peaks = certified_peaks(limits, Phases(tuple(phases)))
+    own = {name: [] for name in peaks}
+    sampled = {name: [] for name in peaks}
+    for curve in curves:
+        poly, T = PiecePolynomials.of(curve.points), curve.final_time
+        own["v_max"].append(speed_peak(poly) / T)
+        own["omega_max"].append(turn_rate_peak(poly) / T)
+        own["a_max"].append(accel_peak(poly) / T**2)
+        own["wheel_speed_max"].append(wheel_peak(poly, 0.3) / T)
+        s = sample_normalised(curve, TAU)
+        sampled["v_max"].append(s.v.max())
+        sampled["omega_max"].append(np.abs(s.omega).max())
+        sampled["a_max"].append(np.abs(s.accel).max())
+        sampled["wheel_speed_max"].append((s.v + 0.3 * np.abs(s.omega)).max())
+    for name, peak in peaks.items():
+        assert peak == pytest.approx(max(own[name]), rel=1e-6)
+        assert max(sampled[name]) * (1 - 1e-12) <= peak <= max(sampled[name]) * (1 + 1e-4)
 
 
 def test_the_level_bound_of_a_ratio_closes_quadratically_with_the_interval():
