@@ -395,39 +395,56 @@ def law_power(problem: Problem) -> int:
     return TURNING_LAW_POWER if turning else TIME_LAW_POWER
 
 
-def time_law(tau: FloatArray, rest_start: bool, rest_end: bool, power: int) -> FloatArray:
+def time_law(
+    tau: FloatArray, rest_start: bool, rest_end: bool, power: int, *, cruise: bool = False
+) -> FloatArray:
     """Arc-length fraction u(tau) of a guess along its path: from rest to rest the
     flat-topped profile of an even ``power`` p,
 
     .. math:: u'(\\tau) = \\frac{p + 1}{p} \\left(1 - |2 \\tau - 1|^p\\right), \\quad
               u(\\tau) = \\frac{(p + 1) \\tau - ((2 \\tau - 1)^{p + 1} + 1) / 2}{p}
 
-    (p = 2: 3 tau^2 - 2 tau^3); u = tau^2 or 1 - (1 - tau)^2 with one end at rest, u = tau
-    with none."""
+    (p = 2: 3 tau^2 - 2 tau^3); u = tau with no end at rest. With one end at rest, u = tau^2
+    or 1 - (1 - tau)^2, whose speed runs linearly between rest and the moving end; or with
+    ``cruise`` (a line of pieces, over a long route) that end's ramp and a cruise on to the
+    moving end,
+
+    .. math:: u'(\\tau) = \\frac{p + 1}{p} \\left(1 - (1 - \\tau)^p\\right), \\quad
+              u(\\tau) = \\frac{(p + 1) \\tau - 1 + (1 - \\tau)^{p + 1}}{p}
+
+    from rest (mirrored, :math:`u = ((p + 1) \\tau - \\tau^{p + 1}) / p`, to rest), whose
+    :math:`\\int u'^2` is the rest-to-rest profile's (:func:`guess_time`)."""
     if rest_start and rest_end:
         if power == 2:  # the cubic as it always was: its plans move with its last bits
             return 3 * tau**2 - 2 * tau**3
         return ((power + 1) * tau - 0.5 * ((2.0 * tau - 1.0) ** (power + 1) + 1.0)) / power
     if rest_start:
+        if cruise:
+            return ((power + 1) * tau - 1.0 + (1.0 - tau) ** (power + 1)) / power
         return tau**2
     if rest_end:
+        if cruise:
+            return ((power + 1) * tau - tau ** (power + 1)) / power
         return 1 - (1 - tau) ** 2
     return tau
 
 
-def law_peak_speed(rest_start: bool, rest_end: bool, power: int) -> float:
+def law_peak_speed(rest_start: bool, rest_end: bool, power: int, *, cruise: bool = False) -> float:
     """The largest u'(tau) of :func:`time_law`: a guess's peak speed is that times L / T."""
     if rest_start and rest_end:
         return (power + 1) / power
-    return 2.0 if rest_start or rest_end else 1.0
+    if rest_start or rest_end:
+        return (power + 1) / power if cruise else 2.0
+    return 1.0
 
 
 def guess_time(problem: Problem, length: float) -> float:
     """T_f minimising E / T + w_T T for a straight rest-to-rest profile over ``length`` m
     along :func:`time_law` of :func:`law_power`, :math:`E = L^2 \\int_0^1 u'^2 d\\tau`
     (1.077 L^2 for p = 6, 1.2 L^2 for the cubic), within the problem's time window; its
-    longest time without a time weight. A moving end takes the same rest-to-rest time (its
-    own law, tau^2 or tau, is set by the end's speed more than by the trip's cost)."""
+    longest time without a time weight. A moving end takes the same time (its cruising law
+    has the same energy, :func:`time_law`; the others' speed is set by the end's more than
+    by the trip's cost)."""
     lo, hi = problem.time_window
     if problem.weights.time <= 0:
         return hi

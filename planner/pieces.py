@@ -211,7 +211,8 @@ def fit(problem: Problem, shape: SolverShape, route: FloatArray, final_time: flo
     local = np.linspace(0.0, 1.0, 4 * shape.degree + 1)
     basis = bezier.basis_matrix(shape.degree, local)
     global_tau = (np.arange(shape.pieces)[:, None] + local) / shape.pieces
-    law = guess.time_law(global_tau, shape.rest_start, shape.rest_end, guess.law_power(problem))
+    power = guess.law_power(problem)
+    law = guess.time_law(global_tau, shape.rest_start, shape.rest_end, power, cruise=True)
     target = guess.smooth_path(route, e_start, e_goal, law.ravel()).reshape(shape.pieces, -1, 2)
     return _fit_points(problem, shape, target, basis, final_time, mu_floor(problem, shape, route))
 
@@ -499,7 +500,8 @@ def start_line(problem: Problem, route: FloatArray, pieces: int | None = None) -
     if problem.limits.v_max is not None:  # the guess's peak speed within v_max
         lo, hi = problem.time_window
         power = guess.law_power(problem)
-        peak = guess.law_peak_speed(shape.rest_start, shape.rest_end, power) * length
+        peak = guess.law_peak_speed(shape.rest_start, shape.rest_end, power, cruise=True)
+        peak *= length
         final_time = min(max(final_time, peak / problem.limits.v_max, lo), hi)
     line = _line(problem, route, fit(problem, shape, route, final_time), shape, final_time)
     line.limit_scale.update(first_limit_scales(problem))

@@ -230,6 +230,30 @@ def test_the_time_law_is_flat_topped_from_rest_to_rest(power):
         assert guess.law_peak_speed(rest_start, rest_end, power) == peak
 
 
+@pytest.mark.parametrize("power", [2, 6])
+def test_with_one_end_at_rest_a_cruising_law_ramps_there_and_cruises_to_the_moving_end(power):
+    """The law of a line of pieces, u' = (p + 1)/p (1 - (1 - tau)^p) from rest (mirrored to
+    rest): zero at the rest end,
+    flat at its peak (p + 1)/p towards the moving end, and with the rest-to-rest profile's
+    integral of u'^2, the energy that :func:`planner.guess.guess_time` takes."""
+    tau = np.linspace(0.0, 1.0, 200_001)
+    ramp = (power + 1) / power * (1.0 - (1.0 - tau) ** power)
+    both = np.gradient(guess.time_law(tau, True, True, power, cruise=True), tau)
+    for rest_start, expected in ((True, ramp), (False, ramp[::-1])):
+        u = guess.time_law(tau, rest_start, not rest_start, power, cruise=True)
+        assert u[0] == pytest.approx(0.0, abs=1e-15) and u[-1] == pytest.approx(1.0, abs=1e-15)
+        slope = np.gradient(u, tau)
+        np.testing.assert_allclose(slope[1:-1], expected[1:-1], atol=1e-5)
+        assert abs(slope[0 if rest_start else -1]) < 1e-4  # at rest there
+        peak = guess.law_peak_speed(rest_start, not rest_start, power, cruise=True)
+        assert peak == pytest.approx((power + 1) / power)
+        assert slope[-1 if rest_start else 0] == pytest.approx(peak, rel=1e-4)
+        energy = np.sum((slope[1:] ** 2 + slope[:-1] ** 2) / 2 * np.diff(tau))
+        assert energy == pytest.approx(
+            np.sum((both[1:] ** 2 + both[:-1] ** 2) / 2 * np.diff(tau)), rel=1e-6
+        )
+
+
 def test_the_guess_time_minimises_its_own_laws_cost():
     """T = sqrt(E / w_T) with E = L^2 int u'^2, the minimiser of E / T + w_T T: 1.2 L^2 for the
     cubic (where the robot turns at a rest end), 1.077 L^2 for the flat-topped law; the

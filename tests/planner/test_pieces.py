@@ -377,6 +377,29 @@ def test_a_moving_end_at_or_near_the_speed_limit_gets_an_optimal_plan(
     assert unscaled.status == "optimal" and made.cost <= 1.005 * unscaled.cost
 
 
+@pytest.mark.slow
+def test_a_goal_that_arrives_moving_on_a_long_field_is_guessed_cruising() -> None:
+    """A goal reached at 0.97 v_max on a 30 m, 40-disc field (a route of 30.9 m). The
+    line's guess ramps up from rest and cruises on to the goal (the cruising time law,
+    whose peak 7/6 L / T meets v_max: 45 s); u = tau^2, whose speed grows until the goal,
+    peaks at 2 L / T and had guessed 60 s (the time window's end) for a trip of 40 s, and
+    every line of pieces failed in the interior point (Ipopt then ran out of iterations
+    for 27 s, and the plan was the ramps' fallback at 78.28, a timeout)."""
+    data = {**long_field(30.0, 40, 0), "limits": {"v_max": 0.8}}
+    data["goal"] = {**data["goal"], "v": 0.97 * 0.8}
+    problem = Problem.from_dict(data)
+    line = pieces.start_line(problem, next(guess.iter_routes(problem)))
+    assert line.x[: line.shape.pieces].sum() == pytest.approx(45.0, abs=1.0)  # was 60 s
+    made = plan(problem, cache=SolverCache())
+    assert made.status == "optimal" and made.violations == ()
+    assert "fallback" not in made.options and made.solver.solves <= 3
+    traj = made.phases.sample(np.linspace(0.0, made.final_time, 40001))
+    assert traj.v[-1] == pytest.approx(0.97 * 0.8) and traj.v.max() <= 0.8 * (1 + 1e-6)
+    centres = np.array([(d.x, d.y) for d in problem.obstacles])
+    gap = np.hypot(traj.x[:, None] - centres[:, 0], traj.y[:, None] - centres[:, 1])
+    assert (gap - np.asarray(problem.inflated_radii)).min() >= -1e-9
+
+
 def _one_curve_plan(problem: Problem) -> Plan:
     """The plan without pieces along its curve (``options.ride_limits`` "none")."""
     options = replace(problem.options, ride_limits="none")
