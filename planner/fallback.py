@@ -97,7 +97,9 @@ def rescue(
         plan = None if reason else between_ramps(problem, best.solver, plan_inner)
         if plan is not None and plan.status == "feasible":
             return plan
-        return _refused(best, reason or moving_reason(problem))
+        return _refused(
+            best, reason or straight_line_time_reason(problem) or moving_reason(problem)
+        )
     plan = along_route(problem, best, route)
     if plan is None:
         return _refused(best, route_time_reason(problem, route))
@@ -228,15 +230,27 @@ def route_time_reason(problem: Problem, route: routes.Route) -> InfeasibleReason
         f"{corners} corners, it takes at least {least:.3f} s, more than the {allowed:g} s "
         "the final time allows"
     )
+    proof = straight_line_time_reason(problem)
+    if proof is not None:
+        return InfeasibleReason("route_time", f"{message}; {proof.message}", proven=True)
+    return InfeasibleReason("route_time", message, proven=False)
+
+
+def straight_line_time_reason(problem: Problem) -> InfeasibleReason | None:
+    """``route_time``, proven, where no plan fits in the final time whatever its ends'
+    speeds: the straight line to the goal at the speed bound (``v_max`` or the wheel speed,
+    which v cannot pass) takes longer than the final time allows; else None."""
+    allowed = _longest_final_time(problem)
     distance = math.hypot(problem.goal.x - problem.start.x, problem.goal.y - problem.start.y)
     speeds = [b for b in (problem.limits.v_max, problem.limits.wheel_speed_max) if b is not None]
-    proven = bool(speeds) and distance / min(speeds) > allowed
-    if proven:
-        message += (
-            f"; no plan can: the goal is {distance:g} m away, {distance / min(speeds):g} s "
-            f"at {min(speeds):g} m/s"
-        )
-    return InfeasibleReason("route_time", message, proven=proven)
+    if not speeds or not distance / min(speeds) > allowed:
+        return None
+    return InfeasibleReason(
+        "route_time",
+        f"no plan can: the goal is {distance:g} m away, {distance / min(speeds):g} s at "
+        f"{min(speeds):g} m/s, more than the {allowed:g} s the final time allows",
+        proven=True,
+    )
 
 
 def unproven_route_reason(route: routes.Route, driven: Plan) -> InfeasibleReason:

@@ -38,7 +38,7 @@ from planner.errors import InvalidProblem
 from planner.phases import Drive, Phase, Phases, Turn
 from planner.polyline import EFFORT, turn_times
 from planner.problem import Pose, Problem
-from planner.result import Plan, SolverStats, better_plan, plan_of_phases
+from planner.result import InfeasibleReason, Plan, SolverStats, better_plan, plan_of_phases
 from planner.schema import MIN_TIME
 
 FloatArray = NDArray[np.float64]
@@ -293,8 +293,28 @@ def turn_only(problem: Problem) -> Plan:
     made = plan_of_phases(problem, "optimal", phases, None, stats, {"turns_in_place": [angle, 0.0]})
     if made.status == "feasible":
         made.status = "optimal"  # the closed-form optimum above
+    elif made.status == "infeasible":
+        made.infeasible_reason = _turn_time_reason(problem, angle, duration)
     made.solver = dataclasses.replace(stats, wall_time_ms=1e3 * (time.perf_counter() - began))
     return made
+
+
+def _turn_time_reason(problem: Problem, angle: float, allowed: float) -> InfeasibleReason | None:
+    """``route_time`` for a turn in place that needs more than the ``allowed`` s: proven,
+    since any plan turns the heading by at least ``|angle|``, so that
+    :math:`\\int |\\omega| dt \\ge |\\Delta|`, within the rate that ``omega_max`` and
+    the wheel speeds (:math:`|\\omega| \\le 2 w_{max} / b`) allow; None where the turn
+    fits in that time."""
+    shortest = turn_times(angle, problem)[0]
+    if not shortest > allowed:
+        return None
+    return InfeasibleReason(
+        "route_time",
+        f"the goal is the start's position turned by {abs(angle):g} rad, which takes at "
+        f"least {shortest:g} s within the turn-rate and wheel-speed limits, more than the "
+        f"{allowed:g} s the final time allows",
+        proven=True,
+    )
 
 
 def wall_left(problem: Problem, base: SolverStats) -> float | None:

@@ -280,6 +280,27 @@ def test_a_route_too_long_for_the_final_time_says_so():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("end", ["start", "goal"])
+def test_a_moving_end_with_no_time_for_the_straight_line_is_proven_infeasible(end: str):
+    """5 m at 1 m/s takes 5 s whatever the ends' speeds: with 4 s the reason is a proven
+    ``route_time``, not the unproven ``moving_ends`` of a fallback that did not fit."""
+    data = {
+        "start": {"x": 0, "y": 0, "theta": 0},
+        "goal": {"x": 5, "y": 0, "theta": 0},
+        "limits": {"v_max": 1.0},
+        "final_time": 4.0,
+    }
+    data[end]["v"] = 0.5
+    result = plan(Problem.from_dict(data))
+    assert result.status == "infeasible"
+    reason = result.infeasible_reason
+    assert (reason.code, reason.proven) == ("route_time", True)
+    assert "5 m away, 5 s at 1 m/s, more than the 4 s" in reason.message
+    roomy = plan(Problem.from_dict({**data, "final_time": 6.0}))
+    assert roomy.status in ("optimal", "feasible") and roomy.infeasible_reason is None
+
+
+@pytest.mark.slow
 def test_through_a_gap_of_ten_microns_the_planner_returns_the_route_plan():
     """1e-5 m is the clearance proof's tolerance; the plan along the route is still proven."""
     data = {**TIGHT, "obstacles": ring_of_discs(1e-5), "options": {"max_attempts": 1}}

@@ -484,6 +484,31 @@ def test_a_turn_the_long_way_is_never_taken() -> None:
     assert turn.theta[-1] - turn.theta[0] == pytest.approx(2 * math.pi - 6.0)
 
 
+@pytest.mark.parametrize(
+    ("limits", "timing", "least"),
+    [
+        ({"omega_max": 0.1}, {"final_time": 1.0}, 20.0),  # 2 rad at 0.1 rad/s
+        ({"omega_max": 0.1}, {"final_time_bounds": [0.1, 10.0]}, 20.0),
+        ({"wheel_speed_max": 0.1, "track_width": 0.5}, {"final_time": 4.0}, 5.0),  # 0.4 rad/s
+    ],
+)
+def test_a_turn_in_place_too_slow_for_the_final_time_says_why(
+    limits: dict, timing: dict, least: float
+) -> None:
+    """No plan turns the heading by 2 rad faster than the turn-rate bound allows (the
+    wheels allow 2 w_max / b): ``infeasible`` with a proven ``route_time`` reason."""
+    data = {"start": {"x": 0, "y": 0, "theta": 0}, "goal": {"x": 0, "y": 0, "theta": 2}}
+    made = plan(Problem.from_dict({**data, "limits": limits, **timing}))
+    assert made.status == "infeasible" and made.violations
+    reason = made.infeasible_reason
+    assert (reason.code, reason.proven) == ("route_time", True)
+    assert f"at least {least:g} s" in reason.message
+    allowed = timing.get("final_time", timing.get("final_time_bounds", [0, 0])[1])
+    assert f"more than the {allowed:g} s" in reason.message
+    fits = plan(Problem.from_dict({**data, "limits": limits, "final_time": 1.01 * least}))
+    assert fits.status == "optimal" and fits.infeasible_reason is None
+
+
 def test_rollout_tracks_the_turn_and_the_drive() -> None:
     made = plan(Problem.from_dict(TURN_AROUND))
     run = rollout(RolloutRequest.from_dict({"plan": made.to_dict()}))
