@@ -230,9 +230,9 @@ def route_time_reason(problem: Problem, route: routes.Route) -> InfeasibleReason
         f"{corners} corners, it takes at least {least:.3f} s, more than the {allowed:g} s "
         "the final time allows"
     )
-    proof = straight_line_time_reason(problem)
-    if proof is not None:
-        return InfeasibleReason("route_time", f"{message}; {proof.message}", proven=True)
+    straight = _straight_line_too_slow(problem)
+    if straight is not None:
+        return InfeasibleReason("route_time", f"{message}; no plan can: {straight}", proven=True)
     return InfeasibleReason("route_time", message, proven=False)
 
 
@@ -240,17 +240,25 @@ def straight_line_time_reason(problem: Problem) -> InfeasibleReason | None:
     """``route_time``, proven, where no plan fits in the final time whatever its ends'
     speeds: the straight line to the goal at the speed bound (``v_max`` or the wheel speed,
     which v cannot pass) takes longer than the final time allows; else None."""
-    allowed = _longest_final_time(problem)
-    distance = math.hypot(problem.goal.x - problem.start.x, problem.goal.y - problem.start.y)
-    speeds = [b for b in (problem.limits.v_max, problem.limits.wheel_speed_max) if b is not None]
-    if not speeds or not distance / min(speeds) > allowed:
+    straight = _straight_line_too_slow(problem)
+    if straight is None:
         return None
+    allowed = _longest_final_time(problem)
     return InfeasibleReason(
         "route_time",
-        f"no plan can: the goal is {distance:g} m away, {distance / min(speeds):g} s at "
-        f"{min(speeds):g} m/s, more than the {allowed:g} s the final time allows",
+        f"no plan can: {straight}, more than the {allowed:g} s the final time allows",
         proven=True,
     )
+
+
+def _straight_line_too_slow(problem: Problem) -> str | None:
+    """How long the straight line to the goal takes at the speed bound, where that is
+    longer than the final time allows; else None."""
+    distance = math.hypot(problem.goal.x - problem.start.x, problem.goal.y - problem.start.y)
+    speeds = [b for b in (problem.limits.v_max, problem.limits.wheel_speed_max) if b is not None]
+    if not speeds or not distance / min(speeds) > _longest_final_time(problem):
+        return None
+    return f"the goal is {distance:g} m away, {distance / min(speeds):g} s at {min(speeds):g} m/s"
 
 
 def unproven_route_reason(route: routes.Route, driven: Plan) -> InfeasibleReason:

@@ -21,6 +21,7 @@ only at samples.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
@@ -121,7 +122,9 @@ def _end_factor(r0: int, r1: int) -> tuple[FloatArray, FloatArray]:
 Bound = Callable[[list[FloatArray]], FloatArray]
 
 
-def certified_peak(polynomials: list[FloatArray], upper: Bound, value: Bound) -> float:
+def certified_peak(
+    polynomials: list[FloatArray], upper: Bound, value: Bound, floors: FloatArray | None = None
+) -> float:
     """Proven maximum over tau in [0, 1] of a quantity of some polynomials, over several
     pieces at once.
 
@@ -136,26 +139,32 @@ def certified_peak(polynomials: list[FloatArray], upper: Bound, value: Bound) ->
         them (each an array of shape (intervals, degree + 1)).
     value : callable
         The quantity's exact value from the polynomials' values, each an array (points,).
+    floors : ndarray, shape (pieces,), optional
+        Each piece's absolute tolerance, in the quantity's units: :data:`TOLERANCE` by
+        default (the tolerance is :data:`TOLERANCE` relative, or this where larger).
 
     Returns
     -------
     float
-        An upper bound of the quantity for every tau (and piece), within :data:`TOLERANCE`
-        of its true maximum unless :data:`MAX_DEPTH` or :data:`MAX_PIECES` intervals a piece
+        An upper bound of the quantity for every tau (and piece), within the tolerance of
+        its true maximum unless :data:`MAX_DEPTH` or :data:`MAX_PIECES` intervals a piece
         stopped the refinement (inf where a bound is not finite).
     """
     pieces = [np.atleast_2d(np.asarray(p, dtype=float)) for p in polynomials]
-    most = MAX_PIECES * pieces[0].shape[0]
+    count = pieces[0].shape[0]
+    most = MAX_PIECES * count
+    floor = np.full(count, TOLERANCE) if floors is None else np.asarray(floors, dtype=float)
     seen = float(np.max(value([p[:, 0] for p in pieces])))
     seen = max(seen, float(np.max(value([p[:, -1] for p in pieces]))))
     settled = -np.inf  # the largest bound of intervals that need no refinement
     for _ in range(MAX_DEPTH):
         bounds = upper(pieces)
-        open_ = bounds > seen + TOLERANCE * max(1.0, abs(seen))
+        open_ = bounds > seen + np.maximum(TOLERANCE * abs(seen), floor)
         settled = max(settled, float(np.max(bounds[~open_], initial=-np.inf)))
         if not np.any(open_) or int(open_.sum()) * SPLIT > most:
             break
         pieces = [_parts(p[open_]) for p in pieces]
+        floor = np.repeat(floor[open_], SPLIT)  # each part keeps its piece's floor
         # The ends of the parts are points of the curve: their exact values.
         seen = max(seen, float(np.max(value([p[:, -1] for p in pieces]))))
     else:
@@ -225,14 +234,19 @@ def _peak(
 ) -> float:
     """The proven peak of limit ``name`` (SI units) over drive pieces ``polys`` of
     ``durations`` s: each piece's polynomials scaled by its duration (:func:`_terms`), all
-    of one degree, in one branch and bound (:func:`certified_peak`)."""
+    of one degree, in one branch and bound (:func:`certified_peak`). Each piece's absolute
+    tolerance is :data:`TOLERANCE` in its own time's units (v T, or dv/dt T^2), as for one
+    piece alone; inf where a piece has no duration."""
+    if not all(duration > 0.0 for duration in durations):
+        return math.inf
     terms = [_terms(name, poly, duration) for poly, duration in zip(polys, durations, strict=True)]
     degree = max(t.size for piece in terms for t in piece) - 1
     stacked = [
         np.vstack([_elevate(piece[i], degree) for piece in terms]) for i in range(len(terms[0]))
     ]
     upper, value = _BOUNDS[name](half_track)
-    return certified_peak(stacked, upper, value)
+    floors = TOLERANCE / np.asarray(durations, dtype=float) ** _POWERS[name]
+    return certified_peak(stacked, upper, value, floors)
 
 
 def _terms(name: str, poly: PiecePolynomials, duration: float) -> list[FloatArray]:
@@ -384,8 +398,9 @@ def stretch_factor(ratios: Mapping[str, float]) -> float:
 def certified_peaks(limits: Limits, phases: Phases) -> dict[str, float]:
     """The proven peak (SI units) over the whole plan of each limit that is set.
 
-    A drive piece's peaks come from :func:`speed_peak` and the others; a turn in place has
-    v = dv/dt = 0, and its turn rate is bounded by its heading polynomial's hodograph.
+    The drive pieces' peaks come from one branch and bound a limit over all of them
+    (:func:`_peak`); a turn in place has v = dv/dt = 0, and its turn rate is bounded by its
+    heading polynomial's hodograph.
     """
     half_track = 0.5 * limits.track_width if limits.track_width is not None else 0.0
     names = [n for n in _POWERS if getattr(limits, n) is not None]

@@ -614,11 +614,17 @@ def _plan_drives(
     budget = Budget(problem.options.max_attempts, problem.options.max_wall_time)
     if deadline_s is not None:
         budget.ends_at = budget.began + deadline_s
-    best = None
-    if fallback.at_wheel_bound(problem):
-        best = fallback.between_ramps(problem, None, _planner_at_rest(budget, cache, fast_paths))
-    if best is None or best.status != "feasible":
-        best = _solved_drives(problem, warm_start, routes, budget, cache, fast_paths)
+    ramps = _ramps_without_a_solve(problem, budget, cache, fast_paths)
+    if ramps is not None and ramps.plan is not None:
+        best = ramps.plan
+        budget.cut = ramps.work.cut
+    else:  # the NLP, whose budget starts untouched: its first solve always runs
+        tried = ramps is not None  # the rescue then plans no stretch between them again
+        best = _solved_drives(problem, warm_start, routes, budget, cache, fast_paths, tried)
+    if ramps is not None:  # the ramps' inner plans are this plan's work, safe or not
+        budget.solves += ramps.work.solves
+        budget.iterations += ramps.work.iterations
+        budget.build_ms += ramps.work.build_ms
     if budget.cut:
         best.status = "timeout"  # the caller's deadline stopped the search before a proof
     # Report the work of the whole call, whichever attempt won.
@@ -633,6 +639,29 @@ def _plan_drives(
     return best
 
 
+@dataclass
+class _RampsFirst:
+    """The ramps' plan of an end at the wheel bound (None where they gave no safe one), and
+    the work of the optimal planner's plans between them."""
+
+    plan: Plan | None
+    work: Budget
+
+
+def _ramps_without_a_solve(
+    problem: Problem, budget: Budget, cache: SolverCache, fast_paths: bool
+) -> _RampsFirst | None:
+    """For an end at the wheel bound (:func:`planner.fallback.at_wheel_bound`), whose zero
+    turn rate no NLP solve meets, the ramps' fallback at once, its inner plans within the
+    deadlines of ``budget`` and billed to a budget of their own; None for any other problem,
+    or one with no plan at all (``end_speed``)."""
+    if not fallback.at_wheel_bound(problem) or fallback.end_speed_reason(problem) is not None:
+        return None
+    work = Budget(budget.max_solves, budget.max_wall_time, budget.ends_at, began=budget.began)
+    made = fallback.between_ramps(problem, None, _planner_at_rest(work, cache, fast_paths))
+    return _RampsFirst(made if made is not None and made.status == "feasible" else None, work)
+
+
 def _solved_drives(
     problem: Problem,
     warm_start: Plan | None,
@@ -640,8 +669,11 @@ def _solved_drives(
     budget: Budget,
     cache: SolverCache,
     fast_paths: bool,
+    ramps_tried: bool = False,
 ) -> Plan:
-    """The NLP's best plan within ``budget``, or the fallback's (:func:`_plan_drives`)."""
+    """The NLP's best plan within ``budget``, or the fallback's (:func:`_plan_drives`);
+    with ``ramps_tried`` the fallback plans nothing between a moving end's ramps (it
+    was planned, and gave no safe plan)."""
     base = shape_of(problem)
     bounds = _bounds(problem, base)
     chain = SolverChain(fast_paths, newton_first=not guess.turns_at_rest(problem))
@@ -668,7 +700,8 @@ def _solved_drives(
     best = _cheaper_slowed(problem, curve, best)
     assert best is not None
     if best.status not in ("optimal", "feasible"):  # a safe plan, or best with the reason
-        best = fallback.rescue(problem, best, _planner_at_rest(budget, cache, fast_paths))
+        plan_inner = None if ramps_tried else _planner_at_rest(budget, cache, fast_paths)
+        best = fallback.rescue(problem, best, plan_inner)
     return best
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import Problem, RolloutRequest, fallback, plan, planning, rollout
+from planner import Plan, Problem, RolloutRequest, fallback, plan, planning, rollout
 from planner.fallback import ALONG_ROUTE, SLOWED
 from planner.phases import Phases
 from planner.polyline import RAMP_ACCEL, RAMP_PEAK_ACCEL, polyline_phases
@@ -318,7 +318,7 @@ def test_a_moving_end_at_the_wheel_bound_brakes_then_gets_the_planners_plan(
     solved = []
     solved_drives = planning._solved_drives
 
-    def recorded(sub: Problem, *args, **kwargs):
+    def recorded(sub: Problem, *args: object, **kwargs: object) -> Plan:
         solved.append(sub.start.v)
         return solved_drives(sub, *args, **kwargs)
 
@@ -334,12 +334,52 @@ def test_a_moving_end_at_the_wheel_bound_brakes_then_gets_the_planners_plan(
 
 
 @pytest.mark.parametrize(
+    ("extra", "keywords", "status", "code", "proven"),
+    [
+        ({"final_time_bounds": [0.1, 12.0]}, {"deadline_s": 1e-6}, "timeout", "moving_ends", False),
+        (
+            {"options": {"max_attempts": 1}, "final_time_bounds": [0.1, 6.0]},
+            {},
+            "infeasible",
+            "route_time",
+            True,
+        ),
+        (
+            {"limits": {"wheel_speed_max": 0.8, "track_width": 0.3, "v_max": 0.5}},
+            {},
+            "infeasible",
+            "end_speed",
+            True,
+        ),
+    ],
+)
+def test_where_the_ramps_at_the_wheel_bound_give_no_plan_the_nlp_still_runs(
+    extra: dict, keywords: dict, status: str, code: str, proven: bool
+) -> None:
+    """The ramps of an end at the wheel bound give no safe plan past a deadline (their route
+    does not fit in 12 s, and no time is left to plan between them), within
+    the time a 6 s bound leaves (7.07 m at 0.8 m/s is 8.8 s), or at all where the end is
+    over v_max: the NLP still gets its first solve (it had asserted that some solve ran),
+    and the plan says why."""
+    data = {
+        "start": {"x": 0.0, "y": 0.0, "theta": 0.0, "v": 0.8},
+        "goal": {"x": 5.0, "y": 5.0, "theta": 0.0},
+        "limits": {"wheel_speed_max": 0.8, "track_width": 0.3},
+        **extra,
+    }
+    result = plan(Problem.from_dict(data), **keywords)
+    assert result.status == status and result.solver.solves >= 1
+    reason = result.infeasible_reason
+    assert (reason.code, reason.proven) == (code, proven)
+
+
+@pytest.mark.parametrize(
     ("share", "at_bound"), [(1.0, True), (1.0 - 1e-7, True), (0.999, False), (0.0, False)]
 )
 @pytest.mark.parametrize("end", ["start", "goal"])
 def test_an_end_is_at_the_wheel_bound_within_the_certificates_tolerance(
     share: float, at_bound: bool, end: str
-):
+) -> None:
     data = {
         "start": {"x": 0.0, "y": 0.0, "theta": 0.0},
         "goal": {"x": 5.0, "y": 5.0, "theta": 0.0},

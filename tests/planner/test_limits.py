@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from planner import Problem, bezier, guess, plan
+from planner import limits as limits_module
 from planner.curve import BezierCurve, sample_normalised
 from planner.limits import (
     PiecePolynomials,
@@ -54,33 +55,66 @@ def test_certified_peaks_bound_the_sampled_ones_tightly(curve):
         assert proven <= sampled * (1 + 1e-4) + 1e-9
 
 
-def test_the_peak_over_pieces_is_the_largest_of_their_own_in_one_branch_and_bound():
+@pytest.mark.parametrize("slower", [1.0, 50.0, 1000.0])
+def test_the_peak_over_pieces_is_the_largest_of_their_own_in_one_branch_and_bound(
+    slower: float,
+) -> None:
     """Pieces of different degrees of their hodographs (at rest at one end or none) and
-    durations: the plan's proven peak is the largest piece's, against the pieces' own
-    peaks scaled by their durations, and bounds the densely sampled plan."""
-    curves = list(_curves())
+    durations: the plan's proven peak is the largest piece's, each piece alone its own
+    peak scaled by its duration, and they bound the densely sampled plan. 50 times slower
+    (50-300 s a piece) the peaks are small in SI units (dv/dt about 1e-4 m/s^2), where an
+    absolute tolerance in SI units would be loose: each piece keeps its own time's."""
+    curves = [BezierCurve(c.points, slower * c.final_time) for c in _curves()]
+    limits = Limits(v_max=1.0, omega_max=1.0, a_max=1.0, wheel_speed_max=1.0, track_width=0.6)
     phases, clock = [], 0.0
     for curve in curves:
         phases.append(Drive(clock, curve))
         clock += curve.final_time
-    limits = Limits(v_max=1.0, omega_max=1.0, a_max=1.0, wheel_speed_max=1.0, track_width=0.6)
     peaks = certified_peaks(limits, Phases(tuple(phases)))
     own = {name: [] for name in peaks}
-    sampled = {name: [] for name in peaks}
     for curve in curves:
         poly, T = PiecePolynomials.of(curve.points), curve.final_time
-        own["v_max"].append(speed_peak(poly) / T)
-        own["omega_max"].append(turn_rate_peak(poly) / T)
-        own["a_max"].append(accel_peak(poly) / T**2)
-        own["wheel_speed_max"].append(wheel_peak(poly, 0.3) / T)
+        alone = certified_peaks(limits, Phases((Drive(0.0, curve),)))
+        mine = {
+            "v_max": speed_peak(poly) / T,
+            "omega_max": turn_rate_peak(poly) / T,
+            "a_max": accel_peak(poly) / T**2,
+            "wheel_speed_max": wheel_peak(poly, 0.3) / T,
+        }
         s = sample_normalised(curve, TAU)
-        sampled["v_max"].append(s.v.max())
-        sampled["omega_max"].append(np.abs(s.omega).max())
-        sampled["a_max"].append(np.abs(s.accel).max())
-        sampled["wheel_speed_max"].append((s.v + 0.3 * np.abs(s.omega)).max())
+        sampled = {
+            "v_max": s.v.max(),
+            "omega_max": np.abs(s.omega).max(),
+            "a_max": np.abs(s.accel).max(),
+            "wheel_speed_max": (s.v + 0.3 * np.abs(s.omega)).max(),
+        }
+        for name in peaks:
+            assert alone[name] == pytest.approx(mine[name], rel=1e-9)
+            assert sampled[name] * (1 - 1e-12) <= alone[name] <= sampled[name] * (1 + 1e-4)
+            own[name].append(mine[name])
     for name, peak in peaks.items():
         assert peak == pytest.approx(max(own[name]), rel=1e-6)
-        assert max(sampled[name]) * (1 - 1e-12) <= peak <= max(sampled[name]) * (1 + 1e-4)
+
+
+def test_slow_pieces_keep_the_peaks_relative_tolerance(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rest-to-rest curves of 10-300 s have small peaks in SI units (dv/dt down to about
+    1e-4 m/s^2): each stays within 1e-7 relative (TOLERANCE) of the same branch and bound
+    run to 1e-13, where an absolute 1e-7 in SI units let dv/dt's read 9e-5 high."""
+    rng = np.random.default_rng(7)
+    limits = Limits(v_max=1.0, omega_max=1.0, a_max=1.0, wheel_speed_max=1.0, track_width=0.6)
+    plans = []
+    for _ in range(80):
+        points = rng.normal(size=(int(rng.integers(4, 10)) + 1, 2)) * 3.0
+        points[1], points[-2] = points[0], points[-1]
+        curve = BezierCurve(points, float(10 ** rng.uniform(1.0, 2.5)))
+        plans.append(Phases((Drive(0.0, curve),)))
+    peaks = [certified_peaks(limits, phases) for phases in plans]
+    monkeypatch.setattr(limits_module, "TOLERANCE", 1e-13)
+    monkeypatch.setattr(limits_module, "MAX_PIECES", 1 << 16)
+    for phases, peak in zip(plans, peaks, strict=True):
+        reference = certified_peaks(limits, phases)
+        for name, value in peak.items():
+            assert reference[name] * (1 - 1e-12) <= value <= reference[name] * (1 + 2e-7)
 
 
 def test_the_level_bound_of_a_ratio_closes_quadratically_with_the_interval():

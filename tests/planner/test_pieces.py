@@ -381,10 +381,9 @@ def test_a_moving_end_at_or_near_the_speed_limit_gets_an_optimal_plan(
 def test_a_goal_that_arrives_moving_on_a_long_field_is_guessed_cruising() -> None:
     """A goal reached at 0.97 v_max on a 30 m, 40-disc field (a route of 30.9 m). The
     line's guess ramps up from rest and cruises on to the goal (the cruising time law,
-    whose peak 7/6 L / T meets v_max: 45 s); u = tau^2, whose speed grows until the goal,
-    peaks at 2 L / T and had guessed 60 s (the time window's end) for a trip of 40 s, and
-    every line of pieces failed in the interior point (Ipopt then ran out of iterations
-    for 27 s, and the plan was the ramps' fallback at 78.28, a timeout)."""
+    whose peak 7/6 L / T meets v_max: 45 s, where u = tau^2 peaks at 2 L / T and guesses
+    the time window's 60 s for a trip of 40 s), and its plan is optimal in a few solves
+    (docs/benchmarks.md has the figures before and after)."""
     data = {**long_field(30.0, 40, 0), "limits": {"v_max": 0.8}}
     data["goal"] = {**data["goal"], "v": 0.97 * 0.8}
     problem = Problem.from_dict(data)
@@ -560,15 +559,27 @@ def test_a_line_without_ipopt_builds_no_warm_shape() -> None:
     assert len(shapes) == 1 and not shapes[0].warm
 
 
+def _guess_without_cruise(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Lines of pieces guessed with the single curves' time law (no cruise)."""
+    time_law, peak_speed = guess.time_law, guess.law_peak_speed
+    monkeypatch.setattr(
+        guess, "time_law", lambda tau, a, b, p, cruise=False: time_law(tau, a, b, p)
+    )
+    monkeypatch.setattr(guess, "law_peak_speed", lambda a, b, p, cruise=False: peak_speed(a, b, p))
+
+
 @pytest.mark.slow
 def test_a_line_far_over_a_limit_gives_way_to_more_pieces(monkeypatch: pytest.MonkeyPatch) -> None:
     """A start at 0.97 v_max on a 64-disc field: the first line's 4 pieces overshoot v_max
     by 6.3% between their samples. Tightened by 1.5 times that, the line's plan cruised at
     0.887 v_max (49.67); past RESAMPLE_EXCESS the line goes on to more pieces instead,
-    which need only a few percent and cost 13% less."""
+    which need only a few percent and cost 13% less. The line is guessed as it was before
+    its time law cruised (u = 1 - (1 - tau)^2 from the moving start), whose 4 pieces now
+    overshoot by less than RESAMPLE_EXCESS."""
     data = {**long_field(20.0, 64, 0), "limits": {"v_max": 0.8}}
     data["start"] = {**data["start"], "v": 0.97 * 0.8}
     problem = Problem.from_dict(data)
+    _guess_without_cruise(monkeypatch)
     made = plan(problem, cache=SolverCache())
     assert made.status == "optimal" and made.violations == ()
     assert made.options["pieces"] > 4 and made.options["limit_scale"]["v_max"] > 0.95
@@ -586,10 +597,11 @@ def test_a_paused_line_resumes_where_more_pieces_give_no_plan(
 ) -> None:
     """The same start at 0.97 v_max: where the lines of more pieces give nothing, the
     paused 4-piece line goes on from its tightened bound with the interior point, before
-    Ipopt takes the first line's NLPs, and ends optimal."""
+    Ipopt takes the first line's NLPs, and ends optimal (guessed as in the test before)."""
     data = {**long_field(20.0, 64, 0), "limits": {"v_max": 0.8}}
     data["start"] = {**data["start"], "v": 0.97 * 0.8}
     problem = Problem.from_dict(data)
+    _guess_without_cruise(monkeypatch)
     plan_line = pieces._plan_line
     seen: list[tuple[int, bool]] = []
 

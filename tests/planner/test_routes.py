@@ -281,7 +281,7 @@ def test_a_route_too_long_for_the_final_time_says_so():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("end", ["start", "goal"])
-def test_a_moving_end_with_no_time_for_the_straight_line_is_proven_infeasible(end: str):
+def test_a_moving_end_with_no_time_for_the_straight_line_is_proven_infeasible(end: str) -> None:
     """5 m at 1 m/s takes 5 s whatever the ends' speeds: with 4 s the reason is a proven
     ``route_time``, not the unproven ``moving_ends`` of a fallback that did not fit."""
     data = {
