@@ -59,6 +59,7 @@ from planner.result import (
     CONVERGED,
     STATUS_RANK,
     Assessment,
+    InfeasibleReason,
     Plan,
     SolverStats,
     assess,
@@ -118,11 +119,30 @@ def plan(
         Its ``status`` says whether every constraint was proven; see :mod:`planner.result`.
     """
     with single_blas_thread():  # small systems: BLAS threads only wait for a core
-        if problem.method == "cubic":
-            return plan_cubic(problem)
-        if problem.method == "seed":
-            return plan_seed(problem)
+        if problem.method in ("cubic", "seed"):
+            made = plan_cubic(problem) if problem.method == "cubic" else plan_seed(problem)
+            if made.status == "infeasible" and made.infeasible_reason is None:
+                made.infeasible_reason = closed_form_reason(problem.method, made)
+            return made
         return plan_optimal(problem, warm_start=warm_start, cache=cache, deadline_s=deadline_s)
+
+
+def closed_form_reason(method: str, made: Plan) -> InfeasibleReason:
+    """``closed_form``: the exam's baselines (``cubic``, ``seed``) are closed forms that do
+    not look at discs, limits or (the cubic) the end headings, so where their curve breaks
+    one the reason is the method, not the problem (not a proof)."""
+    broken = ", ".join(v.constraint for v in made.violations) or "a check"
+    return InfeasibleReason(
+        "closed_form",
+        f"method {method} is a closed form that does not look at discs, limits or end "
+        f"headings, and its curve breaks {broken}; method optimal plans around them",
+        proven=False,
+        obstacles=tuple(
+            int(v.constraint.split(".")[1])
+            for v in made.violations
+            if v.constraint.startswith("obstacles.")
+        ),
+    )
 
 
 def shape_of(problem: Problem) -> SolverShape:

@@ -465,7 +465,9 @@ class InfeasibleReason:
         ``no_route`` (the discs wall in an end), ``end_speed`` (an end's speed cannot be
         met under the limits), ``moving_ends`` (no safe plan found for an end that moves),
         ``route_time`` (the route driven within the limits takes longer than allowed),
-        ``route_unproven`` (a route exists, but the plan along it was not proven safe).
+        ``route_unproven`` (a route exists, but the plan along it was not proven safe),
+        ``closed_form`` (a ``cubic`` or ``seed`` baseline, which does not look at discs,
+        limits or end headings, breaks one).
     message : str
         The same for people, with the numbers (SI units).
     proven : bool

@@ -47,6 +47,9 @@ def test_cubic_reports_its_heading_error(service):
     assert body["boundary_error"]["heading"] == pytest.approx(math.pi / 4)
     assert body["status"] == "infeasible" and body["solver"] is None
     assert body["clearance"] is None
+    reason = body["infeasible_reason"]
+    assert (reason["code"], reason["proven"], reason["obstacles"]) == ("closed_form", False, [])
+    assert "method cubic" in reason["message"] and "start.theta, goal.theta" in reason["message"]
 
 
 def test_seed_method(service):

@@ -25,6 +25,29 @@ def test_seed_cubic_reports_its_heading_error(seed_problem_dict):
     names = {v.constraint for v in result.violations}
     assert names == {"start.theta", "goal.theta"}
     assert result.solver is None
+    reason = result.infeasible_reason  # the method's, not the problem's: no proof
+    assert (reason.code, reason.proven, reason.obstacles) == ("closed_form", False, ())
+
+
+@pytest.mark.parametrize("method", ["cubic", "seed"])
+def test_a_closed_form_through_a_disc_names_it_in_its_reason(
+    seed_problem_dict: dict, method: str
+) -> None:
+    data = {**seed_problem_dict, "method": method, "obstacles": [{"x": 2.5, "y": 2.5, "radius": 1}]}
+    if method == "cubic":
+        data["final_time"] = 5.0
+    result = plan(Problem.from_dict(data))
+    assert result.status == "infeasible"
+    reason = result.infeasible_reason
+    crosses = "obstacles.0" in {v.constraint for v in result.violations}
+    assert (reason.code, reason.proven) == ("closed_form", False)
+    assert reason.obstacles == ((0,) if crosses else ())
+    assert f"method {method}" in reason.message
+    open_trip = {"start": {"x": 0, "y": 0}, "goal": {"x": 5, "y": 0}, "method": method}
+    if method == "cubic":
+        open_trip["final_time"] = 5.0
+    plain = plan(Problem.from_dict(open_trip))  # straight along the headings: nothing broken
+    assert plain.status in ("optimal", "feasible") and plain.infeasible_reason is None
 
 
 def test_seed_cubic_cost_matches_closed_form(seed_problem_dict):
