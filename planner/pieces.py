@@ -281,7 +281,7 @@ def place_slots(problem: Problem, pieces: list[FloatArray]) -> PieceSlots:
     """
     centres, radii = _discs(problem)
     discs, times, margins = [], [], []
-    for points in pieces:
+    for k, points in enumerate(pieces):
         z = bezier.evaluate(points, _LENGTH_GRID)[0]
         length = _polygon_length(z)
         gap = (
@@ -292,7 +292,8 @@ def place_slots(problem: Problem, pieces: list[FloatArray]) -> PieceSlots:
             else np.zeros(0)
         )
         chosen = np.flatnonzero(gap < _reach(radii, length))
-        windows = _windows(centres[chosen], radii[chosen], points, length)
+        own_ends = (k == 0, k == len(pieces) - 1)
+        windows = _windows(centres[chosen], radii[chosen], points, length, own_ends)
         discs.append(chosen)
         times.append(windows.times)
         margins.append(windows.margins)
@@ -310,12 +311,17 @@ def _polygon_length(z: FloatArray) -> float:
 
 
 def _windows(
-    centres: FloatArray, radii: FloatArray, points: FloatArray, length: float
+    centres: FloatArray,
+    radii: FloatArray,
+    points: FloatArray,
+    length: float,
+    own_ends: tuple[bool, bool],
 ) -> DiscWindows:
     """Each disc's samples over all of the piece (``length`` m) within reach of it: the
     solve moves the curve, and a window as narrow as one curve's lets it slip through
-    between."""
-    return disc_windows(centres, radii, points, PIECE_DISC_SAMPLES, _reach(radii, length))
+    between. ``own_ends``: which of the piece's ends are the plan's start and goal."""
+    reach = _reach(radii, length)
+    return disc_windows(centres, radii, points, PIECE_DISC_SAMPLES, reach, own_ends)
 
 
 def parameters(problem: Problem, shape: SolverShape, line: _Line) -> FloatArray:
@@ -691,7 +697,8 @@ def _refine_discs(problem: Problem, line: _Line, points: list[FloatArray]) -> bo
         for i in crossed:
             deficit = float(-bound[i])
             where = np.flatnonzero(slots.discs[k] == i)
-            placed = _windows(centres[i : i + 1], radii[i : i + 1], pts, length)
+            own_ends = (k == 0, k == len(points) - 1)
+            placed = _windows(centres[i : i + 1], radii[i : i + 1], pts, length, own_ends)
             if where.size == 0:
                 slots.discs[k] = np.append(slots.discs[k], i)
                 slots.times[k] = np.vstack([slots.times[k], placed.times])

@@ -83,10 +83,13 @@ def disc_windows(
     points: FloatArray,
     count: int,
     near: FloatArray | None = None,
+    fixed_ends: tuple[bool, bool] = (True, True),
 ) -> DiscWindows:
     """The windows and initial margins of :func:`place_windows` for discs given as arrays:
     ``centres`` (M, 2) and inflated ``radii`` (M,), in m. A window spans where the curve
-    comes within ``near`` (M,) m of its disc; ``max(R / 2, 0.1 m)`` by default."""
+    comes within ``near`` (M,) m of its disc; ``max(R / 2, 0.1 m)`` by default.
+    ``fixed_ends`` says which of the curve's ends are the plan's own start and goal (a
+    piece's join is not), where a window's margin stays under the end's clearance."""
     if radii.size == 0:  # nothing to place: skip the curve's evaluation
         return DiscWindows(np.zeros((0, count)), np.zeros(0))
     values = bezier.evaluate(points, _WINDOW_GRID, 1)
@@ -108,6 +111,13 @@ def disc_windows(
     # the disc when (R + m)^2 >= R^2 + (l / 2)^2: m = sqrt(R^2 + l^2 / 4) - R, which is
     # l^2 / (8 R) for a large disc and l / 2 for a tiny one.
     margins = np.sqrt(radii**2 + chord**2 / 4) - radii
+    # A window that reaches an end has a sample at it, whose row is the end's own clearance
+    # (the end is given): a margin above it leaves the NLP no feasible point. Half of it is
+    # kept there; certification decides whether the chords next to the end keep out.
+    for end, at, fixed in ((0, lo <= 0.0, fixed_ends[0]), (-1, hi >= 1.0, fixed_ends[1])):
+        if fixed:
+            end_gap = np.hypot(*(z[end] - centres).T) - radii
+            margins = np.where(at, np.minimum(margins, 0.5 * np.maximum(end_gap, 0.0)), margins)
     return DiscWindows(times, margins)
 
 

@@ -495,3 +495,44 @@ def test_ipopt_is_made_only_for_a_plan_that_runs_it(seed_problem_dict):
     plan(problem, cache=later)
     later.warm_up(later.shapes())
     assert plan_optimal(problem, cache=later, fast_paths=False).solver.build_time_ms == 0.0
+
+
+#: A goal 2 microns from a disc (docking beside it), from a fuzz of novel scenes.
+DOCKED = {
+    "start": {"x": 0.0, "y": 0.0, "theta": -0.2732220154753704},
+    "goal": {"x": 3.4405055934429405, "y": 4.339338380499014, "theta": -0.7450266158998895},
+    "obstacles": [{"x": 3.7471940773425985, "y": 4.056464385725028, "radius": 0.2172215888298549}],
+    "robot_radius": 0.2,
+}
+
+
+def test_a_window_at_an_end_keeps_its_margin_under_the_ends_clearance() -> None:
+    """A disc's window that reaches the goal has a sample at the goal, whose row is the
+    goal's own clearance (2e-6 m here): its margin is at most half of that, so that the
+    NLP has a feasible point."""
+    from planner import windows
+
+    problem = Problem.from_dict(DOCKED)
+    centres = problem.disc_centres
+    radii = np.asarray(problem.inflated_radii)
+    goal = np.array([DOCKED["goal"]["x"], DOCKED["goal"]["y"]])
+    end_gap = float(np.hypot(*(goal - centres[0])) - radii[0])
+    assert 0.0 < end_gap < 1e-5
+    line = np.linspace([0.0, 0.0], goal, 12)  # a straight guess ending at the goal
+    placed = windows.disc_windows(centres, radii, line, 12)
+    assert placed.times[0, -1] == 1.0 and 0.0 < placed.margins[0] <= 0.5 * end_gap
+    # Without the cap it would have been the chord's margin sqrt(R^2 + l^2 / 4) - R, with
+    # l = 1.2 |Z'| (hi - lo) / 11 on this straight line of constant |Z'| = its length.
+    lo, hi = placed.times[0, 0], placed.times[0, -1]
+    chord = 1.2 * float(np.linalg.norm(goal)) * (hi - lo) / 11
+    assert math.sqrt(radii[0] ** 2 + chord**2 / 4) - radii[0] > 10 * end_gap
+
+
+def test_a_goal_microns_from_a_disc_gets_an_optimal_plan() -> None:
+    """It was `feasible` (the NLP had no feasible point: the margin of the disc's window
+    exceeded the goal's own clearance) at 12.73; now `optimal`, clear on a dense grid."""
+    problem = Problem.from_dict(DOCKED)
+    result = plan(problem, cache=SolverCache())
+    assert result.status == "optimal" and result.violations == ()
+    assert _dense_clearance(result, problem) >= -1e-9
+    assert result.cost < 12.5
