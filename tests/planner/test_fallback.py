@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import Plan, Problem, RolloutRequest, fallback, plan, planning, rollout
+from planner import Plan, Problem, RolloutRequest, fallback, plan, planning, rollout, windows
 from planner.fallback import ALONG_ROUTE, SLOWED
 from planner.phases import Phases
 from planner.polyline import RAMP_ACCEL, RAMP_PEAK_ACCEL, polyline_phases
@@ -561,10 +561,19 @@ NEAR_DISCS = {
 
 
 @pytest.mark.slow
-def test_a_dear_nlp_plan_gives_way_to_the_route(monkeypatch):
+def test_a_dear_nlp_plan_gives_way_to_the_route(monkeypatch: pytest.MonkeyPatch) -> None:
     """The NLP's best plan is safe but not proven the best, and costs a third more than
-    the route's plan: the route's plan is returned."""
+    the route's plan: the route's plan is returned. The start is 1 cm from a disc; the
+    NLP's windows are placed as before a window at an end kept its margin under the end's
+    clearance (with that, the NLP's plan is optimal and cheaper than the route's)."""
     problem = Problem.from_dict(NEAR_DISCS)
+    optimal = plan(problem)
+    disc_windows = windows.disc_windows
+
+    def chord_margins(*args: object, **kwargs: object) -> windows.DiscWindows:
+        return disc_windows(*args, **{**kwargs, "fixed_ends": (False, False)})
+
+    monkeypatch.setattr(windows, "disc_windows", chord_margins)
     result = plan(problem)
     assert result.status == "feasible" and result.solver.return_status == ALONG_ROUTE
     _check_meets_everything(
@@ -579,3 +588,4 @@ def test_a_dear_nlp_plan_gives_way_to_the_route(monkeypatch):
     alone = plan(problem)
     assert alone.status == "feasible" and alone.solver.return_status != ALONG_ROUTE
     assert result.cost < 0.8 * alone.cost
+    assert optimal.status == "optimal" and optimal.cost < result.cost
